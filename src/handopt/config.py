@@ -1,0 +1,696 @@
+"""Sweep configs: read YAML, validate every value, normalise to SI (DESIGN.md §1, §4–§8).
+
+``load_config(path)`` returns a frozen :class:`Config`. Every problem with the input --
+malformed YAML, unsafe tags, unknown keys, wrong types, impossible values, missing object
+files -- raises :class:`ConfigError` whose ``str()`` is one line,
+``"<file>:<line>: <dotted.key>: expected <...>, got <...>"``, so that a user (or CI log)
+sees where to look without a traceback.
+
+Validation is done by an explicit walk over the parsed YAML rather than by pydantic's own
+coercion: the walk knows each key's line, its unit kind and its bounds, which gives better
+messages than pydantic's generic ones. The pydantic models then hold the result (frozen,
+``extra="forbid"``); a ValidationError from them is still converted, as a safety net.
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass
+from typing import Literal, NoReturn, Optional
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+from handopt.units import UnitError, parse_angle, parse_length, parse_quantity
+from handopt.yamlio import DEFAULT_MAX_BYTES, Located, YamlError, load_yaml
+
+__all__ = [
+    "ConfigError", "Config", "ParamSpec", "ObjectRef", "Box", "Resolution", "Constants",
+    "SerialFamily", "FractalFamily", "Families", "SERIAL_TOPOLOGIES",
+    "load_config", "load_config_text",
+]
+
+SERIAL_TOPOLOGIES = ("R", "P", "RR", "RP", "PR", "PP", "RRR", "RRP", "RPR", "RPP",
+                     "PRR", "PRP", "PPR", "PPP")
+DEG = math.pi / 180.0
+MAX_COUNT = 10_000_000
+_MAX_LIST = 10_000          # no parameter needs more discrete values than this
+_MAX_NODES = 200_000        # YAML alias expansion budget (a "billion laughs" guard)
+_MISSING = object()
+
+
+class ConfigError(ValueError):
+    """Invalid config; ``str()`` is one line ``file:line: key: expected ..., got ...``."""
+
+    def __init__(self, message: str):
+        # A newline inside a file name or foreign message must not break the one-line rule.
+        super().__init__(" ".join(str(message).split()))
+
+
+# --------------------------------------------------------------------------- models
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ParamSpec(_Frozen):
+    """Sample space of one design parameter (SI).
+
+    ``kind`` is ``"values"`` or ``"linspace"`` (discrete, listed in ``values``) or
+    ``"range"`` (continuous ``[lo, hi)``, only with the Sobol sampler; ``values`` empty).
+    """
+
+    kind: Literal["values", "linspace", "range"]
+    values: tuple[float, ...] = ()
+    lo: float
+    hi: float
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.kind == "range":
+            if self.values or not self.lo < self.hi:
+                raise ValueError("a range has no values and needs lo < hi")
+        elif not self.values or self.lo != min(self.values) or self.hi != max(self.values):
+            raise ValueError("discrete specs need values with lo = min and hi = max")
+        return self
+
+    def discrete(self) -> tuple[float, ...]:
+        """The discrete values; raises ValueError for a continuous range."""
+        if self.kind == "range":
+            raise ValueError("a range has no discrete values; use sample()")
+        return self.values
+
+    def sample(self, u: float) -> float:
+        """Map ``u`` in [0, 1) to a value: ``lo + u (hi - lo)`` or ``values[floor(u n)]``."""
+        if not 0.0 <= u < 1.0:
+            raise ValueError(f"u must be in [0, 1), got {u!r}")
+        if self.kind == "range":
+            return self.lo + u * (self.hi - self.lo)
+        return self.values[min(int(u * len(self.values)), len(self.values) - 1)]
+
+
+def _vals(*xs: float) -> ParamSpec:
+    return ParamSpec(kind="values", values=tuple(xs), lo=min(xs), hi=max(xs))
+
+
+def _rng(lo: float, hi: float) -> ParamSpec:
+    return ParamSpec(kind="range", lo=lo, hi=hi)
+
+
+class ObjectRef(_Frozen):
+    """A test object: built-in id (``path`` None) or a user file (absolute ``path``).
+
+    ``content`` holds a file object's canonical data (its ``to_dict()``, or its SHA-256)
+    so that editing the file changes the config hash.
+    """
+
+    key: str
+    path: Optional[str] = None
+    content: Optional[dict] = None
+
+
+class Box(_Frozen):
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+
+class Resolution(_Frozen):
+    joint_samples: int = 12
+    pose_step: float = 0.01
+    angle_step: float = 15 * DEG
+    pose_box: Box = Box(x=(-0.12, 0.12), y=(-0.02, 0.22))
+    test_box: Box = Box(x=(-0.08, 0.08), y=(0.0, 0.16))
+    commands: int = 256
+    symmetric_fraction: float = 0.25
+    boundary_iterations: int = 30
+    fractal_angle_step: float = 15 * DEG
+    fractal_offsets: tuple[float, ...] = (-0.01, 0.0, 0.01)
+
+
+class Constants(_Frozen):
+    r_link: float = 0.005
+    stroke: float = 0.04
+    theta_min: float = -90 * DEG
+    theta_max: float = 90 * DEG
+    torque: float = 0.1
+    force: float = 2.0
+    transmission: float = 1.0
+    eps_cage: float = 1e-3
+
+
+class SerialFamily(_Frozen):
+    topologies: tuple[str, ...] = SERIAL_TOPOLOGIES
+    sampler: Literal["sobol", "grid"] = "sobol"
+    count: Optional[int] = None
+    allocation: Literal["proportional", "equal"] = "proportional"
+    palm: ParamSpec = _vals(0.08)
+    d: ParamSpec = _rng(0.02, 0.06)
+    phi: ParamSpec = _rng(-90 * DEG, 90 * DEG)
+    d_1: Optional[ParamSpec] = None
+    d_2: Optional[ParamSpec] = None
+    d_3: Optional[ParamSpec] = None
+    phi_1: Optional[ParamSpec] = None
+    phi_2: Optional[ParamSpec] = None
+    phi_3: Optional[ParamSpec] = None
+
+    def space_for(self, joint_index: int) -> tuple[ParamSpec, ParamSpec]:
+        """``(d, phi)`` sample spaces of joint ``joint_index`` (0-based), overrides applied."""
+        if not 0 <= joint_index < 3:
+            raise IndexError(f"joint_index must be 0, 1 or 2, got {joint_index!r}")
+        j = joint_index + 1
+        return (getattr(self, f"d_{j}") or self.d, getattr(self, f"phi_{j}") or self.phi)
+
+
+class FractalFamily(_Frozen):
+    sampler: Literal["grid", "sobol"] = "grid"
+    count: Optional[int] = None
+    n: ParamSpec = _vals(1, 2, 3, 4)
+    d_w: ParamSpec = _vals(0.04)
+    d_p: ParamSpec = _vals(0.02)
+    level_scale: ParamSpec = _vals(0.5)
+    r: ParamSpec = _vals(0.01)
+    rho: ParamSpec = _vals(0.005)
+    k_s: ParamSpec = _vals(1e-3)
+    k_c: ParamSpec = _vals(1e6)
+    F_a: ParamSpec = _vals(10.0)
+    theta_lim: ParamSpec = _vals(60 * DEG)
+    opening_max: float = 0.3
+    contact: Literal["hertz", "linear"] = "hertz"
+
+
+class Families(_Frozen):
+    serial: Optional[SerialFamily] = None
+    fractal: Optional[FractalFamily] = None
+
+
+_DEFAULT_OBJECTS = tuple(ObjectRef(key=f"T{i}") for i in range(1, 11))
+
+
+class Config(_Frozen):
+    """A validated sweep config, all quantities SI."""
+
+    name: str = ""
+    seed: int = 0
+    objects: tuple[ObjectRef, ...] = _DEFAULT_OBJECTS
+    resolution: Resolution = Resolution()
+    constants: Constants = Constants()
+    families: Families
+
+    def canonical(self) -> dict:
+        """Plain JSON-able dict of the normalised config (absolute object paths left out,
+        so moving a project directory keeps the hash; file contents are in)."""
+        return _canon(self.model_dump(exclude={"objects": {"__all__": {"path"}}}))
+
+    def hash(self) -> str:
+        """SHA-256 hex of the canonical JSON."""
+        return hashlib.sha256(_json(self.canonical()).encode()).hexdigest()
+
+    def model_settings(self) -> dict:
+        """The model-affecting part (resolution, constants) that enters design ids."""
+        return {"resolution": _canon(self.resolution.model_dump()),
+                "constants": _canon(self.constants.model_dump())}
+
+
+def _canon(obj):
+    # 12 significant digits: '70 mm' (70 * 1e-3 = 0.07000000000000001) and 0.07 must hash
+    # alike, while no value a config can express is conflated with a different one.
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (str, int)):
+        return obj
+    if isinstance(obj, float):
+        return float(f"{obj:.12g}") + 0.0  # + 0.0 turns -0.0 into 0.0
+    if isinstance(obj, dict):
+        return {str(k): _canon(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canon(v) for v in obj]
+    if hasattr(obj, "tolist"):  # numpy arrays and scalars from a shape's to_dict()
+        return _canon(obj.tolist())
+    return str(obj)
+
+
+def _json(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+# --------------------------------------------------------------------------- quantities
+@dataclass(frozen=True)
+class _Q:
+    """Unit kind and bounds of one scalar; ``describe()`` is the 'expected ...' text."""
+
+    name: str                       # "length", "angle", "number", "integer"
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+    units: tuple = ()               # extra unit suffixes for "number" quantities
+
+    def parse(self, v) -> float:
+        if self.name == "length":
+            return parse_length(v)
+        if self.name == "angle":
+            return parse_angle(v)
+        if self.name == "integer":
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise UnitError("not an integer")
+            return float(v)
+        return parse_quantity(v, dict(self.units) or {"": 1.0}, "number")
+
+    def contains(self, x: float) -> bool:
+        tol = 1e-12 * max(1.0, abs(self.lo), abs(self.hi))  # '180 deg' is pi up to rounding
+        above = x > self.lo if self.lo_open else x >= self.lo - tol
+        below = x < self.hi if self.hi_open else x <= self.hi + tol
+        return math.isfinite(x) and above and below
+
+    def describe(self) -> str:
+        scale, unit, eg = {"length": (1.0, " m", " such as 0.04 or '40 mm'"),
+                           "angle": (DEG, " deg", " such as 0.5 or '30 deg'")}.get(
+                               self.name, (1.0, "", ""))
+        a, b = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        art = "an" if self.name[0] in "aeiou" else "a"
+        return f"{art} {self.name} in {a}{self.lo / scale:g}, {self.hi / scale:g}{b}{unit}{eg}"
+
+
+_LEN = _Q("length", 0.0, 1.0, lo_open=True)
+_POS = _Q("length", -1.0, 1.0)              # coordinates may be negative
+_ANG = _Q("angle", -math.pi, math.pi)
+
+
+def _got(v) -> str:
+    if v is _MISSING:
+        return "nothing"
+    if isinstance(v, dict):
+        return f"a mapping with keys {_short(sorted(map(str, v)))}" if v else "an empty mapping"
+    if isinstance(v, list):
+        return f"a list of {len(v)} item{'s' * (len(v) > 1)}" if v else "an empty list"
+    return _short(v)
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _dotted(path) -> str:
+    out = ""
+    for k in path:
+        out += f"[{k}]" if isinstance(k, int) and not isinstance(k, bool) else f".{k}"
+    return out.lstrip(".") or "(top level)"
+
+
+# --------------------------------------------------------------------------- the walk
+class _Reader:
+    """Validates raw YAML data against the schema, failing with file, line and key."""
+
+    def __init__(self, loc: Located):
+        self.loc = loc
+
+    def fail(self, path, msg: str) -> NoReturn:
+        raise ConfigError(f"{self.loc.path}:{self.loc.line_of(path)}: {_dotted(path)}: {msg}")
+
+    def expect(self, path, what: str, got) -> NoReturn:
+        self.fail(path, f"expected {what}, got {_got(got)}")
+
+    def mapping(self, raw, path, keys, what="a mapping") -> dict:
+        if raw is None and path:  # 'resolution:' with nothing under it means defaults
+            return {}
+        if not isinstance(raw, dict):
+            self.expect(path, f"{what} with keys from: {', '.join(keys)}", raw)
+        for k in raw:
+            if k not in keys or not isinstance(k, str):
+                near = difflib.get_close_matches(str(k), keys, n=1)
+                hint = f"; did you mean {near[0]!r}?" if near else ""
+                self.fail(path + (k,), f"unknown key {_short(k)} "
+                                       f"(expected one of: {', '.join(keys)}){hint}")
+        return raw
+
+    def scalar(self, raw, path, q: _Q) -> float:
+        try:
+            x = q.parse(raw)
+        except (UnitError, OverflowError, ValueError, TypeError) as exc:
+            hint = f" ({exc})" if str(exc).startswith("unknown") else ""
+            self.fail(path, f"expected {q.describe()}, got {_got(raw)}{hint}")
+        if not q.contains(x):
+            self.expect(path, q.describe(), raw)
+        return x
+
+    def integer(self, raw, path, lo: int, hi: int, note: str = "") -> int:
+        if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
+            self.expect(path, f"an integer between {lo} and {hi}{note}", raw)
+        return raw
+
+    def choice(self, raw, path, options):
+        if not isinstance(raw, str) or raw not in options:
+            self.expect(path, "one of " + ", ".join(options), raw)
+        return raw
+
+    def pair(self, raw, path, q: _Q) -> tuple[float, float]:
+        if not isinstance(raw, list) or len(raw) != 2:
+            self.expect(path, f"a pair [lo, hi] of {q.name}s", raw)
+        lo, hi = (self.scalar(v, path + (i,), q) for i, v in enumerate(raw))
+        if not lo < hi:
+            self.fail(path, f"expected lo < hi, got lo = {lo:g} and hi = {hi:g}")
+        return lo, hi
+
+    def param(self, raw, path, q: _Q) -> ParamSpec:
+        forms = ("values", "linspace", "range")
+        if isinstance(raw, list):
+            self.expect(path, "a single value or a mapping with one of values, linspace, "
+                              "range (e.g. {values: [...]})", raw)
+        if not isinstance(raw, dict):
+            return _vals(self.scalar(raw, path, q))
+        self.mapping(raw, path, forms)
+        if len(raw) != 1:
+            self.expect(path, "exactly one of values, linspace, range", raw)
+        form, body = next(iter(raw.items()))
+        fp = path + (form,)
+        if form == "values":
+            if not isinstance(body, list) or not 1 <= len(body) <= _MAX_LIST:
+                self.expect(fp, f"a non-empty list of at most {_MAX_LIST} {q.name}s", body)
+            xs = [self.scalar(v, fp + (i,), q) for i, v in enumerate(body)]
+            for i, x in enumerate(xs):
+                if x in xs[:i]:
+                    self.expect(fp + (i,), "distinct values", body[i])
+            return _vals(*xs)
+        shape = "[lo, hi, n]" if form == "linspace" else "[lo, hi]"
+        if not isinstance(body, list) or len(body) != len(shape.split(",")):
+            self.expect(fp, f"a list {shape} of {q.name}s", body)
+        if form == "range":
+            if q.name == "integer":
+                self.expect(fp, "values or linspace (this parameter takes integers)", raw)
+            return _rng(*self.pair(body, fp, q))
+        lo, hi = (self.scalar(v, fp + (i,), q) for i, v in enumerate(body[:2]))
+        n = self.integer(body[2], fp + (2,), 1, _MAX_LIST, " (the number of values)")
+        if lo > hi:
+            self.fail(fp, f"expected lo <= hi, got lo = {lo:g} > hi = {hi:g}")
+        if (n == 1) != (lo == hi):
+            self.fail(fp, f"expected n = 1 exactly when lo == hi, got lo = {lo:g}, "
+                          f"hi = {hi:g}, n = {n}")
+        xs = [lo] if n == 1 else [lo + (hi - lo) * i / (n - 1) for i in range(n - 1)] + [hi]
+        if q.name == "integer" and any(x != round(x) for x in xs):
+            self.expect(fp, "a linspace of integers", body)
+        return ParamSpec(kind="linspace", values=tuple(xs), lo=lo, hi=hi)
+
+    def fields(self, raw, path, specs: dict) -> dict:
+        """Read the keys of ``raw`` named in ``specs`` (key -> reader); absent keys are
+        left out so the model's defaults apply."""
+        return {k: specs[k](v, path + (k,)) for k, v in raw.items() if k in specs}
+
+    # ---------------------------------------------------------------- blocks
+    def resolution(self, raw, path) -> Resolution:
+        box = lambda v, p: self.box(v, p)  # noqa: E731
+        specs = {
+            "joint_samples": lambda v, p: self.integer(v, p, 2, 64),
+            "pose_step": lambda v, p: self.scalar(v, p, _Q("length", 1e-3, 0.05)),
+            "angle_step": lambda v, p: self.scalar(v, p, _Q("angle", 0, 2 * math.pi, True)),
+            "pose_box": box, "test_box": box,
+            "commands": lambda v, p: self.integer(v, p, 1, 65536),
+            "symmetric_fraction": lambda v, p: self.scalar(v, p, _Q("number", 0, 1)),
+            "boundary_iterations": lambda v, p: self.integer(v, p, 1, 60),
+            "fractal_angle_step": lambda v, p: self.scalar(
+                v, p, _Q("angle", 0, 2 * math.pi, True)),
+            "fractal_offsets": self.offsets,
+        }
+        raw = self.mapping(raw, path, tuple(specs))
+        res = Resolution(**self.fields(raw, path, specs))
+        for axis in ("x", "y"):
+            (plo, phi), (tlo, thi) = getattr(res.pose_box, axis), getattr(res.test_box, axis)
+            margin = res.pose_step * (1 - 1e-9)
+            if tlo - plo < margin or phi - thi < margin:
+                self.fail(path + ("test_box", axis),
+                          f"expected a range inside pose_box {axis} [{plo:g}, {phi:g}] m with "
+                          f"at least one pose_step ({res.pose_step:g} m) of margin on each "
+                          f"side, got [{tlo:g}, {thi:g}]")
+        return res
+
+    def box(self, raw, path) -> Box:
+        raw = self.mapping(raw, path, ("x", "y"))
+        default = Resolution.model_fields[path[-1]].default
+        return Box(**{a: self.pair(raw[a], path + (a,), _POS) if a in raw
+                      else getattr(default, a) for a in ("x", "y")})
+
+    def offsets(self, raw, path) -> tuple[float, ...]:
+        if not isinstance(raw, list) or not 1 <= len(raw) <= _MAX_LIST:
+            self.expect(path, "a non-empty list of lengths (offsets across the closing axis)",
+                        raw)
+        xs = [self.scalar(v, path + (i,), _POS) for i, v in enumerate(raw)]
+        for i, x in enumerate(xs):
+            if x in xs[:i]:
+                self.expect(path + (i,), "distinct offsets", raw[i])
+        return tuple(xs)
+
+    def constants(self, raw, path) -> Constants:
+        num = lambda lo, hi, units=(), lo_open=True: (  # noqa: E731
+            lambda v, p: self.scalar(v, p, _Q("number", lo, hi, lo_open, units=units)))
+        ang = lambda v, p: self.scalar(v, p, _ANG)  # noqa: E731
+        length = lambda v, p: self.scalar(v, p, _LEN)  # noqa: E731
+        specs = {"r_link": length, "stroke": length, "theta_min": ang, "theta_max": ang,
+                 "torque": num(0, 1e4, (("Nm", 1.0),)), "force": num(0, 1e5, (("N", 1.0),)),
+                 "transmission": num(0, 1e4),
+                 "eps_cage": num(0, 1e3, (("J", 1.0), ("mJ", 1e-3)), lo_open=False)}
+        raw = self.mapping(raw, path, tuple(specs))
+        out = Constants(**self.fields(raw, path, specs))
+        if not out.theta_min < out.theta_max:
+            self.fail(path + ("theta_max" if "theta_max" in raw else "theta_min",),
+                      f"expected theta_min < theta_max, got theta_min = "
+                      f"{out.theta_min / DEG:g} deg and theta_max = {out.theta_max / DEG:g} deg")
+        return out
+
+    def family(self, raw, path, cls, params: dict, extra: dict, topologies: int):
+        raw = self.mapping(raw, path, tuple(extra) + ("sampler", "count") + tuple(params))
+        default = cls.model_fields["sampler"].default
+        sampler = self.choice(raw.get("sampler", default), path + ("sampler",),
+                              ("sobol", "grid"))
+        kw = self.fields(raw, path, extra)
+        n_top = len(kw.get("topologies", ())) or topologies
+        if sampler == "sobol":
+            floor = n_top if cls is SerialFamily else 1
+            note = f" (at least the {n_top} topologies)" if cls is SerialFamily else ""
+            if "count" not in raw:
+                note += "; count is required with sampler: sobol"
+            self.integer(raw.get("count", _MISSING), path + ("count",), floor, MAX_COUNT, note)
+        elif "count" in raw:
+            self.expect(path + ("count",), "no count with sampler: grid (the grid's size "
+                                           "is the count)", raw["count"])
+        kw.update(sampler=sampler, count=raw.get("count"))
+        for key, q in params.items():
+            if key in raw:
+                kw[key] = spec = self.param(raw[key], path + (key,), q)
+                at = path + (key, "range")
+            else:
+                spec, at = cls.model_fields[key].default, path
+            if spec is not None and spec.kind == "range" and sampler != "sobol":
+                self.fail(at, f"range needs sampler: sobol, got sampler: {sampler}"
+                              + ("" if key in raw else f" (the default of {key} is a range;"
+                                                       " give values or linspace)"))
+        return cls(**kw)
+
+    def topologies(self, raw, path) -> tuple[str, ...]:
+        if raw == "all":
+            return SERIAL_TOPOLOGIES
+        if not isinstance(raw, list) or not raw:
+            self.expect(path, "'all' or a non-empty list of topologies such as [RR, RRR]", raw)
+        for i, t in enumerate(raw):
+            if not isinstance(t, str) or t not in SERIAL_TOPOLOGIES:
+                self.expect(path + (i,), "a topology of 1 to 3 joints, each R or P (one of: "
+                                         + ", ".join(SERIAL_TOPOLOGIES) + ")", t)
+            if t in raw[:i]:
+                self.expect(path + (i,), "each topology once", t)
+        return tuple(t for t in SERIAL_TOPOLOGIES if t in raw)
+
+    def families(self, raw, path) -> Families:
+        raw = self.mapping(raw, path, ("serial", "fractal"))
+        kw = {}
+        if raw.get("serial") is not None:
+            length = _Q("length", 0, 1, True)
+            params = {"palm": length, "d": length, "phi": _ANG}
+            params.update({f"d_{j}": length for j in (1, 2, 3)})
+            params.update({f"phi_{j}": _ANG for j in (1, 2, 3)})
+            extra = {"topologies": self.topologies,
+                     "allocation": lambda v, p: self.choice(v, p, ("proportional", "equal"))}
+            kw["serial"] = self.family(raw["serial"], path + ("serial",), SerialFamily,
+                                       params, extra, len(SERIAL_TOPOLOGIES))
+        if raw.get("fractal") is not None:
+            params = {"n": _Q("integer", 1, 6), "d_w": _LEN, "d_p": _LEN,
+                      "level_scale": _Q("number", 0, 1, True), "r": _LEN, "rho": _LEN,
+                      "k_s": _Q("number", 0, 1e3), "k_c": _Q("number", 0, 1e12, True),
+                      "F_a": _Q("number", 0, 1e4, True, units=(("N", 1.0),)),
+                      "theta_lim": _Q("angle", 0, math.pi, True, True)}
+            extra = {"opening_max": lambda v, p: self.scalar(v, p, _LEN),
+                     "contact": lambda v, p: self.choice(v, p, ("hertz", "linear"))}
+            kw["fractal"] = self.family(raw["fractal"], path + ("fractal",), FractalFamily,
+                                        params, extra, 1)
+        if not kw:
+            self.expect(path, "at least one family (serial and/or fractal)", raw)
+        return Families(**kw)
+
+    def objects(self, raw, path) -> tuple[ObjectRef, ...]:
+        ids, names = _builtin_table()
+        what = (f"a built-in object id ({', '.join(ids)}), a built-in name "
+                f"({', '.join(names)}) or {{file: path}}")
+        if not isinstance(raw, list) or not raw:
+            self.expect(path, "a non-empty list of objects, each " + what, raw)
+        lookup = {i.lower(): i for i in ids} | {n.lower(): i for n, i in names.items()}
+        refs, seen = [], {}
+        for i, item in enumerate(raw):
+            p = path + (i,)
+            if isinstance(item, str) and item.lower() in lookup:  # as lenient as builtin()
+                ref = ObjectRef(key=lookup[item.lower()])
+            elif isinstance(item, dict):
+                ref = self.object_file(self.mapping(item, p, ("file",)), p)
+            else:
+                self.expect(p, what, item)
+            if ref.key in seen:
+                self.fail(p, f"expected each object once, got {ref.key!r} again "
+                             f"(first as objects[{seen[ref.key]}])")
+            seen[ref.key] = i
+            refs.append(ref)
+        return tuple(refs)
+
+    def object_file(self, raw, path) -> ObjectRef:
+        fp = path + ("file",)
+        name = raw.get("file", _MISSING)
+        if not isinstance(name, str) or not name.strip() or "\0" in name:
+            self.expect(fp, "a path to an object file", name)
+        base = os.path.dirname(os.path.abspath(self.loc.path))
+        full = os.path.normpath(os.path.join(base, os.path.expanduser(name)))
+        if not os.path.isfile(full):
+            self.fail(fp, f"expected an existing object file, got {name!r} (no file {full})")
+        try:
+            from handopt.objects import load_object_file
+        except ImportError:
+            self.fail(fp, "object files need handopt.objects, which is not available")
+        try:
+            shape = load_object_file(full)
+            with open(full, "rb") as fh:
+                digest = hashlib.sha256(fh.read()).hexdigest()
+        except (ValueError, OSError) as exc:  # ObjectFileError is a ValueError
+            self.fail(fp, f"invalid object file: {exc}")
+        key = getattr(shape, "id", None) or getattr(shape, "name", None)
+        key = key if isinstance(key, str) and key else os.path.splitext(os.path.basename(full))[0]
+        content = {"sha256": digest}
+        if callable(getattr(shape, "to_dict", None)):
+            content["shape"] = _canon(shape.to_dict())
+        return ObjectRef(key=key, path=full, content=content)
+
+
+def _builtin_table() -> tuple[tuple[str, ...], dict[str, str]]:
+    """Built-in ids and a name -> id map, from handopt.objects (DESIGN.md §2)."""
+    try:
+        from handopt.objects import BUILTIN_IDS, BUILTIN_NAMES
+    except ImportError:  # objects module not built yet: the table of DESIGN.md §2
+        BUILTIN_IDS = tuple(f"T{i}" for i in range(1, 11))
+        BUILTIN_NAMES = dict(zip(BUILTIN_IDS, (
+            "disk-25", "disk-40", "square-50", "rect-70x35", "triangle-60", "hexagon-50",
+            "ellipse-70x40", "stadium-80x30", "ell-60", "tee-60")))
+    return tuple(BUILTIN_IDS), {name: i for i, name in BUILTIN_NAMES.items()}
+
+
+def _build(loc: Located) -> Config:
+    r = _Reader(loc)
+    specs = {
+        "name": lambda v, p: v if isinstance(v, str) and len(v) <= 1000
+        else r.expect(p, "a string of at most 1000 characters", v),
+        "seed": lambda v, p: r.integer(v, p, 0, 2**63 - 1),
+        "objects": r.objects, "resolution": r.resolution,
+        "constants": r.constants, "families": r.families,
+    }
+    if loc.data is None:
+        r.fail((), "expected a mapping of config keys, got an empty document")
+    raw = r.mapping(loc.data, (), tuple(specs), what="a mapping of config keys")
+    if "families" not in raw:
+        r.expect(("families",), "a families block (serial and/or fractal)", _MISSING)
+    try:
+        return Config(**r.fields(raw, (), specs))
+    except ValidationError as exc:  # the walk should have caught it; convert regardless
+        err = exc.errors()[0]
+        r.fail(tuple(err["loc"]), f"{err['msg']}, got {_got(err.get('input'))}")
+
+
+_SAFE_TAGS = {f"tag:yaml.org,2002:{t}" for t in
+              ("str", "int", "float", "bool", "null", "map", "seq", "timestamp", "binary")}
+
+
+def _precheck(text: str, path: str) -> None:
+    """Reject what load_yaml would let through: tags on mappings and sequences (it builds
+    those itself, silently dropping e.g. ``!!python/object:os.system``), unknown or
+    Python tags, and aliases that expand to a huge tree ("billion laughs")."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return  # load_yaml reports the syntax error with its line
+    memo: dict[int, int] = {}
+
+    def fail(node, keys, msg):
+        raise ConfigError(f"{path}:{node.start_mark.line + 1}: {_dotted(keys)}: {msg}")
+
+    def size(node, keys: tuple) -> int:
+        if id(node) in memo:
+            return memo[id(node)]
+        if len(keys) > 200:
+            fail(node, keys[:3], "expected YAML nested at most 200 deep, got deeper "
+                                 "(or recursive) data")
+        if node.tag not in _SAFE_TAGS:
+            fail(node, keys, f"expected plain YAML data, got the tag {_short(node.tag)}")
+        total = 1
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                total += size(k, keys) + size(v, keys + (str(k.value),))
+        elif isinstance(node, yaml.SequenceNode):
+            total += sum(size(v, keys + (i,)) for i, v in enumerate(node.value))
+        if total > _MAX_NODES:
+            fail(node, keys, f"expected at most {_MAX_NODES} YAML nodes after alias "
+                             "expansion, got more")
+        memo[id(node)] = total
+        return total
+
+    if root is not None:
+        size(root, ())
+
+
+def _load(path: str, text: str | None) -> Config:
+    if text is not None:
+        _precheck(text, path)
+    try:
+        loc = load_yaml(path, max_bytes=DEFAULT_MAX_BYTES, text=text)
+    except YamlError as exc:
+        msg = str(exc)
+        if msg.startswith(f"{path}: "):  # a few YamlErrors carry no line; keep the format
+            msg = f"{path}:1: (top level): {msg[len(path) + 2:]}"
+        raise ConfigError(msg) from None
+    except Exception as exc:  # noqa: BLE001 - PyYAML's safe constructors can raise
+        # ValueError/TypeError/AttributeError on odd scalars (e.g. a date 2001-13-45 or an
+        # unhashable key); bad input must never escape as a traceback.
+        raise ConfigError(f"{path}:1: (top level): expected valid YAML, got "
+                          f"{type(exc).__name__}: {exc}") from None
+    return _build(loc)
+
+
+def load_config(path) -> Config:
+    """Load and validate a config file.
+
+    Raises
+    ------
+    ConfigError
+        For any problem with the file or its content; ``str()`` is one line.
+    """
+    path = os.fspath(path)
+    text = None
+    try:  # read it here too so _precheck can run before the expanding loader
+        if os.path.getsize(path) <= DEFAULT_MAX_BYTES:
+            with open(path, "rb") as fh:
+                text = fh.read().decode("utf-8")
+    except (OSError, UnicodeDecodeError, ValueError):
+        text = None  # load_yaml below reports the problem in its own words
+    return _load(path, text)
+
+
+def load_config_text(text: str, path: str = "<string>") -> Config:
+    """Load and validate a config from ``text``; ``path`` names it in messages and is the
+    base for relative object file paths."""
+    if not isinstance(text, str):
+        raise ConfigError(f"{path}:1: (top level): expected YAML text, got {_got(text)}")
+    if len(text.encode("utf-8", "surrogatepass")) > DEFAULT_MAX_BYTES:
+        raise ConfigError(f"{path}:1: (top level): expected at most {DEFAULT_MAX_BYTES} "
+                          f"bytes, got {len(text)} characters")
+    return _load(path, text)
