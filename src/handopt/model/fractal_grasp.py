@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -45,7 +46,7 @@ from handopt.metrics.stiffness import object_stiffness
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
 SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
-_MAX_ITER = 300
+_MAX_ITER = 200
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
 
 
@@ -57,6 +58,156 @@ def contact_law(spec: FractalSpec, delta):
         sq = np.sqrt(d)
         return 0.4 * k * d * d * sq, k * d * sq, 1.5 * k * sq
     return 0.5 * k * d * d, k * d, np.where(d > 0, k, 0.0)
+
+
+@njit(cache=True)
+def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
+    """World joint positions (2, nj, 2) and tip centres (2nt, 2) of both fingers."""
+    a = Theta[-1]
+    P = np.zeros((2, nj, 2))
+    C = np.zeros((2 * nt, 2))
+    phi = np.zeros(nj)
+    for f in range(2):
+        sx = 1.0 if f == 0 else -1.0
+        bx = -0.5 * a if f == 0 else 0.5 * a
+        th = Theta[f * nj:(f + 1) * nj]
+        px = np.zeros(nj)
+        py = np.zeros(nj)
+        phi[0] = th[0]
+        for g in range(1, nj):
+            pa = parent[g]
+            lv = 0
+            m = g + 1
+            while m > 1:  # level of joint g (1-based) minus 1 = level of its parent link
+                m //= 2
+                lv += 1
+            ox, oy = dp[lv - 1], side[g] * 0.5 * dw[lv - 1]
+            c, s = math.cos(phi[pa]), math.sin(phi[pa])
+            px[g] = px[pa] + c * ox - s * oy
+            py[g] = py[pa] + s * ox + c * oy
+            phi[g] = phi[pa] + th[g]
+        for g in range(nj):
+            P[f, g, 0] = sx * px[g] + bx
+            P[f, g, 1] = py[g]
+        for k in range(nt):
+            g = nj - nt + k
+            C[f * nt + k, 0] = sx * (px[g] + (r - rho) * math.cos(phi[g])) + bx
+            C[f * nt + k, 1] = py[g] + (r - rho) * math.sin(phi[g])
+    return P, C
+
+
+@njit(cache=True)
+def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
+    """Potential, gradient, Hessian and K¹ over u = (q, Θ) (see ``potential``)."""
+    nT = Theta.shape[0]
+    nj = (nT - 1) // 2
+    nt2, n = chain.shape[0] * 2, chain.shape[1]
+    nt = nt2 // 2
+    nu = 3 + nT
+    c0, s0 = math.cos(q[2]), math.sin(q[2])
+    U = F_a * Theta[-1]
+    for j in range(2 * nj):
+        U += 0.5 * k_s * Theta[j] * Theta[j]
+    grad = np.zeros(nu)
+    H = np.zeros((nu, nu))
+    K1 = np.zeros((nu, nu))
+    force = np.zeros(nt2)
+    normal = np.zeros((nt2, 2))
+    m = n + 4
+    idx = np.zeros(m, np.int64)
+    A = np.zeros((2, m))
+    Dl = np.zeros(m)
+    Hs = np.zeros((m, m))
+    for k in range(nt2):
+        gx, gy = gobj[k, 0], gobj[k, 1]
+        nx, ny = c0 * gx - s0 * gy, s0 * gx + c0 * gy
+        normal[k, 0], normal[k, 1] = nx, ny
+        d = rho - sdf[k]
+        if d <= 0.0:
+            continue
+        if hertz:
+            sq = math.sqrt(d)
+            U += 0.4 * k_c * d * d * sq
+            f, fp = k_c * d * sq, 1.5 * k_c * sq
+        else:
+            U += 0.5 * k_c * d * d
+            f, fp = k_c * d, k_c
+        force[k] = f
+        if order == 0:
+            continue
+        fi, kl = k // nt, k % nt
+        sx = 1.0 if fi == 0 else -1.0
+        vx, vy = C[k, 0] - q[0], C[k, 1] - q[1]
+        # local coordinates: x, y, θ_o, the tip's n chain joints, a
+        idx[0], idx[1], idx[2] = 0, 1, 2
+        A[:, :] = 0.0
+        A[0, 0] = -1.0
+        A[1, 1] = -1.0
+        for l in range(n):
+            g = chain[kl, l]
+            idx[3 + l] = 3 + fi * nj + g
+            wx, wy = C[k, 0] - P[fi, g, 0], C[k, 1] - P[fi, g, 1]
+            A[0, 3 + l], A[1, 3 + l] = -sx * wy, sx * wx   # ∂c/∂θ_g = sx·M(c − P_g)
+        idx[m - 1] = 3 + nT - 1
+        A[0, m - 1] = -0.5 * sx                          # ∂c/∂a
+        for i in range(m):
+            Dl[i] = -(A[0, i] * nx + A[1, i] * ny)
+        Dl[2] = vx * ny - vy * nx
+        for i in range(m):
+            grad[idx[i]] += f * Dl[i]
+        if order == 1:
+            continue
+        # world sdf Hessian S = R S_o Rᵀ
+        a00, a01, a11 = Sobj[k, 0, 0], 0.5 * (Sobj[k, 0, 1] + Sobj[k, 1, 0]), Sobj[k, 1, 1]
+        S00 = c0 * c0 * a00 - 2 * c0 * s0 * a01 + s0 * s0 * a11
+        S11 = s0 * s0 * a00 + 2 * c0 * s0 * a01 + c0 * c0 * a11
+        S01 = c0 * s0 * (a00 - a11) + (c0 * c0 - s0 * s0) * a01
+        mvx, mvy = -vy, vx
+        bx = -ny - (S00 * mvx + S01 * mvy)               # b = M n − S M v
+        by = nx - (S01 * mvx + S11 * mvy)
+        stt = -(nx * vx + ny * vy) + mvx * (S00 * mvx + S01 * mvy) + mvy * (S01 * mvx + S11 * mvy)
+        for i in range(m):
+            sa0 = S00 * A[0, i] + S01 * A[1, i]
+            sa1 = S01 * A[0, i] + S11 * A[1, i]
+            for j in range(i, m):
+                Hs[i, j] = sa0 * A[0, j] + sa1 * A[1, j]
+        for j in range(m):
+            bA = bx * A[0, j] + by * A[1, j]
+            if j >= 2:
+                Hs[2, j] += bA
+            else:
+                Hs[j, 2] += bA
+        Hs[2, 2] += bA * 0.0 + stt
+        # ∂²c/∂θ_g∂θ_h = −(c − P_{deeper}) on the chain (deeper = larger level l)
+        for l1 in range(n):
+            for l2 in range(l1, n):
+                g = chain[kl, l2]
+                Hs[3 + l1, 3 + l2] -= nx * (C[k, 0] - P[fi, g, 0]) + ny * (C[k, 1] - P[fi, g, 1])
+        for i in range(m):
+            for j in range(i, m):
+                k1 = fp * Dl[i] * Dl[j]
+                h = k1 - f * Hs[i, j]
+                H[idx[i], idx[j]] += h
+                K1[idx[i], idx[j]] += k1
+                if i != j:
+                    H[idx[j], idx[i]] += h
+                    K1[idx[j], idx[i]] += k1
+    if order >= 1:
+        for j in range(2 * nj):
+            grad[3 + j] += k_s * Theta[j]
+        grad[nu - 1] += F_a
+    if order >= 2:
+        for j in range(2 * nj):
+            H[3 + j, 3 + j] += k_s
+    return U, grad, H, K1, force, normal
+
+
+@lru_cache(maxsize=None)
+def _tables(n):
+    t = tree(n)
+    nj, nt = 2 ** n - 1, 2 ** (n - 1)
+    chain = np.array([np.flatnonzero(t.anc[k]) for k in range(nt)], dtype=np.int64).reshape(nt, n)
+    return np.ascontiguousarray(t.parent.astype(np.int64)), np.ascontiguousarray(t.side.astype(np.float64)), chain
 
 
 def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
@@ -74,80 +225,34 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     Returns
     -------
     dict with ``U`` (J); ``delta`` (2^n,) overlaps, m; ``force`` (2^n,) N; ``normal``
-    (2^n, 2); ``point`` (2^n, 2) contact points, m; ``active`` (2^n,) bool; and for
-    order ≥ 1 ``grad`` (3 + nΘ,), for order 2 ``hess``, ``K1``, ``K2`` (3 + nΘ, 3 + nΘ)
-    in mixed SI units (N/m, N, N·m per rad pairings).
+    (2^n, 2) world outward object normals; ``point`` (2^n, 2) contact points (object
+    boundary), m; ``active`` (2^n,) bool; for order ≥ 1 ``grad`` (3 + nΘ,); for order 2
+    ``hess``, ``K1``, ``K2`` (3 + nΘ, 3 + nΘ), mixed SI units (N/m, N, N·m per rad).
     """
-    q = np.asarray(q, dtype=float)
-    Theta = np.asarray(Theta, dtype=float)
-    fk = hand_fk(spec, Theta)
+    q = np.ascontiguousarray(q, dtype=float)
+    Theta = np.ascontiguousarray(Theta, dtype=float)
     nj, nt = n_finger_joints(spec), n_tips(spec)
-    nT = Theta.shape[0]
-    nu = 3 + nT
+    parent, side, chain = _tables(spec.n)
+    dw = np.asarray(spec.d_w + (0.0,), dtype=float)
+    dp = np.asarray(spec.d_p + (0.0,), dtype=float)
+    P, C = _fk_kernel(Theta, nj, nt, spec.n, dw, dp, spec.r, spec.rho, parent, side)
     c0, s0 = math.cos(q[2]), math.sin(q[2])
-    v = fk["centres"] - q[:2]
+    v = C - q[:2]
     p = np.stack([c0 * v[:, 0] + s0 * v[:, 1], -s0 * v[:, 0] + c0 * v[:, 1]], axis=1)
-    sdf, gn, S_all = object_sdf2(shape, p, hessian=order >= 2)
+    sdf, g, S = object_sdf2(shape, p, hessian=order >= 2)
+    if S is None:
+        S = np.zeros((p.shape[0], 2, 2))
+    U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, sdf, g, S, spec.rho,
+                                              spec.k_c, spec.contact == "hertz", spec.k_s, spec.F_a)
     delta = spec.rho - sdf
-    active = delta > 0
-    phi, f, fp = contact_law(spec, delta)
-    theta = Theta[:-1]
-    U = float(phi.sum() + 0.5 * spec.k_s * theta @ theta + spec.F_a * Theta[-1])
-    out = {"U": U, "delta": delta, "force": np.where(active, f, 0.0), "active": active}
-    idx = np.flatnonzero(active)
-    nw = np.stack([c0 * gn[:, 0] - s0 * gn[:, 1], s0 * gn[:, 0] + c0 * gn[:, 1]], axis=1)
-    out["normal"] = nw
-    out["point"] = fk["centres"] - sdf[:, None] * nw
-    if order == 0:
-        return out
-    # ∇δ over u for the touching tips: q part (n, v×n), Θ part −nᵀ ∂c/∂Θ
-    m = idx.size
-    n_a, v_a, dc = nw[idx], v[idx], fk["dc"][idx]
-    D = np.zeros((m, nu))
-    D[:, 0:2] = n_a
-    D[:, 2] = v_a[:, 0] * n_a[:, 1] - v_a[:, 1] * n_a[:, 0]
-    D[:, 3:] = -np.einsum("ki,kij->kj", n_a, dc)
-    grad = f[idx] @ D
-    grad[3:3 + 2 * nj] += spec.k_s * theta
-    grad[-1] += spec.F_a
-    out["grad"] = grad
-    if order == 1:
-        return out
-    # ∇²σ (σ = sdf in world offset v and θ_o) = Aᵀ S A + e_θ bᵀA + Aᵀ b e_θᵀ + σ_θθ e_θ e_θᵀ + Σ n·∂²c
-    S_o = S_all[idx]
-    R = np.array([[c0, -s0], [s0, c0]])
-    S = np.einsum("ij,kjl,ml->kim", R, S_o, R)
-    A = np.zeros((m, 2, nu))
-    A[:, 0, 0] = A[:, 1, 1] = -1.0
-    A[:, :, 3:] = dc
-    Mv = np.stack([-v_a[:, 1], v_a[:, 0]], axis=1)
-    Mn = np.stack([-n_a[:, 1], n_a[:, 0]], axis=1)
-    b = Mn - np.einsum("kij,kj->ki", S, Mv)
-    s_tt = -np.einsum("ki,ki->k", n_a, v_a) + np.einsum("ki,kij,kj->k", Mv, S, Mv)
-    SA = np.einsum("kij,kjl->kil", S, A)
-    Hs = np.einsum("kil,kim->klm", A, SA)
-    bA = np.einsum("ki,kil->kl", b, A)
-    Hs[:, 2, :] += bA
-    Hs[:, :, 2] += bA
-    Hs[:, 2, 2] += s_tt
-    # kinematic second derivatives: ∂²c/∂θ_g∂θ_h = −(c − P_{max(g,h)}) on the tip's own chain
-    tr = tree(spec.n)
-    for f_i in range(2):
-        sel = (idx >= f_i * nt) & (idx < (f_i + 1) * nt)
-        if not sel.any():
-            continue
-        k_loc = idx[sel] - f_i * nt
-        w = np.einsum("ki,kji->kj", n_a[sel], v_a[sel][:, None, :] + q[:2] - fk["joints"][f_i][None])
-        ancm = tr.anc[k_loc]
-        blk = -w[:, tr.deeper] * (ancm[:, :, None] & ancm[:, None, :])
-        o = 3 + f_i * nj
-        Hs[np.flatnonzero(sel)[:, None, None], np.arange(o, o + nj)[None, :, None],
-           np.arange(o, o + nj)[None, None, :]] += blk
-    K1 = np.einsum("k,ki,kj->ij", fp[idx], D, D)
-    K2 = -np.einsum("k,kij->ij", f[idx], Hs)
-    H = K1 + K2
-    H[np.arange(3, 3 + 2 * nj), np.arange(3, 3 + 2 * nj)] += spec.k_s
-    out.update(hess=H, K1=K1, K2=K2)
+    out = {"U": float(U), "delta": delta, "force": force, "active": delta > 0, "normal": normal,
+           "point": C - sdf[:, None] * normal}
+    if order >= 1:
+        out["grad"] = grad
+    if order >= 2:
+        K2 = H - K1
+        K2[np.arange(3, 3 + 2 * nj), np.arange(3, 3 + 2 * nj)] -= spec.k_s
+        out.update(hess=H, K1=K1, K2=K2)
     return out
 
 
@@ -157,69 +262,103 @@ def _eigh(A):
     return np.linalg.eigh(A)
 
 
-def _newton(fun, z0, lo, hi, box, gtol, maxit=_MAX_ITER, stop=None):
-    """Projected second-order Newton with a trust box, in scaled variables z.
+def _tr_step(w, c, delta):
+    """Minimiser of cᵀs + ½ sᵀ diag(w) s over |s| ≤ delta (eigen-coordinates; Moré–Sorensen)."""
+    lo = max(0.0, -float(w[0]))
+    if lo == 0.0:
+        s = -c / np.maximum(w, 1e-300)
+        if w[0] > 0 and np.linalg.norm(s) <= delta:
+            return s
+    def norm(lam):
+        return float(np.linalg.norm(c / np.maximum(w + lam, 1e-300)))
+    # hard case: the negative mode is (nearly) orthogonal to the gradient
+    eps = 1e-12 * max(1.0, abs(float(w[-1])))
+    if norm(lo + eps) <= delta:
+        s = -c / np.maximum(w + lo + eps, 1e-300)
+        s[0] = 0.0
+        s[0] = math.sqrt(max(delta * delta - float(s @ s), 0.0))
+        return s
+    hi = lo + float(np.linalg.norm(c)) / delta + abs(float(w[-1])) + 1.0
+    lam_lo = lo + eps
+    for _ in range(100):  # |s(λ)| is monotone decreasing in λ: bisect
+        lam = 0.5 * (lam_lo + hi)
+        if norm(lam) > delta:
+            lam_lo = lam
+        else:
+            hi = lam
+        if hi - lam_lo <= 1e-10 * hi:
+            break
+    return -c / (w + hi)
 
-    ``fun(z, order)`` returns (U,) for order 0, (U, g) for 1 and (U, g, H) for 2.  Steps
-    use |eigenvalues| of the free-variable Hessian (so they descend through saddles) and
-    are cut to the trust box ``box``; at a stationary point a negative-curvature direction
-    (λ < −NEG_CURV·max|λ|) is followed, so the result is a local minimum, never a saddle
-    (a symmetric start would otherwise stay on the symmetric saddle).  Returns
-    (z, converged, iterations); ``stop(z)`` may end the run early.
+
+def _newton(fun, z0, lo, hi, box, gtol, maxit=_MAX_ITER, stop=None):
+    """Projected trust-region Newton (exact subproblem via the eigen-decomposition).
+
+    ``fun(z, order)`` returns (U,) for order 0 and (U, g, H) for order 2, in scaled
+    variables z.  The trust region is an ellipsoid with semi-axes Δ·``box`` (Δ ≤ 1), so no
+    step moves a tip more than a few mm: a tip can never tunnel through the object.
+    Exact trust-region steps follow negative curvature, so the result is a local minimum,
+    not a saddle (a symmetric start would otherwise stay on the symmetric saddle).
+    Variables on a bound whose gradient points outward are held; steps are clipped to the
+    bounds and judged by the ratio of actual to predicted decrease.  Converged when the
+    projected gradient is ≤ gtol and the free Hessian has no eigenvalue below
+    −NEG_CURV·max|λ|.  Returns (z, converged, iterations); ``stop(z)`` may end it early.
     """
     z = np.clip(np.asarray(z0, dtype=float), lo, hi)
-    for it in range(maxit):
+    delta = 1.0
+    U, g, H = fun(z, 2)
+    it = 0
+    while it < maxit:
         if stop is not None and stop(z):
             return z, False, it
-        U, g, H = fun(z, 2)
         fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
         fr = np.flatnonzero(~fixed)
-        gf = g[fr]
-        w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)]))
+        B = box[fr]
+        gy = g[fr] * B
+        w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
         wmax = max(float(np.max(np.abs(w))), 1e-30)
-        d = np.zeros_like(z)
-        if np.max(np.abs(gf)) <= gtol:
-            if w[0] >= -_NEG_CURV * wmax:
-                return z, True, it
-            v = V[:, 0] if gf @ V[:, 0] <= 0 else -V[:, 0]
-            d[fr] = v
-            min_decrease = 1e-3 * abs(w[0])  # of the model decrease ½|λ|t², checked below
-        else:
-            wa = np.maximum(np.abs(w), 1e-9 * wmax + 1e-14)
-            d[fr] = -V @ ((V.T @ gf) / wa)
-            min_decrease = None
-        t = min(1.0, float(np.min(box[fr] / np.maximum(np.abs(d[fr]), 1e-300)))) if min_decrease is None \
-            else float(np.min(box[fr] / np.maximum(np.abs(d[fr]), 1e-300)))
-        ok = False
-        for _ in range(40):
-            zn = np.clip(z + t * d, lo, hi)
+        if np.max(np.abs(g[fr])) <= gtol and w[0] >= -_NEG_CURV * wmax:
+            return z, True, it
+        c = V.T @ gy
+        while it < maxit:
+            it += 1
+            sy = _tr_step(w, c, delta)
+            dz = np.zeros_like(z)
+            dz[fr] = (V @ sy) * B
+            zn = np.clip(z + dz, lo, hi)
             dz = zn - z
+            pred = -(g @ dz + 0.5 * dz @ (H @ dz))
             Un = fun(zn, 0)[0]
-            if min_decrease is None:
-                ok = Un <= U + 1e-4 * (g @ dz)
-            else:
-                ok = Un < U - 0.5 * min_decrease * t * t
-            if ok or np.max(np.abs(dz)) < 1e-14:
+            rho = (U - Un) / pred if pred > 0 else -1.0
+            if rho < 0.25:
+                delta = 0.25 * float(np.linalg.norm(sy)) if rho < 0 or pred <= 0 else 0.5 * delta
+            elif rho > 0.75 and np.linalg.norm(sy) > 0.9 * delta:
+                delta = min(2.0 * delta, 1.0)
+            if rho > 1e-4 and Un < U:
+                z = zn
+                U, g, H = fun(z, 2)
                 break
-            t *= 0.5
-        if not ok:
-            return z, bool(np.max(np.abs(gf)) <= 100 * gtol), it
-        z = zn
-    U, g, _ = fun(z, 1) + (None,)
+            if delta < 1e-12:
+                conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
+                return z, conv, it
     fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-    return z, bool(np.max(np.abs(np.where(fixed, 0.0, g))) <= gtol), maxit
+    return z, bool(np.max(np.abs(np.where(fixed, 0.0, g))) <= gtol), it
 
 
-def _lbfgsb(fun, z0, lo, hi):
+def _lbfgsb(fun, z0, lo, hi, box):
+    # bounded to a few trust boxes around z0: an unbounded quasi-Newton line search can
+    # carry a free object far along a flat (frictionless) direction or a tip through it
+    lo_b, hi_b = np.maximum(lo, z0 - 10 * box), np.minimum(hi, z0 + 10 * box)
     res = minimize(lambda z: fun(z, 1)[:2], z0, jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lo, hi)), options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-12})
+                   bounds=list(zip(lo_b, hi_b)), options={"maxiter": 500, "ftol": 1e-15, "gtol": 1e-12})
     return np.clip(res.x, lo, hi)
 
 
 def _minimise(fun, z0, lo, hi, box, gtol, stop=None):
+    """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again."""
     z, conv, it = _newton(fun, z0, lo, hi, box, gtol, stop=stop)
-    if not conv and not (stop is not None and stop(z)):
-        z = _lbfgsb(fun, z, lo, hi)
+    if not conv and it < _MAX_ITER and not (stop is not None and stop(z)):
+        z = _lbfgsb(fun, z, lo, hi, box)
         z, conv, it2 = _newton(fun, z, lo, hi, box, gtol, stop=stop)
         it += it2
     return z, conv, it
@@ -348,7 +487,8 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
         return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc2, sc2))
 
     def escaped(z):
-        return np.hypot(*(z[:2] * ell)) > 2.0 * shape.L
+        # beyond the settle bound the pose counts as ejected whatever happens next
+        return np.hypot(*(z[:2] * ell - q0[:2])) >= SETTLE_BOUND * shape.L
 
     box2 = np.concatenate([np.full(2, box_len), np.full(nq - 2, box_ang), np.full(2 * nj, box_ang)])
     z0 = np.concatenate([q0[free_q] / sc2[:nq], Theta[:-1]])

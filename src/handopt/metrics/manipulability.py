@@ -1,0 +1,53 @@
+"""Per (design, object) scores from wrench sets and cage status (DESIGN.md §6)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .ball import ball_radius
+
+__all__ = ["METRICS", "pose_scores", "aggregate"]
+
+METRICS = (
+    "manipulability",
+    "manipulability_free",
+    "manipulability_caged",
+    "cageable_fraction",
+    "feasible_fraction",
+    "max_radius",
+)
+
+
+def pose_scores(W: np.ndarray, caged: np.ndarray, feasible: bool) -> dict:
+    """Scores at one test pose.
+
+    Parameters
+    ----------
+    W : (C, D) wrenches of all commands (NaN rows: no wrench).
+    caged : (C,) bool, caged under each command.
+    """
+    if not feasible:
+        return {"feasible": False, "cageable": False, "radius": 0.0, "radius_caged": 0.0}
+    cageable = bool(caged.any())
+    r = ball_radius(W)
+    rc = ball_radius(W[caged]) if cageable else 0.0
+    return {"feasible": True, "cageable": cageable, "radius": r, "radius_caged": rc}
+
+
+def aggregate(per_pose: list[dict]) -> dict:
+    """Means over test poses (non-feasible poses count as 0)."""
+    n = len(per_pose)
+    if n == 0:
+        return {m: 0.0 for m in METRICS}
+    r = np.array([p["radius"] for p in per_pose])
+    rc = np.array([p["radius_caged"] for p in per_pose])
+    cg = np.array([p["cageable"] for p in per_pose])
+    fe = np.array([p["feasible"] for p in per_pose])
+    held = np.where(cg, r, 0.0)
+    return {
+        "manipulability": float(held.mean()),
+        "manipulability_free": float(r.mean()),
+        "manipulability_caged": float(rc.mean()),
+        "cageable_fraction": float(cg.mean()),
+        "feasible_fraction": float(fe.mean()),
+        "max_radius": float(held.max()),
+    }

@@ -1,0 +1,249 @@
+"""Numba geometry kernels: distance from a segment to a packed object shape.
+
+A *packed shape* is the tuple ``(circles, ellipses, capsules, poly_vertices,
+poly_offsets)`` of float64/int64 arrays in the object's own frame (centroid at the
+origin), as :class:`handopt.objects.Shape` stores them. All distances are exact (no
+polygonal approximation of curves), which the reference evaluator checks.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist"]
+
+
+def pack_shape(shape, mirror: bool = False) -> tuple:
+    """The numba-ready arrays of ``shape``; ``mirror=True`` reflects x → −x.
+
+    Mirroring keeps polygons counter-clockwise by reversing their vertex order.
+    """
+    circles = np.array(shape.circles, dtype=np.float64).reshape(-1, 3).copy()
+    ellipses = np.array(shape.ellipses, dtype=np.float64).reshape(-1, 5).copy()
+    capsules = np.array(shape.capsules, dtype=np.float64).reshape(-1, 5).copy()
+    verts = np.array(shape.poly_vertices, dtype=np.float64).reshape(-1, 2).copy()
+    offs = np.array(shape.poly_offsets, dtype=np.int64).reshape(-1).copy()
+    if offs.size == 0:
+        offs = np.zeros(1, dtype=np.int64)
+    if mirror:
+        circles[:, 0] *= -1
+        ellipses[:, 0] *= -1
+        ellipses[:, 4] *= -1
+        capsules[:, [0, 2]] *= -1
+        verts[:, 0] *= -1
+        for i in range(len(offs) - 1):
+            verts[offs[i]:offs[i + 1]] = verts[offs[i]:offs[i + 1]][::-1].copy()
+    return (np.ascontiguousarray(circles), np.ascontiguousarray(ellipses),
+            np.ascontiguousarray(capsules), np.ascontiguousarray(verts), offs)
+
+
+@njit(cache=True, inline="always")
+def pt_seg_dist(px, py, ax, ay, bx, by):
+    dx = bx - ax
+    dy = by - ay
+    dd = dx * dx + dy * dy
+    t = 0.0
+    if dd > 0.0:
+        t = ((px - ax) * dx + (py - ay) * dy) / dd
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+    ex = ax + t * dx - px
+    ey = ay + t * dy - py
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@njit(cache=True, inline="always")
+def _cross(ox, oy, ax, ay, bx, by):
+    return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+
+@njit(cache=True)
+def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):
+    """Distance between segments AB and CD (0 when they cross or touch)."""
+    d1 = _cross(cx, cy, dx, dy, ax, ay)
+    d2 = _cross(cx, cy, dx, dy, bx, by)
+    d3 = _cross(ax, ay, bx, by, cx, cy)
+    d4 = _cross(ax, ay, bx, by, dx, dy)
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    m = pt_seg_dist(ax, ay, cx, cy, dx, dy)
+    v = pt_seg_dist(bx, by, cx, cy, dx, dy)
+    if v < m:
+        m = v
+    v = pt_seg_dist(cx, cy, ax, ay, bx, by)
+    if v < m:
+        m = v
+    v = pt_seg_dist(dx, dy, ax, ay, bx, by)
+    if v < m:
+        m = v
+    return m
+
+
+@njit(cache=True)
+def _ellipse_root(r0, z0, z1, g):
+    n0 = r0 * z0
+    s0 = z1 - 1.0
+    s1 = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
+    s = 0.0
+    for _ in range(200):
+        s = 0.5 * (s0 + s1)
+        if s == s0 or s == s1:
+            break
+        ratio0 = n0 / (s + r0)
+        ratio1 = z1 / (s + 1.0)
+        gg = ratio0 * ratio0 + ratio1 * ratio1 - 1.0
+        if gg > 0.0:
+            s0 = s
+        elif gg < 0.0:
+            s1 = s
+        else:
+            break
+    return s
+
+
+@njit(cache=True)
+def point_ellipse_dist(px, py, a, b):
+    """Distance from (px, py) to the boundary of the axis-aligned ellipse x²/a²+y²/b²=1.
+
+    Eberly's robust bisection on the first-quadrant reduction.
+    """
+    y0 = abs(px)
+    y1 = abs(py)
+    e0 = a
+    e1 = b
+    if e0 < e1:  # the method wants e0 ≥ e1
+        e0, e1 = e1, e0
+        y0, y1 = y1, y0
+    if y1 > 0.0:
+        if y0 > 0.0:
+            z0 = y0 / e0
+            z1 = y1 / e1
+            g = z0 * z0 + z1 * z1 - 1.0
+            if g != 0.0:
+                r0 = (e0 / e1) * (e0 / e1)
+                sbar = _ellipse_root(r0, z0, z1, g)
+                x0 = r0 * y0 / (sbar + r0)
+                x1 = y1 / (sbar + 1.0)
+                return math.hypot(x0 - y0, x1 - y1)
+            return 0.0
+        return abs(y1 - e1)
+    numer0 = e0 * y0
+    denom0 = e0 * e0 - e1 * e1
+    if numer0 < denom0:
+        xde0 = numer0 / denom0
+        x0 = e0 * xde0
+        x1 = e1 * math.sqrt(max(0.0, 1.0 - xde0 * xde0))
+        return math.hypot(x0 - y0, x1)
+    return abs(y0 - e0)
+
+
+@njit(cache=True)
+def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang):
+    """Distance from segment AB to a (filled) ellipse; 0 when they meet."""
+    c = math.cos(ang)
+    s = math.sin(ang)
+    # into the ellipse frame
+    x0 = c * (ax - cx) + s * (ay - cy)
+    y0 = -s * (ax - cx) + c * (ay - cy)
+    x1 = c * (bx - cx) + s * (by - cy)
+    y1 = -s * (bx - cx) + c * (by - cy)
+    # affine image of the ellipse is the unit disc: meeting is preserved exactly
+    if pt_seg_dist(0.0, 0.0, x0 / a, y0 / b, x1 / a, y1 / b) <= 1.0:
+        return 0.0
+    m = point_ellipse_dist(x0, y0, a, b)
+    v = point_ellipse_dist(x1, y1, a, b)
+    if v < m:
+        m = v
+    dx = x1 - x0
+    dy = y1 - y0
+    dd = dx * dx + dy * dy
+    if dd > 0.0:
+        # interior minimum: the ellipse point whose tangent is parallel to the segment
+        base = math.atan2(-b * dx, a * dy)
+        for k in range(2):
+            t_ang = base + k * math.pi
+            ex = a * math.cos(t_ang)
+            ey = b * math.sin(t_ang)
+            t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+            if 0.0 <= t <= 1.0:
+                v = math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
+                if v < m:
+                    m = v
+    return m
+
+
+@njit(cache=True)
+def _point_in_polygon(px, py, verts, start, end):
+    inside = False
+    j = end - 1
+    for i in range(start, end):
+        xi = verts[i, 0]
+        yi = verts[i, 1]
+        xj = verts[j, 0]
+        yj = verts[j, 1]
+        if (yi > py) != (yj > py):
+            xint = xi + (py - yi) * (xj - xi) / (yj - yi)
+            if px < xint:
+                inside = not inside
+        j = i
+    return inside
+
+
+@njit(cache=True)
+def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
+    """Distance from segment AB to a filled simple polygon; 0 when they meet."""
+    if _point_in_polygon(ax, ay, verts, start, end):
+        return 0.0
+    m = np.inf
+    j = end - 1
+    for i in range(start, end):
+        v = seg_seg_dist(ax, ay, bx, by, verts[j, 0], verts[j, 1], verts[i, 0], verts[i, 1])
+        if v < m:
+            m = v
+            if m == 0.0:
+                return 0.0
+        j = i
+    return m
+
+
+@njit(cache=True)
+def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx, by, stop_below):
+    """Distance from segment AB (object frame) to the union; may stop early.
+
+    Returns as soon as a primitive closer than ``stop_below`` is found (the exact
+    minimum is only needed above that threshold).
+    """
+    m = np.inf
+    for i in range(circles.shape[0]):
+        v = pt_seg_dist(circles[i, 0], circles[i, 1], ax, ay, bx, by) - circles[i, 2]
+        if v < 0.0:
+            v = 0.0
+        if v < m:
+            m = v
+            if m < stop_below:
+                return m
+    for i in range(capsules.shape[0]):
+        v = seg_seg_dist(ax, ay, bx, by, capsules[i, 0], capsules[i, 1], capsules[i, 2], capsules[i, 3]) - capsules[i, 4]
+        if v < 0.0:
+            v = 0.0
+        if v < m:
+            m = v
+            if m < stop_below:
+                return m
+    for i in range(offs.shape[0] - 1):
+        v = seg_polygon_dist(ax, ay, bx, by, verts, offs[i], offs[i + 1])
+        if v < m:
+            m = v
+            if m < stop_below:
+                return m
+    for i in range(ellipses.shape[0]):
+        v = seg_ellipse_dist(ax, ay, bx, by, ellipses[i, 0], ellipses[i, 1], ellipses[i, 2], ellipses[i, 3], ellipses[i, 4])
+        if v < m:
+            m = v
+            if m < stop_below:
+                return m
+    return m
