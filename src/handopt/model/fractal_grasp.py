@@ -46,7 +46,7 @@ from handopt.metrics.stiffness import object_stiffness
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
 SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
-_MAX_ITER = 200
+_MAX_ITER = 1000        # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
 
 

@@ -1,0 +1,240 @@
+"""Fractal Hand family (DESIGN.md §7): kinematics, derivatives, stiffness, evaluation."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from handopt.fractal_eval import evaluate_fractal, grasp_test_poses, inspect_fractal
+from handopt.hands.fractal import (N_ACTUATORS, FractalSpec, finger_fk, finger_jacobian, grasp_map,
+                                   hand_fk, hand_jacobian, n_finger_joints, n_joints, n_tips,
+                                   object_sdf2, tip_contacts, tree)
+from handopt.metrics.stiffness import STABLE_REL_TOL
+from handopt.model.fractal_grasp import potential, solve_grasp
+from handopt.objects import builtin
+
+H = 1e-6
+
+
+def _touching_config(spec, shape, q, rng, min_contacts=2):
+    """Random joints and an opening at which at least ``min_contacts`` tips overlap."""
+    nj = n_finger_joints(spec)
+    Theta = np.concatenate([rng.uniform(-0.4, 0.4, 2 * nj), [0.0]])
+    for a in np.linspace(0.25, 0.0, 2000):
+        Theta[-1] = a
+        if (tip_contacts(spec, shape, Theta, q)["delta"] > 0).sum() >= min(min_contacts, 2 * n_tips(spec)):
+            break
+    Theta[-1] -= 5e-4
+    return Theta
+
+
+# ---------------------------------------------------------------- 1. Jacobians
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_jacobians_match_finite_differences(n):
+    rng = np.random.default_rng(n)
+    spec = FractalSpec.from_params(n=n)
+    nj = n_finger_joints(spec)
+    shape = builtin("T7")
+    for _ in range(3):
+        th = rng.uniform(-1.0, 1.0, nj)
+        J = finger_jacobian(spec, th)
+        assert J.shape == (3 * 2 ** (n - 1), 2 ** n - 1)
+        Jn = np.empty_like(J)
+        for g in range(nj):
+            e = np.zeros(nj)
+            e[g] = H
+            fp, fm = finger_fk(spec, th + e), finger_fk(spec, th - e)
+            d = np.concatenate([fp["points"] - fm["points"], (fp["tip_phi"] - fm["tip_phi"])[:, None]], 1)
+            Jn[:, g] = (d / (2 * H)).ravel()
+        np.testing.assert_allclose(J, Jn, atol=1e-6)
+        # eq. 3 pattern: tip k's rows are non-zero exactly in its ancestors' columns
+        anc = tree(n).anc
+        nz = np.abs(J.reshape(-1, 3, nj)).sum(axis=1) > 0
+        assert np.array_equal(nz, anc)
+        assert np.all(J.reshape(-1, 3, nj)[:, 2, :][anc] == 1.0)
+        assert anc.sum(axis=1).tolist() == [n] * n_tips(spec)
+
+        q = np.array([0.002, -0.003, rng.uniform(0, np.pi)])
+        Theta = _touching_config(spec, shape, q, rng)
+        G, JH = grasp_map(spec, shape, Theta, q), hand_jacobian(spec, shape, Theta, q)
+        assert G.shape == (3, 2 ** n) and JH.shape == (2 ** n, n_joints(spec))
+        delta = lambda T_, q_: tip_contacts(spec, shape, T_, q_)["delta"]
+        Gn = np.stack([-(delta(Theta, q + e) - delta(Theta, q - e)) / (2 * H) for e in H * np.eye(3)])
+        JHn = np.stack([(delta(Theta + e, q) - delta(Theta - e, q)) / (2 * H)
+                        for e in H * np.eye(Theta.size)], axis=1)
+        np.testing.assert_allclose(G, Gn, atol=1e-6)
+        np.testing.assert_allclose(JH, JHn, atol=1e-6)
+        # net wrench of unit compressive forces = −∂U/∂q for the linear sum of overlaps
+        fk = hand_fk(spec, Theta)
+        assert fk["dc"].shape == (2 ** n, 2, n_joints(spec))
+
+
+@pytest.mark.parametrize("n,contact", [(1, "hertz"), (2, "linear"), (3, "hertz"), (4, "hertz")])
+def test_potential_gradient_and_hessian(n, contact):
+    rng = np.random.default_rng(10 + n)
+    spec = FractalSpec.from_params(n=n, contact=contact)
+    for obj in ("T3", "T7", "T9"):
+        shape = builtin(obj)
+        q = np.array([0.001, 0.002, 0.4])
+        Theta = _touching_config(spec, shape, q, rng, min_contacts=3)
+        u = np.concatenate([q, Theta])
+        f = lambda u_, o: potential(spec, shape, u_[:3], u_[3:], order=o)
+        r = f(u, 2)
+        assert r["active"].sum() >= 2
+        h = 1e-7
+        E = h * np.eye(u.size)
+        gn = np.array([(f(u + e, 0)["U"] - f(u - e, 0)["U"]) / (2 * h) for e in E])
+        Hn = np.stack([(f(u + e, 1)["grad"] - f(u - e, 1)["grad"]) / (2 * h) for e in E], axis=1)
+        np.testing.assert_allclose(r["grad"], gn, atol=1e-6 * np.abs(gn).max())
+        np.testing.assert_allclose(r["hess"], Hn, atol=1e-5 * np.abs(Hn).max())
+        np.testing.assert_allclose(r["K1"] + r["K2"] + spec.k_s * np.diag(
+            np.r_[0, 0, 0, np.ones(Theta.size - 1), 0]), r["hess"], atol=1e-9 * np.abs(Hn).max())
+
+
+def test_object_sdf_kernel_matches_objects():
+    rng = np.random.default_rng(0)
+    for i in range(1, 11):
+        shape = builtin(f"T{i}")
+        p = rng.normal(size=(500, 2)) * 0.04
+        s, g, _ = object_sdf2(shape, p)
+        np.testing.assert_allclose(s, shape.sdf(p), atol=1e-12)
+        out = s > 1e-4
+        np.testing.assert_allclose(g[out], shape.sdf_grad(p)[out], atol=1e-9)
+
+
+# ---------------------------------------------------------------- 2. joint count
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_joint_count(n):
+    spec = FractalSpec.from_params(n=n)
+    assert n_joints(spec) == 2 ** (n + 1) - 1
+    assert N_ACTUATORS == 1
+    assert n_joints(spec) == 2 * n_finger_joints(spec) + N_ACTUATORS
+    assert len(spec.d_w) == len(spec.d_p) == n - 1
+    fk = hand_fk(spec, np.zeros(n_joints(spec)))
+    assert fk["centres"].shape == (2 ** n, 2)
+    assert finger_jacobian(spec, np.zeros(2 ** n - 1)).shape == (3 * 2 ** (n - 1), 2 ** n - 1)
+
+
+def test_spec_defaults_and_validation():
+    s = FractalSpec.from_params(n=4)
+    assert s.d_w == pytest.approx((0.04, 0.02, 0.01)) and s.d_p == pytest.approx((0.02, 0.01, 0.005))
+    assert (s.r, s.rho, s.k_c, s.F_a, s.k_s, s.opening_max) == (0.01, 0.005, 1e6, 10.0, 1e-3, 0.3)
+    assert s.theta_lim == pytest.approx(math.radians(60))
+    with pytest.raises(ValueError):
+        FractalSpec.from_params(n=0)
+    with pytest.raises(ValueError):
+        FractalSpec.from_params(n=2, contact="coulomb")
+    with pytest.raises(ValueError):
+        FractalSpec(n=3, d_w=(0.04,), d_p=(0.02,))
+
+
+# ---------------------------------------------------------------- 3. stiffness propositions
+@pytest.mark.parametrize("obj", ["T1", "T2"])
+def test_circle_rotational_stiffness_is_zero(obj):
+    shape = builtin(obj)
+    seen = 0
+    for n in (2, 3, 4):
+        for y in (0.0, 0.01):
+            r = solve_grasp(FractalSpec.from_params(n=n), shape, (0.0, y, 0.0))
+            if r.n_contacts == 0:
+                continue
+            seen += 1
+            scale = np.abs(r.K_q).max()
+            assert scale > 0
+            assert np.abs(r.K_q[2, :]).max() <= 1e-9 * scale
+            assert np.abs(r.K_q[:, 2]).max() <= 1e-9 * scale
+            assert np.abs(r.K1[2, :]).max() <= 1e-9 * np.abs(r.K1).max()
+    assert seen >= 2
+
+
+def _normals_parallel(N):
+    return bool(np.all(np.abs(N[:, 0] * N[0, 1] - N[:, 1] * N[0, 0]) < 1e-6))
+
+
+@pytest.mark.parametrize("obj", ["T3", "T4", "T7"])
+def test_first_order_stiffness_definite_with_many_contacts(obj):
+    """Prop. 6: > 4 contacts in a non-exceptional pattern ⇒ K¹ positive definite.
+
+    Exceptional patterns (contacts on parallel faces, all normals parallel) are skipped.
+    With the default geometry the ellipse's settled grasps keep ≤ 4 contacts up to n = 4,
+    so depth 5 is included to reach the proposition's premise.
+    """
+    shape = builtin(obj)
+    checked = 0
+    for n in (3, 4, 5):
+        if checked >= 3:
+            break
+        for pose in grasp_test_poses(shape):
+            r = solve_grasp(FractalSpec.from_params(n=n), shape, pose)
+            act = r.delta > 0
+            if r.n_contacts <= 4 or _normals_parallel(r.normals[act]):
+                continue
+            w = np.linalg.eigvalsh(r.K1)
+            assert w[0] > 1e-6 * w[-1], (n, pose, w)
+            checked += 1
+    assert checked >= 2
+
+
+@pytest.mark.parametrize("obj", ["T3", "T4", "T7"])
+def test_first_order_stiffness_singular_for_n1(obj):
+    shape = builtin(obj)
+    spec = FractalSpec.from_params(n=1)
+    seen = 0
+    for pose in grasp_test_poses(shape)[::3]:
+        r = solve_grasp(spec, shape, pose)
+        if r.n_contacts == 0:
+            continue
+        assert r.n_contacts <= 2
+        w = np.linalg.eigvalsh(r.K1)
+        assert w[0] <= 1e-9 * max(w[-1], 1e-30)
+        assert not r.stable or r.n_contacts == 2  # K¹ is singular; stability needs K²/joints
+        seen += 1
+    assert seen >= 1
+
+
+# ---------------------------------------------------------------- 4. depth trend
+def test_stable_fraction_rises_from_n1_to_n3():
+    table = {}
+    for obj in ("T3", "T4", "T7"):
+        shape = builtin(obj)
+        table[obj] = [evaluate_fractal(FractalSpec.from_params(n=n), shape)["stable_fraction"]
+                      for n in (1, 2, 3)]
+    print("stable_fraction n=1,2,3:", table)
+    for obj, (s1, s2, s3) in table.items():
+        assert s1 == 0.0, obj          # two frictionless point contacts never hold a polygon/ellipse
+        assert s3 > s1, obj
+
+
+# ---------------------------------------------------------------- 5. all objects
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_every_object_evaluates(n):
+    spec = FractalSpec.from_params(n=n)
+    for i in range(1, 11):
+        m = evaluate_fractal(spec, builtin(f"T{i}"), offsets=(0.0, 0.01), angle_step=math.radians(90))
+        assert set(m) >= {"stable_fraction", "mean_min_stiffness", "mean_contacts",
+                          "mean_displacement", "settled_fraction", "n_poses", "eval_seconds"}
+        for k, v in m.items():
+            assert np.isfinite(v), (i, k, v)
+        assert 0.0 <= m["stable_fraction"] <= m["settled_fraction"] <= 1.0
+        assert m["mean_min_stiffness"] >= 0.0
+
+
+def test_test_poses():
+    assert grasp_test_poses(builtin("T1")).shape == (3, 3)            # circle: one orientation
+    assert grasp_test_poses(builtin("T3")).shape == (3 * 6, 3)        # 90° period / 15°
+    assert grasp_test_poses(builtin("T4")).shape == (3 * 12, 3)
+    assert grasp_test_poses(builtin("T9")).shape == (3 * 24, 3)
+    assert set(grasp_test_poses(builtin("T3"))[:, 1]) == {-0.01, 0.0, 0.01}
+
+
+def test_inspect_is_json_and_consistent():
+    spec = FractalSpec.from_params(n=3)
+    d = inspect_fractal(spec, builtin("T4"), pose=(0.0, 0.0, 0.0))
+    json.dumps(d)
+    assert len(d["theta_finger1"]) == len(d["theta_finger2"]) == 7
+    assert np.array(d["K_q"]).shape == (3, 3)
+    assert d["n_contacts"] == len(d["contacts"]["forces"])
+    K = np.array(d["K_q"])
+    np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
+    if d["stable"]:
+        assert d["lambda_min"] > STABLE_REL_TOL * max(abs(e) for e in d["eigenvalues"])
