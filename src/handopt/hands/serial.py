@@ -32,10 +32,11 @@ SERIAL_TOPOLOGIES = (
     "RRR", "RRP", "RPR", "RPP", "PRR", "PRP", "PPR", "PPP",
 )
 
-#: Angle (rad) that link 1 must keep from the palm direction: two capsules of radius
-#: ``r`` jointed at the palm end overlap outside a disc of radius 2r around the joint
-#: exactly when the angle between them is below 60° (r / sin(β/2) > 2r).
-PALM_CLEARANCE_ANGLE = math.radians(60.0)
+#: Angle (rad) that link 1 must keep from the palm direction. Link 1 is jointed at the
+#: palm's end, so the two capsules overlap near the joint by construction; the link
+#: penetrates the palm when its axis enters the palm capsule (radius r) outside the
+#: joint's own disc (radius 2r), i.e. when 2r·sin β < r: a heading within 30° of the palm.
+PALM_CLEARANCE_ANGLE = math.radians(30.0)
 
 
 @dataclass(frozen=True)

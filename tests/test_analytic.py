@@ -1,0 +1,155 @@
+"""The analytic validation cases of DESIGN.md §9 (with its tolerances)."""
+import math
+
+import numpy as np
+import pytest
+
+from handopt.evaluate import field_for
+from handopt.hands.serial import Constants, SerialDesign
+from handopt.metrics.ball import ball_radius
+from handopt.model.grids import Resolution
+from handopt.model.hand import finger_model, finger_tables
+from handopt.objects import builtin
+
+C = Constants()
+RES = Resolution(joint_samples=12)
+DISK = builtin("T1")  # radius 25 mm
+R = 0.025
+
+
+def left_energy(design, shape, poses, command_cfg, res=RES):
+    """E_left at world poses (P, 3) for one command (joint values, snapped to the grid)."""
+    fm = finger_model(design, C, res.joint_samples)
+    idx = fm.grid.snap(command_cfg)
+    node = int(np.ravel_multi_index(idx, fm.grid.shape))
+    E, feas = finger_tables(fm, shape, np.asarray(poses, float), np.array([node]), C,
+                            res.boundary_iterations, right=False)
+    return E[:, 0], feas
+
+
+def grad_central(design, shape, pose, command, h=0.01):
+    pts = [pose]
+    for ax in range(2):
+        for sgn in (1, -1):
+            q = list(pose)
+            q[ax] += sgn * h
+            pts.append(q)
+    E, feas = left_energy(design, shape, pts, command)
+    assert feas.all()
+    return np.array([(E[1] - E[2]) / (2 * h), (E[3] - E[4]) / (2 * h)]), E[0]
+
+
+# --- case 1: a P finger pushing a disk with its tip ---------------------------------
+P_DESIGN = SerialDesign("P", 0.08, (0.03,), (0.0,))
+XB = -0.04  # base of the left finger
+
+
+def s_contact(x, y):
+    """Joint extension at which the tip cap first touches the disk (closed form)."""
+    e = x - XB
+    return y - math.sqrt((R + C.r_link) ** 2 - e * e) - P_DESIGN.d[0]
+
+
+def test_p_finger_on_axis_wrench_is_F_along_axis():
+    pose = (XB, 0.09, 0.0)
+    g, E = grad_central(P_DESIGN, DISK, pose, [C.stroke])
+    w = -g
+    assert E == pytest.approx(C.force * (C.stroke - s_contact(*pose[:2])), rel=1e-6)
+    assert w[1] == pytest.approx(C.force, rel=0.01)
+    assert abs(w[0]) < 0.01 * C.force
+
+
+@pytest.mark.parametrize("offset", [0.006, -0.01, 0.015])
+def test_p_finger_off_axis_wrench_matches_closed_form(offset):
+    x, y = XB + offset, 0.09
+    # a finer pose step keeps the central difference within the 2 % the design asks
+    g, _ = grad_central(P_DESIGN, DISK, (x, y, 0.0), [C.stroke], h=0.002)
+    e = x - XB
+    root = math.sqrt((R + C.r_link) ** 2 - e * e)
+    expected = C.force * np.array([e / root, 1.0])  # F·∇s_contact
+    assert np.linalg.norm(-g - expected) <= 0.02 * np.linalg.norm(expected)
+
+
+def test_p_finger_energy_continuous_between_grid_cells():
+    ys = np.linspace(0.075, 0.105, 50)  # tip contact sweeps most of the stroke
+    poses = np.stack([np.full_like(ys, XB), ys, np.zeros_like(ys)], axis=1)
+    E, feas = left_energy(P_DESIGN, DISK, poses, [C.stroke])
+    assert feas.all()
+    closed = C.force * (C.stroke - np.clip([s_contact(XB, y) for y in ys], 0, C.stroke))
+    assert np.ptp(closed) > 0.5 * C.force * C.stroke
+    assert np.abs(E - closed).max() <= 0.02 * np.ptp(closed)
+
+
+# --- case 2: an R finger pushing a disk with the side of its link -------------------
+R_DESIGN = SerialDesign("R", 0.08, (0.07,), (0.0,))
+
+
+def theta_contact(x, y):
+    """Joint angle at which the closing (clockwise) link first touches the disk."""
+    rho = math.hypot(x - XB, y)
+    beta = math.atan2(y, x - XB)
+    return beta + math.asin((R + C.r_link) / rho) - math.pi / 2
+
+
+def test_r_finger_wrench_is_tau_grad_theta_contact():
+    x, y = XB + 0.025, 0.0433
+    h = 1e-6
+    grad_th = np.array([(theta_contact(x + h, y) - theta_contact(x - h, y)) / (2 * h),
+                        (theta_contact(x, y + h) - theta_contact(x, y - h)) / (2 * h)])
+    g, E = grad_central(R_DESIGN, DISK, (x, y, 0.0), [C.theta_min], h=0.002)
+    assert E == pytest.approx(C.torque * (theta_contact(x, y) - C.theta_min), rel=1e-6)
+    expected = -C.torque * grad_th
+    assert np.linalg.norm(-g - expected) <= 0.02 * np.linalg.norm(expected)
+
+
+def test_r_finger_energy_continuous_between_grid_cells():
+    # a line through the contact, across many 15-degree joint cells
+    t = np.linspace(0.0, 1.0, 50)
+    xs = XB + 0.02 + 0.03 * t
+    ys = 0.035 + 0.02 * t
+    poses = np.stack([xs, ys, np.zeros_like(xs)], axis=1)
+    E, feas = left_energy(R_DESIGN, DISK, poses, [C.theta_min])
+    assert feas.all()
+    closed = C.torque * (np.array([theta_contact(x, y) for x, y in zip(xs, ys)]) - C.theta_min)
+    assert np.ptp(closed) > C.torque * math.radians(30)
+    assert np.abs(E - closed).max() <= 0.02 * np.ptp(closed)
+
+
+# --- case 3: ball radii ---------------------------------------------------------------
+def test_ball_radius_known_sets():
+    cube = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T.astype(float)
+    assert ball_radius(cube) == pytest.approx(1.0, abs=1e-9)
+    octa = np.vstack([np.eye(3), -np.eye(3)])
+    assert ball_radius(octa) == pytest.approx(1 / math.sqrt(3), abs=1e-9)
+    simplex = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
+    assert ball_radius(simplex) == pytest.approx(1 / math.sqrt(3), abs=1e-9)
+    assert ball_radius(cube * 2.5) == pytest.approx(2.5, abs=1e-9)
+    square = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    assert ball_radius(square) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_ball_radius_degenerate_sets_are_zero():
+    cube = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T.astype(float)
+    assert ball_radius(cube + [2.0, 0, 0]) == 0.0  # origin outside
+    assert ball_radius(cube + [1.0, 0, 0]) == 0.0  # origin on a facet: not strictly inside
+    flat = cube.copy()
+    flat[:, 2] = 0.0
+    assert ball_radius(flat) == 0.0
+    assert ball_radius(np.zeros((5, 3))) == 0.0
+    assert ball_radius(np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0]])) == 0.0  # too few
+    assert ball_radius(np.full((4, 3), np.nan)) == 0.0
+
+
+# --- case 4: closed hand cages, open hand does not ------------------------------------
+def test_closed_hand_cages_and_open_hand_does_not():
+    design = SerialDesign("RR", 0.06, (0.06, 0.05), (0.0, 0.0))
+    res = Resolution(joint_samples=12, angle_step=math.radians(15), commands=8)
+    ev = field_for(design, DISK, res, C, seed=0, design_id="cage-test")
+    grid = ev.field.grid
+    i = int(np.argmin(np.abs(grid.xs - 0.0)))
+    j = int(np.argmin(np.abs(grid.ys - 0.05)))
+    open_c, closed_c = len(ev.field.commands) - 2, len(ev.field.commands) - 1
+    assert ev.field.feasible[i, j, 0]
+    assert ev.caged[closed_c, i, j, 0]
+    assert ev.B[closed_c, i, j, 0] - ev.field.E[closed_c, i, j, 0] > 10 * C.eps_cage
+    assert not ev.caged[open_c].any()

@@ -1,0 +1,70 @@
+"""Fast evaluator vs the slow reference evaluator on seeded random small cases (§9)."""
+import math
+
+import numpy as np
+import pytest
+
+from handopt.evaluate import evaluate_serial, field_for
+from handopt.hands.serial import SERIAL_TOPOLOGIES, Constants, SerialDesign
+from handopt.metrics.manipulability import METRICS
+from handopt.model.grids import Resolution
+from handopt.objects import BUILTIN_IDS, builtin
+from handopt.reference import reference_evaluate
+
+C = Constants()
+
+
+def random_case(seed):
+    rng = np.random.default_rng(seed)
+    topo = SERIAL_TOPOLOGIES[seed % 14]
+    k = len(topo)
+    design = SerialDesign(topo, float(rng.choice([0.04, 0.08, 0.12])),
+                          tuple(rng.uniform(0.02, 0.06, k)),
+                          tuple(np.r_[rng.uniform(-0.8, 0.8), rng.uniform(-1.5, 1.5, k - 1)]))
+    # the ellipse's reference geometry is slow: give it the coarsest grid
+    obj = builtin(BUILTIN_IDS[(seed * 7) % 10])
+    step = 0.03 if obj.id != "T7" else 0.05
+    res = Resolution(joint_samples=int(rng.integers(3, 6)) if k < 3 else 3, pose_step=step,
+                     angle_step=math.radians(60), commands=16,
+                     # boxes offset by odd amounts: exact touching (a floating-point tie
+                     # between the two geometries) must not be what a case tests
+                     pose_box_x=(-0.1203, 0.1197), pose_box_y=(-0.0493 if step == 0.05 else -0.0393, 0.2007),
+                     test_box_x=(-0.06, 0.06), test_box_y=(0.01 if step == 0.03 else 0.0, 0.13 if step == 0.03 else 0.15), boundary_iterations=20)
+    return design, obj, res
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_fast_matches_reference(seed):
+    design, obj, res = random_case(seed)
+    ref = reference_evaluate(design, obj, res, C, seed=3, design_id=f"case{seed}")
+    ev = field_for(design, obj, res, C, seed=3, design_id=f"case{seed}")
+    assert (ev is None) == (not ref["valid"])
+    if ev is None:
+        return
+    E, Er = ev.field.E, ref["E"]
+    assert np.array_equal(ev.field.feasible, ref["feasible"])
+    assert np.array_equal(np.isfinite(E), np.isfinite(Er))
+    fin = np.isfinite(E)
+    assert np.abs(E[fin] - Er[fin]).max(initial=0) <= 1e-9
+    assert np.array_equal(np.isnan(ev.W), np.isnan(ref["W"]))
+    ok = ~np.isnan(ev.W)
+    assert np.abs(ev.W[ok] - ref["W"][ok]).max(initial=0) <= 1e-9
+    assert np.array_equal(ev.caged, ref["caged"])
+    fast = evaluate_serial(design, obj, res, C, seed=3, design_id=f"case{seed}")
+    for m in METRICS:
+        assert fast[m] == pytest.approx(ref[m], abs=1e-9), m
+
+
+def test_random_cases_are_not_trivial():
+    """The agreement cases must exercise contact, caging and non-zero radii."""
+    touched = caged = scored = 0
+    for seed in range(20):
+        design, obj, res = random_case(seed)
+        ev = field_for(design, obj, res, C, seed=3, design_id=f"case{seed}")
+        if ev is None:
+            continue
+        E = ev.field.E[:, ev.field.feasible]
+        touched += int((np.ptp(E, axis=1) > 0).any())
+        caged += int(ev.caged.any())
+        scored += int(evaluate_serial(design, obj, res, C, seed=3, design_id=f"case{seed}")["manipulability_free"] > 0)
+    assert touched >= 10 and caged >= 5 and scored >= 3
