@@ -22,13 +22,20 @@ Grasp (two stages)
 2. a locked; U is minimised over (q, θ₁, θ₂) (for a circle θ_o is a symmetry and is
    held).
 
-Both stages use a projected Newton method with a per-iteration trust box (tips move at
-most a few mm per step, so a tip can never tunnel through the object, whose potential is
-a barrier ≫ F_a·opening) and a backtracking Armijo search; Hessian eigenvalues are
-replaced by their absolute values (floored) so every step descends.  If Newton stalls
-the result is polished by scipy's L-BFGS-B with the same bounds and re-polished by
-Newton.  Settled ⇔ converged, ≥ 1 contact kept and translational displacement from the
-test pose < ``SETTLE_BOUND``·L.
+Both stages use a projected trust-region Newton method with the exact subproblem solved
+in the Hessian's eigenbasis (``_newton``).  The trust region never lets a tip move more
+than 2 mm per step, so no tip can tunnel through the object (whose potential is a barrier
+≫ F_a·opening), and it follows negative curvature, so the result is a local minimum and
+not the saddle a symmetric start would otherwise sit on.  (With the default r > ρ each
+fingertip link is an inverted pendulum — its rotational stiffness is
+k_s − f (r − ρ)(1 + (r − ρ)/(ρ + r_O)) — so such saddles are common.)  L-BFGS-B turned
+out far slower on this stiff, non-convex problem (condition numbers ~1e5), so it is only
+a fallback, bounded to a few trust boxes, if the trust region collapses short of
+convergence; Newton then polishes again.  A stage that has not converged after
+``_MAX_ITER`` steps (the object is still sliding out) is reported as not converged.
+
+Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
+test pose < ``SETTLE_BOUND``·L (stage 2 stops as soon as that bound is crossed: ejected).
 """
 from __future__ import annotations
 
@@ -46,7 +53,7 @@ from handopt.metrics.stiffness import object_stiffness
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
 SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
-_MAX_ITER = 1000        # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
+_MAX_ITER = 1000          # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
 
 
@@ -177,7 +184,7 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
                 Hs[2, j] += bA
             else:
                 Hs[j, 2] += bA
-        Hs[2, 2] += bA * 0.0 + stt
+        Hs[2, 2] += stt
         # ∂²c/∂θ_g∂θ_h = −(c − P_{deeper}) on the chain (deeper = larger level l)
         for l1 in range(n):
             for l2 in range(l1, n):

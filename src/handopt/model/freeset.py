@@ -22,7 +22,7 @@ from numba import njit
 
 from .geometry import pt_seg_dist, shape_segment_distance
 
-__all__ = ["finger_energy_table"]
+__all__ = ["finger_energy_table", "finger_sources"]
 
 R_JOINT = 0
 P_JOINT = 1
@@ -163,6 +163,127 @@ def _component(free, open_idx, n, k, N, stride, comp, queue):
 
 
 @njit(cache=True)
+def _prepare(types, d, phi, gvals):
+    k = types.shape[0]
+    n = gvals.shape[1]
+    N = 1
+    for _ in range(k):
+        N *= n
+    stride = np.empty(k, dtype=np.int64)
+    sz = 1
+    for a in range(k - 1, -1, -1):
+        stride[a] = sz
+        sz *= n
+    nodes = np.empty((N, k))
+    for i in range(N):
+        for a in range(k):
+            nodes[i, a] = gvals[a, (i // stride[a]) % n]
+    segs = np.empty((N, k, 4))
+    for i in range(N):
+        _fk(types, d, phi, nodes[i], segs[i])
+    reach = np.zeros(k)  # reach of the links after j, from joint point P_j
+    for j in range(k - 2, -1, -1):
+        ln = d[j + 1] + (gvals[j + 1, n - 1] if types[j + 1] == P_JOINT else 0.0)
+        reach[j] = reach[j + 1] + ln
+    total_reach = reach[0] + d[0] + (gvals[0, n - 1] if types[0] == P_JOINT else 0.0)
+    return N, stride, nodes, segs, reach, total_reach
+
+
+@njit(cache=True)
+def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
+                  palm, x, y, theta, iters, far_ok, N, stride, nodes, segs, reach, total_reach,
+                  status, col, free, comp, queue, bup, bdn, has_b, th, seg):
+    """Free component and boundary points at one pose.
+
+    Returns 0 (infeasible), 1 (feasible, object within reach) or 2 (feasible, object out
+    of every link's reach: the result is the same for all such poses).
+    """
+    k = types.shape[0]
+    n = gvals.shape[1]
+    c = math.cos(theta)
+    s = math.sin(theta)
+    bound = L + r_link
+    if _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
+        return 0
+    far = math.hypot(x, y) >= total_reach + bound
+    if far and far_ok:
+        return 2
+    for lev in range(k):
+        width = n ** (lev + 1)
+        sub = stride[lev]
+        for pre in range(width):
+            if far:
+                status[lev, pre] = 3
+                continue
+            if lev > 0:
+                ps = status[lev - 1, pre // n]
+                if ps == 2 or ps == 3:
+                    status[lev, pre] = ps
+                    continue
+            node = pre * sub
+            ax = segs[node, lev, 0]
+            ay = segs[node, lev, 1]
+            bx = segs[node, lev, 2]
+            by = segs[node, lev, 3]
+            if _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
+                status[lev, pre] = 2
+            elif lev < k - 1 and math.hypot(bx - x, by - y) >= bound + reach[lev]:
+                status[lev, pre] = 3
+            else:
+                status[lev, pre] = 1
+    for i in range(N):
+        col[i] = status[k - 1, i] == 2
+        free[i] = adm[i] and not col[i]
+    if not free[open_idx]:
+        return 0
+    _component(free, open_idx, n, k, N, stride, comp, queue)
+    for a in range(k):
+        has_b[a] = False
+        for i in range(N):
+            bup[a, i] = np.nan
+            bdn[a, i] = np.nan
+    if far:
+        return 2
+    for i in range(N):
+        if not comp[i]:
+            continue
+        for a in range(k):
+            ia = (i // stride[a]) % n
+            for dirn in (-1, 1):
+                if not (0 <= ia + dirn < n):
+                    continue
+                j = i + dirn * stride[a]
+                if not (adm[j] and col[j]):
+                    continue
+                for q in range(k):
+                    th[q] = nodes[i, q]
+                base = gvals[a, ia]
+                step = gvals[a, ia + dirn] - base
+                lo = 0.0
+                hi = 1.0
+                for _ in range(iters):
+                    mid = 0.5 * (lo + hi)
+                    th[a] = base + mid * step
+                    _fk(types, d, phi, th, seg)
+                    hit = False
+                    for lk in range(a, k):
+                        if _seg_penetrates(seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3],
+                                           x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
+                            hit = True
+                            break
+                    if hit:
+                        hi = mid
+                    else:
+                        lo = mid
+                if dirn > 0:
+                    bup[a, i] = base + lo * step
+                else:
+                    bdn[a, i] = base + lo * step
+                has_b[a] = True
+    return 1
+
+
+@njit(cache=True)
 def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, verts, offs,
                         L, r_link, palm, poses, cmd_nodes, iters):
     """Energy table of one finger for a list of object poses.
@@ -198,28 +319,7 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     """
     k = types.shape[0]
     n = gvals.shape[1]
-    N = 1
-    for _ in range(k):
-        N *= n
-    stride = np.empty(k, dtype=np.int64)
-    sz = 1
-    for a in range(k - 1, -1, -1):
-        stride[a] = sz
-        sz *= n
-    # node configurations and their link segments, once
-    nodes = np.empty((N, k))
-    for i in range(N):
-        for a in range(k):
-            nodes[i, a] = gvals[a, (i // stride[a]) % n]
-    segs = np.empty((N, k, 4))
-    for i in range(N):
-        _fk(types, d, phi, nodes[i], segs[i])
-    reach = np.zeros(k)  # reach of links after j, from joint point P_j
-    for j in range(k - 2, -1, -1):
-        ln = d[j + 1] + (gvals[j + 1, n - 1] if types[j + 1] == P_JOINT else 0.0)
-        reach[j] = reach[j + 1] + ln
-    total_reach = reach[0] + d[0] + (gvals[0, n - 1] if types[0] == P_JOINT else 0.0)
-
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
     P = poses.shape[0]
     C = cmd_nodes.shape[0]
     E = np.empty((P, C))
@@ -238,99 +338,73 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     seg = np.empty((k, 4))
     untouched = np.empty(C)
     have_untouched = False
-    bound = L + r_link
-
     for p in range(P):
-        x = poses[p, 0]
-        y = poses[p, 1]
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        if _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-            E[p, :] = np.inf
-            continue
-        far = math.hypot(x, y) >= total_reach + bound
-        if far and have_untouched:
-            feasible[p] = True
-            E[p, :] = untouched
-            continue
-        # penetration per node, level by level with subtree pruning
-        for lev in range(k):
-            width = n ** (lev + 1)
-            sub = stride[lev]
-            for pre in range(width):
-                if far:
-                    status[lev, pre] = 3
-                    continue
-                if lev > 0:
-                    ps = status[lev - 1, pre // n]
-                    if ps == 2 or ps == 3:
-                        status[lev, pre] = ps
-                        continue
-                node = pre * sub
-                ax = segs[node, lev, 0]
-                ay = segs[node, lev, 1]
-                bx = segs[node, lev, 2]
-                by = segs[node, lev, 3]
-                if _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-                    status[lev, pre] = 2
-                elif lev < k - 1 and math.hypot(bx - x, by - y) >= bound + reach[lev]:
-                    status[lev, pre] = 3
-                else:
-                    status[lev, pre] = 1
-        for i in range(N):
-            col[i] = status[k - 1, i] == 2
-            free[i] = adm[i] and not col[i]
-        if not free[open_idx]:
+        kind = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L,
+                             r_link, palm, poses[p, 0], poses[p, 1], poses[p, 2], iters, have_untouched,
+                             N, stride, nodes, segs, reach, total_reach, status, col, free, comp,
+                             queue, bup, bdn, has_b, th, seg)
+        if kind == 0:
             E[p, :] = np.inf
             continue
         feasible[p] = True
-        _component(free, open_idx, n, k, N, stride, comp, queue)
-        for a in range(k):
-            has_b[a] = False
-        if not far:
-            for a in range(k):
-                for i in range(N):
-                    bup[a, i] = np.nan
-                    bdn[a, i] = np.nan
-            for i in range(N):
-                if not comp[i]:
-                    continue
-                for a in range(k):
-                    ia = (i // stride[a]) % n
-                    for dirn in (-1, 1):
-                        if not (0 <= ia + dirn < n):
-                            continue
-                        j = i + dirn * stride[a]
-                        if not (adm[j] and col[j]):
-                            continue
-                        for q in range(k):
-                            th[q] = nodes[i, q]
-                        base = gvals[a, ia]
-                        step = gvals[a, ia + dirn] - base
-                        lo = 0.0
-                        hi = 1.0
-                        for _ in range(iters):
-                            mid = 0.5 * (lo + hi)
-                            th[a] = base + mid * step
-                            _fk(types, d, phi, th, seg)
-                            hit = False
-                            for lk in range(a, k):
-                                if _seg_penetrates(seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3],
-                                                   x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-                                    hit = True
-                                    break
-                            if hit:
-                                hi = mid
-                            else:
-                                lo = mid
-                        if dirn > 0:
-                            bup[a, i] = base + lo * step
-                        else:
-                            bdn[a, i] = base + lo * step
-                        has_b[a] = True
+        if kind == 2 and have_untouched:
+            E[p, :] = untouched
+            continue
         _distance_transform(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, E[p], v, best)
-        if far:
-            for q in range(C):
-                untouched[q] = E[p, q]
+        if kind == 2:
+            untouched[:] = E[p]
             have_untouched = True
     return E, feasible
+
+
+@njit(cache=True)
+def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
+                   palm, pose, iters):
+    """The configurations a finger can settle in at one pose (finger frame).
+
+    Returns
+    -------
+    feasible : bool
+    sources : (m, k) float64
+        Nodes of the free component and the boundary points; the settled configuration
+        for command c is the source minimising U(θ; c).
+    """
+    k = types.shape[0]
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    status = np.zeros((k, N), dtype=np.int8)
+    col = np.zeros(N, dtype=np.bool_)
+    free = np.zeros(N, dtype=np.bool_)
+    comp = np.zeros(N, dtype=np.bool_)
+    queue = np.empty(N, dtype=np.int64)
+    bup = np.empty((k, N))
+    bdn = np.empty((k, N))
+    has_b = np.zeros(k, dtype=np.bool_)
+    th = np.empty(k)
+    seg = np.empty((k, 4))
+    kind = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
+                         palm, pose[0], pose[1], pose[2], iters, False, N, stride, nodes, segs, reach,
+                         total_reach, status, col, free, comp, queue, bup, bdn, has_b, th, seg)
+    if kind == 0:
+        return False, np.empty((0, k))
+    m = 0
+    for i in range(N):
+        if comp[i]:
+            m += 1
+            for a in range(k):
+                if not math.isnan(bup[a, i]):
+                    m += 1
+                if not math.isnan(bdn[a, i]):
+                    m += 1
+    out = np.empty((m, k))
+    r = 0
+    for i in range(N):
+        if comp[i]:
+            out[r] = nodes[i]
+            r += 1
+            for a in range(k):
+                for b in (bup[a, i], bdn[a, i]):
+                    if not math.isnan(b):
+                        out[r] = nodes[i]
+                        out[r, a] = b
+                        r += 1
+    return True, out

@@ -88,3 +88,31 @@ def hand_field(fm: FingerModel, shape, grid: PoseGrid, commands: np.ndarray,
     el = np.where(feas3, el, np.inf)
     er = np.where(feas3, er, np.inf)
     return HandField(grid, el + er, feas3, commands, el, er)
+
+
+def settle(fm: FingerModel, shape, pose_world, command, constants: Constants, iters: int,
+           right: bool) -> tuple[np.ndarray | None, float]:
+    """Settled configuration and energy of one finger at one world pose.
+
+    Parameters
+    ----------
+    pose_world : (3,) object pose (m, m, rad); command : (k,) joint set points.
+
+    Returns
+    -------
+    (theta (k,) or None when infeasible, energy in J (inf when infeasible))
+    """
+    from .freeset import finger_sources
+
+    d = fm.design
+    packed = pack_shape(shape, mirror=right)
+    types = np.array([1 if c == "P" else 0 for c in d.topology], dtype=np.int64)
+    gvals = np.ascontiguousarray(np.stack(fm.grid.values))
+    pose = finger_frame_poses(np.asarray(pose_world, float)[None], d.palm, right)[0]
+    ok, src = finger_sources(types, np.array(d.d), np.array(d.phi), gvals, fm.admissible, fm.open_idx,
+                             *packed, float(shape.L), constants.r_link, d.palm, pose, int(iters))
+    if not ok:
+        return None, float("inf")
+    cost = np.abs(src - np.asarray(command, float)) @ fm.grid.weights
+    i = int(np.argmin(cost))
+    return src[i], float(cost[i])

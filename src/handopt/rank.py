@@ -1,0 +1,89 @@
+"""Ranking: per-design aggregates of a results dataset (DESIGN.md §8)."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .sweep.sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
+from .sweep.tasks import FRACTAL_METRICS, SERIAL_METRICS
+
+__all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "FAMILY_METRIC", "family_columns"]
+
+#: The metric each family ranks by when none is asked for.
+FAMILY_METRIC = {"serial": "H", "fractal": "stable_fraction"}
+_PARAMS = {"serial": SERIAL_PARAM_COLUMNS, "fractal": FRACTAL_PARAM_COLUMNS}
+_METRICS = {"serial": SERIAL_METRICS, "fractal": FRACTAL_METRICS}
+
+
+def family_columns(family: str) -> tuple[tuple, tuple]:
+    return _PARAMS[family], _METRICS[family]
+
+
+def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per design: parameters, mean of each metric over objects, H and H_norm.
+
+    Only a family's own metrics are aggregated for its designs (a fractal design has no
+    manipulability, a serial one no stability), so mixed results never average across
+    families. ``H`` is the mean manipulability over objects; ``H_norm`` the mean of each
+    object's manipulability divided by the best design's on that object in these results.
+    """
+    frames = []
+    for fam, sub in df.groupby("family", sort=True):
+        params, metrics = family_columns(fam)
+        keys = ["design_id", "family", "topology"]
+        g = sub.groupby(keys, sort=False)
+        agg = g[list(metrics)].mean()
+        agg["n_objects"] = g.size()
+        agg["n_errors"] = g["error"].apply(lambda e: int((e != "").sum()))
+        agg["valid"] = g["valid"].all()
+        agg = agg.join(g[list(params)].first())
+        if fam == "serial":
+            agg = agg.rename(columns={"manipulability": "H"})
+            best = sub.groupby("object")["manipulability"].transform("max")
+            norm = np.where(best > 0, sub["manipulability"] / best.where(best > 0, 1.0), 0.0)
+            agg["H_norm"] = pd.Series(norm, index=sub.index).groupby([sub[k] for k in keys]).mean()
+        frames.append(agg.reset_index())
+    if not frames:
+        return pd.DataFrame(columns=["design_id", "family", "topology"])
+    return pd.concat(frames, ignore_index=True)
+
+
+def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str | None = None,
+         topology: str | None = None) -> pd.DataFrame:
+    """Designs sorted by ``metric`` (descending; ties by design_id), filtered."""
+    d = designs
+    if family:
+        d = d[d["family"] == family]
+    if topology:
+        d = d[d["topology"].str.upper() == topology.upper()]
+    if metric not in d.columns:
+        raise KeyError(metric)
+    d = d[d[metric].notna()]
+    d = d.sort_values([metric, "design_id"], ascending=[False, True], kind="stable")
+    return d.head(top) if top else d
+
+
+def by_topology(designs: pd.DataFrame, metric: str) -> pd.DataFrame:
+    """Per topology: count, best and median of ``metric``, and the best design's id."""
+    d = designs[designs[metric].notna()]
+    rows = []
+    for (fam, topo), g in d.groupby(["family", "topology"], sort=False):
+        best = g.sort_values([metric, "design_id"], ascending=[False, True]).iloc[0]
+        rows.append({"family": fam, "topology": topo, "count": len(g), "best": float(best[metric]),
+                     "median": float(g[metric].median()), "mean": float(g[metric].mean()),
+                     "best_design": best["design_id"]})
+    out = pd.DataFrame(rows, columns=["family", "topology", "count", "best", "median", "mean", "best_design"])
+    return out.sort_values(["best", "topology"], ascending=[False, True], kind="stable").reset_index(drop=True)
+
+
+def pareto_front(designs: pd.DataFrame, metrics: list[str]) -> np.ndarray:
+    """Boolean mask of designs not dominated on ``metrics`` (all maximised)."""
+    X = designs[metrics].to_numpy(float)
+    ok = ~np.isnan(X).any(axis=1)
+    mask = np.zeros(len(X), bool)
+    idx = np.flatnonzero(ok)
+    for i in idx:
+        others = X[idx]
+        dominated = ((others >= X[i]).all(axis=1) & (others > X[i]).any(axis=1)).any()
+        mask[i] = not dominated
+    return mask

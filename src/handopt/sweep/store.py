@@ -1,0 +1,175 @@
+"""The results dataset: atomic Parquet part files, a manifest, a lock, resume (§8).
+
+Layout of ``results.parquet/``::
+
+    _manifest.json        config, its hash, handopt version, seed
+    _lock                 present while a sweep writes (pid@host)
+    part-<hash>.parquet   one per finished task, written to a temp name then renamed
+
+Files starting with ``_`` or ``.`` are ignored by Parquet readers, so
+``pandas.read_parquet("results.parquet")`` reads exactly the parts.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
+from .tasks import ALL_METRICS
+
+__all__ = ["StoreError", "ResultStore", "read_results", "SCHEMA", "MANIFEST"]
+
+MANIFEST = "_manifest.json"
+LOCK = "_lock"
+
+SCHEMA = pa.schema(
+    [("design_id", pa.string()), ("family", pa.string()), ("topology", pa.string())]
+    + [(c, pa.float64()) for c in SERIAL_PARAM_COLUMNS + FRACTAL_PARAM_COLUMNS]
+    + [("object", pa.string())]
+    + [(m, pa.float64()) for m in ALL_METRICS]
+    + [("valid", pa.bool_()), ("error", pa.string()), ("eval_seconds", pa.float64())]
+)
+
+
+class StoreError(RuntimeError):
+    """A results directory that cannot be used (wrong config, locked, unwritable)."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class ResultStore:
+    """A results directory opened for one sweep."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._locked = False
+
+    # -- opening ---------------------------------------------------------------------
+    def open(self, manifest: dict, overwrite: bool = False) -> None:
+        """Create or reuse the directory; refuse a different config unless ``overwrite``."""
+        if self.path.exists() and not self.path.is_dir():
+            raise StoreError(f"{self.path}: exists and is not a results directory")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"{self.path}: cannot create output directory: {exc.strerror}") from None
+        self._lock()
+        try:
+            old = self.manifest()
+            if old is not None and old.get("config_hash") != manifest["config_hash"]:
+                if not overwrite:
+                    raise StoreError(
+                        f"{self.path} holds results of a different config (hash {old.get('config_hash', '?')[:12]}, "
+                        f"this one {manifest['config_hash'][:12]}); use --overwrite to replace them or choose another -o")
+            if old is None or old.get("config_hash") != manifest["config_hash"]:
+                for p in self.path.glob("part-*.parquet"):
+                    p.unlink()
+            for p in self.path.glob(".tmp-*"):
+                p.unlink()  # left by a killed writer; the part it was writing is redone
+            self._write_json(MANIFEST, manifest)
+        except BaseException:
+            self.close()
+            raise
+
+    def _lock(self) -> None:
+        lock = self.path / LOCK
+        me = f"{os.getpid()}@{socket.gethostname()}"
+        for _ in range(2):
+            try:
+                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = lock.read_text(errors="replace").strip() if lock.exists() else ""
+                pid, _, host = holder.partition("@")
+                if host == socket.gethostname() and pid.isdigit() and not _pid_alive(int(pid)):
+                    lock.unlink(missing_ok=True)  # stale: its process is gone
+                    continue
+                raise StoreError(f"{self.path} is being written by another sweep ({holder or 'unknown holder'}); "
+                                 f"wait for it, or remove {lock} if that process is gone") from None
+            except OSError as exc:
+                raise StoreError(f"{self.path}: cannot write here: {exc.strerror}") from None
+            with os.fdopen(fd, "w") as fh:
+                fh.write(me)
+            self._locked = True
+            return
+
+    def close(self) -> None:
+        if self._locked:
+            (self.path / LOCK).unlink(missing_ok=True)
+            self._locked = False
+
+    # -- reading ---------------------------------------------------------------------
+    def manifest(self) -> dict | None:
+        p = self.path / MANIFEST
+        if not p.exists():
+            return None
+        try:
+            return json.loads(p.read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def finished(self) -> tuple[set, list[str]]:
+        """Finished (design_id, object) pairs, and the corrupt part files removed."""
+        done, bad = set(), []
+        for p in sorted(self.path.glob("part-*.parquet")):
+            try:
+                t = pq.read_table(p, columns=["design_id", "object"])
+            except Exception as exc:  # truncated or garbled: recompute its pairs
+                bad.append(f"{p.name} ({type(exc).__name__})")
+                p.unlink()
+                continue
+            done.update(zip(t.column("design_id").to_pylist(), t.column("object").to_pylist()))
+        return done, bad
+
+    # -- writing ---------------------------------------------------------------------
+    def write_part(self, rows: list[dict]) -> Path:
+        """Write rows as one part file, atomically (temp name, fsync, rename)."""
+        key = "\n".join(sorted(f"{r['design_id']}|{r['object']}" for r in rows))
+        name = f"part-{hashlib.sha256(key.encode()).hexdigest()[:16]}.parquet"
+        tmp = self.path / f".tmp-{os.getpid()}-{name}"
+        table = pa.Table.from_pylist(rows, schema=SCHEMA)
+        try:
+            pq.write_table(table, tmp)
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, self.path / name)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise StoreError(f"{self.path}: cannot write results ({exc.strerror}); "
+                             f"finished parts are kept, re-run the same command to resume") from None
+        return self.path / name
+
+    def _write_json(self, name: str, data: dict) -> None:
+        tmp = self.path / f".tmp-{name}"
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True, default=str))
+        os.replace(tmp, self.path / name)
+
+
+def read_results(path) -> pd.DataFrame:
+    """All rows of a results directory (or a single Parquet file), in a stable order."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such results dataset")
+    if p.is_dir():
+        parts = sorted(p.glob("part-*.parquet"))
+        if not parts:
+            return pd.DataFrame({f.name: pd.Series(dtype=object) for f in SCHEMA})
+        df = pd.concat([pq.read_table(x).to_pandas() for x in parts], ignore_index=True)
+    else:
+        df = pd.read_parquet(p)
+    return df.sort_values(["design_id", "object"], kind="stable").reset_index(drop=True)
+

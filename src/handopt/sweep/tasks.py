@@ -1,0 +1,101 @@
+"""Evaluating designs of either family against objects, as sweep rows."""
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from dataclasses import dataclass
+
+from ..evaluate import evaluate_serial
+from ..hands.serial import Constants
+from ..metrics.manipulability import METRICS as SERIAL_METRICS
+from ..model.grids import Resolution
+from .sampling import Design, serial_design_from_params
+
+__all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows",
+           "SERIAL_METRICS", "FRACTAL_METRICS", "ALL_METRICS"]
+
+FRACTAL_METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement",
+                   "settled_fraction")
+ALL_METRICS = SERIAL_METRICS + FRACTAL_METRICS
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """Everything a worker needs besides the design and the object (small, picklable)."""
+
+    resolution: Resolution
+    constants: Constants
+    seed: int
+    fractal_offsets: tuple = (-0.01, 0.0, 0.01)
+    fractal_angle_step: float = math.radians(15)
+    opening_max: float = 0.3
+    contact: str = "hertz"
+
+
+def settings_from_config(cfg) -> ModelSettings:
+    r = cfg.resolution
+    res = Resolution(joint_samples=r.joint_samples, pose_step=r.pose_step, angle_step=r.angle_step,
+                     pose_box_x=tuple(r.pose_box.x), pose_box_y=tuple(r.pose_box.y),
+                     test_box_x=tuple(r.test_box.x), test_box_y=tuple(r.test_box.y),
+                     commands=r.commands, symmetric_fraction=r.symmetric_fraction,
+                     boundary_iterations=r.boundary_iterations)
+    c = cfg.constants
+    const = Constants(r_link=c.r_link, stroke=c.stroke, theta_min=c.theta_min, theta_max=c.theta_max,
+                      torque=c.torque, force=c.force, transmission=c.transmission, eps_cage=c.eps_cage)
+    fam = cfg.families.fractal
+    return ModelSettings(res, const, int(cfg.seed), tuple(r.fractal_offsets), float(r.fractal_angle_step),
+                         float(fam.opening_max) if fam else 0.3, fam.contact if fam else "hertz")
+
+
+def resolve_objects(cfg) -> dict:
+    """Object key → Shape for every object of a config."""
+    from ..objects import builtin, load_object_file
+
+    return {ref.key: (load_object_file(ref.path) if ref.path else builtin(ref.key)) for ref in cfg.objects}
+
+
+def _fractal_spec(params: dict, st: ModelSettings):
+    from ..hands.fractal import FractalSpec
+
+    return FractalSpec.from_params(
+        n=int(params["n"]), d_w=params["d_w"], d_p=params["d_p"], level_scale=params["level_scale"],
+        r=params["r"], rho=params["rho"], k_s=params["k_s"], k_c=params["k_c"], F_a=params["F_a"],
+        theta_lim=params["theta_lim"], opening_max=st.opening_max, contact=st.contact)
+
+
+def _evaluate_one(design: Design, shape, st: ModelSettings) -> dict:
+    if design.family == "serial":
+        sd = serial_design_from_params(design.topology, design.params)
+        return evaluate_serial(sd, shape, st.resolution, st.constants, st.seed, design.design_id)
+    from ..fractal_eval import evaluate_fractal
+
+    out = evaluate_fractal(_fractal_spec(design.params, st), shape, offsets=st.fractal_offsets,
+                           angle_step=st.fractal_angle_step)
+    out["valid"] = True
+    return out
+
+
+def evaluate_rows(design: Design, objects: list, st: ModelSettings) -> list[dict]:
+    """One result row per object; an evaluation that raises gives a row with its error."""
+    rows = []
+    for key, shape in objects:
+        t0 = time.perf_counter()
+        row = design.row()
+        row["object"] = key
+        for m in ALL_METRICS:
+            row[m] = math.nan
+        try:
+            out = _evaluate_one(design, shape, st)
+            for m in ALL_METRICS:
+                if m in out:
+                    row[m] = float(out[m])
+            row["valid"] = bool(out.get("valid", True))
+            row["error"] = ""
+        except Exception as exc:  # recorded, the sweep goes on (exit code 1 at the end)
+            row["valid"] = False
+            last = traceback.extract_tb(exc.__traceback__)[-1]
+            row["error"] = f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
+        row["eval_seconds"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows
