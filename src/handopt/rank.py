@@ -60,6 +60,8 @@ def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str
         raise KeyError(metric)
     d = d[d[metric].notna()]
     d = d.sort_values([metric, "design_id"], ascending=[False, True], kind="stable")
+    lead = ["design_id", "family", "topology", metric] + (["H_norm"] if "H_norm" in d.columns and metric != "H_norm" else [])
+    d = d[lead + [c for c in d.columns if c not in lead]]
     return d.head(top) if top else d
 
 

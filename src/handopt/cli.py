@@ -1,0 +1,231 @@
+"""The ``handopt`` command line (thin: parsing, messages and exit codes; work is in the library).
+
+Exit codes: 0 success; 1 some evaluations failed (recorded as rows); 2 bad config, bad
+usage or an unusable output; 130 interrupted by Ctrl-C; 143 terminated by SIGTERM.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import click
+
+from . import __version__
+
+EXIT_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 1, 2, 130, 143
+
+
+def _fail(msg: str, code: int = EXIT_USAGE):
+    click.echo(f"handopt: error: {msg}", err=True)
+    sys.exit(code)
+
+
+def _load_config(path):
+    from .config import ConfigError, load_config
+
+    try:
+        return load_config(path)
+    except ConfigError as exc:
+        _fail(str(exc))
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    raise TypeError(type(o).__name__)
+
+
+def _finite(x):
+    """JSON has no infinity: unbounded values are printed as null."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _emit(df, fmt: str, floatfmt: str = "{:.4g}"):
+    if fmt == "csv":
+        click.echo(df.to_csv(index=False), nl=False)
+    elif fmt == "json":
+        click.echo(df.to_json(orient="records", indent=1))
+    else:
+        if df.empty:
+            click.echo("(no rows)")
+            return
+        click.echo(df.to_string(index=False, float_format=lambda v: floatfmt.format(v)))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="handopt")
+def main():
+    """Batch design optimizer for planar robot hands.
+
+    \b
+    Typical use:
+      handopt designs configs/modelw.yaml        # what would be evaluated
+      handopt sweep configs/modelw.yaml -j 2     # evaluate into results.parquet/
+      handopt rank results.parquet --top 10      # which designs win
+      handopt inspect --design '{"topology": "RRP", ...}' --object T3 \\
+          --pose 0 0.08 0 --command '{"left": [...], "right": [...]}'
+    """
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
+@click.option("--list", "list_all", is_flag=True, help="List every design instead of counts per topology.")
+def designs(config, fmt, list_all):
+    """Show the designs CONFIG samples, without evaluating them."""
+    import pandas as pd
+
+    from .sweep.sampling import sample_designs
+
+    cfg = _load_config(config)
+    ds = sample_designs(cfg)
+    df = pd.DataFrame([d.row() for d in ds])
+    if list_all:
+        df = df.dropna(axis=1, how="all")
+        _emit(df, fmt)
+        return
+    counts = df.groupby(["family", "topology"], sort=False).size().reset_index(name="designs")
+    if fmt == "table":
+        _emit(counts, fmt)
+        click.echo(f"total: {len(ds)} designs × {len(cfg.objects)} objects = {len(ds) * len(cfg.objects)} pairs")
+    elif fmt == "json":
+        click.echo(json.dumps({"total": len(ds), "objects": [o.key for o in cfg.objects],
+                               "per_topology": counts.to_dict(orient="records")}, indent=1))
+    else:
+        _emit(counts, fmt)
+
+
+@main.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", default="results.parquet", show_default=True, help="Results directory.")
+@click.option("-j", "--jobs", type=int, default=1, show_default=True, help="Worker processes (-1: all cores).")
+@click.option("--limit", type=click.IntRange(min=1), help="Only the first N designs.")
+@click.option("--seed", type=click.IntRange(min=0), help="Override the config's seed.")
+@click.option("--overwrite", is_flag=True, help="Replace results of a different config in OUTPUT.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: when stderr is a terminal).")
+def sweep(config, output, jobs, limit, seed, overwrite, progress):
+    """Evaluate every (design, object) pair of CONFIG into a Parquet dataset.
+
+    Re-running into the same OUTPUT resumes: finished pairs are skipped.
+    """
+    from .sweep.runner import run_sweep
+    from .sweep.store import StoreError
+
+    cfg = _load_config(config)
+    if seed is not None:
+        cfg = cfg.model_copy(update={"seed": seed})
+    if jobs == 0 or jobs < -1:
+        _fail("--jobs must be a positive number of workers or -1 (all cores)")
+    try:
+        s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress)
+    except StoreError as exc:
+        _fail(str(exc))
+    click.echo(f"{s.done} pairs evaluated, {s.skipped} already done, {s.errors} failed, "
+               f"in {s.seconds:.1f} s -> {output}", err=True)
+    if s.interrupted:
+        click.echo(f"handopt: interrupted ({s.interrupted}); finished results are kept. Resume with: "
+                   f"handopt sweep {config} -o {output}" + (f" --seed {seed}" if seed is not None else ""), err=True)
+        sys.exit(EXIT_SIGINT if s.interrupted == "SIGINT" else EXIT_SIGTERM)
+    if s.errors:
+        click.echo(f"handopt: {s.errors} evaluations failed; their rows hold the error text "
+                   f"(handopt rank {output} shows n_errors)", err=True)
+        sys.exit(EXIT_ERRORS)
+    click.echo(f"next: handopt rank {output}", err=True)
+
+
+@main.command()
+@click.argument("results", type=click.Path())
+@click.option("--metric", help="Sort key (default: the family's metric, H for serial, stable_fraction for fractal).")
+@click.option("--top", type=click.IntRange(min=1), default=20, show_default=True)
+@click.option("--family", type=click.Choice(["serial", "fractal"]))
+@click.option("--topology", help="Only this topology (e.g. RRP, or n3 for fractal depth 3).")
+@click.option("--by-topology", is_flag=True, help="Summarise per topology: count, best, median.")
+@click.option("--pareto", help="Comma-separated metrics: mark designs on their Pareto front.")
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
+def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
+    """Rank the designs of a RESULTS dataset (per-design means over objects)."""
+    from . import rank as rk
+    from .sweep.store import read_results
+
+    try:
+        df = read_results(results)
+    except (FileNotFoundError, OSError, ValueError) as exc:
+        _fail(f"{results}: cannot read results: {exc}")
+    if df.empty:
+        _fail(f"{results}: no results yet")
+    designs = rk.aggregate_designs(df)
+    families = [family] if family else sorted(designs["family"].unique())
+    for fam in families:
+        sub = designs[designs["family"] == fam].dropna(axis=1, how="all")
+        if sub.empty:
+            continue
+        m = metric or rk.FAMILY_METRIC[fam]
+        if m not in sub.columns:
+            _fail(f"metric {m!r} is not a {fam} metric (have: {', '.join(c for c in sub.columns if c not in ('design_id', 'family', 'topology'))})")
+        if fmt == "table":
+            click.echo(f"# {fam} family, ranked by {m}" + ("" if metric else " (the family's default metric)"))
+        if by_topology:
+            _emit(rk.by_topology(sub, m), fmt)
+            continue
+        ranked = rk.rank(sub, m, None, None, topology)
+        if pareto:
+            cols = [c.strip() for c in pareto.split(",") if c.strip()]
+            missing = [c for c in cols if c not in ranked.columns]
+            if missing:
+                _fail(f"--pareto: unknown metric(s) {', '.join(missing)}")
+            ranked = ranked.assign(pareto=rk.pareto_front(ranked, cols))
+        _emit(ranked.head(top), fmt)
+
+
+def _parse_json(text, what):
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        _fail(f"--{what}: not valid JSON ({exc})")
+
+
+@main.command()
+@click.option("--design", "design_text", required=True, help="Design JSON, or a design_id of --config.")
+@click.option("--object", "object_key", required=True, help="Built-in id/name (T3, square-50) or an object file.")
+@click.option("--pose", nargs=3, required=True, help="X Y THETA (m m rad; '40 mm', '15 deg' accepted).")
+@click.option("--command", "command_text", help='Joint set points: {"left": [...], "right": [...]} (serial).')
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="Resolution and constants.")
+def inspect(design_text, object_key, pose, command_text, config_path):
+    """Evaluate one design, object, pose and command; print JSON."""
+    from .inspect import InspectError, inspect_design
+
+    cfg = _load_config(config_path) if config_path else None
+    try:
+        out = inspect_design(design_text, object_key, pose, command_text, cfg)
+    except InspectError as exc:
+        _fail(str(exc))
+    click.echo(json.dumps(_finite(out), indent=1, default=_json_default))
+
+
+def _register_plot():
+    from .plot_cli import plot
+
+    main.add_command(plot)
+
+
+try:
+    _register_plot()
+except ImportError:  # pragma: no cover - plot_cli itself has no heavy imports
+    pass
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
