@@ -259,15 +259,13 @@ def finger_jacobian(spec: FractalSpec, theta) -> np.ndarray:
     return blocks.reshape(-1, anc.shape[1])
 
 
-def hand_fk(spec: FractalSpec, Theta, *, second: bool = False) -> dict:
+def hand_fk(spec: FractalSpec, Theta) -> dict:
     """World-frame kinematics of all fingertips of the hand.
 
     Parameters
     ----------
     Theta : array_like, shape (2^{n+1} − 1,)
         (θ₁, θ₂, a): joint angles (rad) of finger 1 and finger 2, then the opening a (m).
-    second : bool
-        Also return the contraction data for second derivatives.
 
     Returns
     -------
@@ -305,9 +303,8 @@ def hand_fk(spec: FractalSpec, Theta, *, second: bool = False) -> dict:
         dc[sl, :, f * nj:(f + 1) * nj] = np.where(anc[:, None, :], dcf, 0.0)
         dc[sl, 0, -1] = -0.5 * sx
         dphi[sl, f * nj:(f + 1) * nj] = sx * anc
-    out = {"centres": centres, "points": points, "tip_phi": tphi, "joints": joints,
-           "dc": dc, "dphi": dphi, "anc": anc}
-    return out
+    return {"centres": centres, "points": points, "tip_phi": tphi, "joints": joints,
+            "dc": dc, "dphi": dphi, "anc": anc}
 
 
 def _world_to_object(q, pts):
@@ -432,8 +429,7 @@ def _sdf2_kernel(P, C, E, K, V, offs, out_s, out_g, out_S):
     for i in range(P.shape[0]):
         px, py = P[i, 0], P[i, 1]
         best = np.inf
-        gx = gy = 1.0
-        gy = 0.0
+        gx, gy = 1.0, 0.0
         curv = 0.0  # Hessian = curv · t tᵀ, t ⊥ g
         for c in range(C.shape[0]):
             dx, dy = px - C[c, 0], py - C[c, 1]
