@@ -57,7 +57,7 @@ def _emit(df, fmt: str, floatfmt: str = "{:.4g}"):
     if fmt == "csv":
         click.echo(df.to_csv(index=False), nl=False)
     elif fmt == "json":
-        click.echo(df.to_json(orient="records", indent=1))
+        click.echo(df.to_json(orient="records", indent=1, double_precision=15))
     else:
         if df.empty:
             click.echo("(no rows)")

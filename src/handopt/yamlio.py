@@ -45,8 +45,14 @@ class _Loader(yaml.SafeLoader):
     pass
 
 
+_PLAIN_TAGS = {"tag:yaml.org,2002:map", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:omap"}
+
+
 def _construct(loader: _Loader, node, path, lines):
     lines.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)) and node.tag not in _PLAIN_TAGS:
+        # safe_load would refuse these; building containers ourselves must refuse them too
+        raise YamlError(f"line {node.start_mark.line + 1}: tag {node.tag!r} is not allowed")
     if isinstance(node, yaml.MappingNode):
         loader.flatten_mapping(node)
         out = {}

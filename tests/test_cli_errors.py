@@ -1,0 +1,70 @@
+"""Broken configs exit 2 with one line naming file, line and key — no traceback (§8)."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+GOOD = """\
+seed: 1
+objects: [T1, T3]
+resolution:
+  joint_samples: 4
+  pose_step: 20 mm
+families:
+  serial:
+    topologies: [R, RR]
+    count: 2
+    palm: {values: [80 mm]}
+"""
+
+BROKEN = {
+    "unknown key": (GOOD.replace("  joint_samples: 4", "  jont_samples: 4"), 4, "jont_samples"),
+    "wrong type": (GOOD.replace("joint_samples: 4", "joint_samples: four"), 4, "joint_samples"),
+    "negative length": (GOOD.replace("pose_step: 20 mm", "pose_step: -20 mm"), 5, "pose_step"),
+    "unknown topology letter": (GOOD.replace("[R, RR]", "[R, RX]"), 8, "topologies"),
+    "empty object list": (GOOD.replace("[T1, T3]", "[]"), 2, "objects"),
+    "malformed YAML": (GOOD.replace("palm: {values: [80 mm]}", "palm: {values: [80 mm]"), 11, ""),
+    "unknown object id": (GOOD.replace("[T1, T3]", "[T1, T33]"), 2, "objects"),
+    "missing object file": (GOOD.replace("[T1, T3]", "[T1, {file: nowhere.yaml}]"), 2, "objects"),
+    "duplicate key": (GOOD.replace("seed: 1\n", "seed: 1\nseed: 2\n"), 2, "seed"),
+    "impossible range": (GOOD.replace("palm: {values: [80 mm]}", "palm: {values: [80 mm]}\n    d: {range: [60 mm, 20 mm]}"), 11, "d"),
+    "python tag": (GOOD.replace("seed: 1", "seed: !!python/object/apply:os.system [echo hacked]"), 1, "seed"),
+    "NaN value": (GOOD.replace("pose_step: 20 mm", "pose_step: .nan"), 5, "pose_step"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_broken_config_exits_2_with_one_line(case, tmp_path):
+    text, line, key = BROKEN[case]
+    cfg = tmp_path / "broken.yaml"
+    cfg.write_text(text)
+    for cmd in (["designs", cfg], ["sweep", cfg, "-o", tmp_path / "out"]):
+        r = subprocess.run([sys.executable, "-m", "handopt.cli", *map(str, cmd)], capture_output=True,
+                           text=True, cwd=tmp_path, timeout=120)
+        assert r.returncode == 2, (case, r.stderr)
+        msg = r.stderr.strip()
+        assert "Traceback" not in r.stderr and "\n" not in msg, msg
+        assert f"broken.yaml:{line}:" in msg, msg
+        assert key in msg, msg
+        assert "hacked" not in r.stdout
+    assert not (tmp_path / "out").exists()
+
+
+def test_good_config_is_accepted(tmp_path):
+    cfg = tmp_path / "good.yaml"
+    cfg.write_text(GOOD)
+    r = subprocess.run([sys.executable, "-m", "handopt.cli", "designs", str(cfg)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "total: 2 designs" in r.stdout
+
+
+def test_usage_errors_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "handopt.cli", "sweep", str(tmp_path / "missing.yaml")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "missing.yaml" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "handopt.cli", "rank", str(tmp_path / "none.parquet")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr

@@ -1,0 +1,181 @@
+"""End to end: designs, sweep (parallel, resume, errors), rank, inspect (DESIGN.md §8)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from handopt.cli import main
+from handopt.config import load_config
+from handopt.sweep.runner import run_sweep
+from handopt.sweep.sampling import sample_designs
+from handopt.sweep.store import read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "tests" / "data" / "tiny.yaml"
+METRIC_COLS = ["manipulability", "manipulability_free", "manipulability_caged", "cageable_fraction",
+               "feasible_fraction", "max_radius"]
+
+
+def handopt(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "handopt.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=kw.pop("cwd", ROOT), timeout=kw.pop("timeout", 600), **kw)
+
+
+def comparable(df):
+    return df.drop(columns=["eval_seconds"]).sort_values(["design_id", "object"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "r.parquet"
+    s = run_sweep(load_config(TINY), out, jobs=1, progress=False)
+    assert s.done == 12 and s.errors == 0
+    return out
+
+
+def test_modelw_has_6250_unique_designs_over_14_topologies():
+    ds = sample_designs(load_config(ROOT / "configs" / "modelw.yaml"))
+    assert len(ds) == 6250
+    assert len({d.design_id for d in ds}) == 6250
+    assert len({d.topology for d in ds}) == 14
+    r = CliRunner().invoke(main, ["designs", str(ROOT / "configs" / "modelw.yaml"), "--format", "json"])
+    assert r.exit_code == 0
+    info = json.loads(r.output)
+    assert info["total"] == 6250 and len(info["per_topology"]) == 14
+
+
+def test_design_ids_are_stable_and_model_dependent(tmp_path):
+    a = [d.design_id for d in sample_designs(load_config(TINY))]
+    assert a == [d.design_id for d in sample_designs(load_config(TINY))]
+    changed = tmp_path / "c.yaml"
+    changed.write_text(TINY.read_text().replace("commands: 12", "commands: 14"))
+    b = [d.design_id for d in sample_designs(load_config(changed))]
+    assert set(a).isdisjoint(b)
+
+
+def test_sweep_rows_and_parquet_layout(tiny_serial):
+    df = pd.read_parquet(tiny_serial)
+    assert len(df) == 12
+    assert set(df["object"]) == {"T1", "T3"}
+    for col in ["design_id", "family", "topology", "palm", "d_1", "phi_1", "valid", "error", "eval_seconds", *METRIC_COLS]:
+        assert col in df.columns
+    assert (df["error"] == "").all()
+    assert np.isfinite(df[METRIC_COLS].to_numpy()).all()
+    manifest = json.loads((tiny_serial / "_manifest.json").read_text())
+    assert manifest["config_hash"] == load_config(TINY).hash()
+    assert manifest["seed"] == 7 and manifest["handopt_version"]
+    assert not list(Path(tiny_serial).glob(".tmp-*")) and not (Path(tiny_serial) / "_lock").exists()
+
+
+def test_parallel_equals_serial(tiny_serial, tmp_path):
+    out = tmp_path / "j2.parquet"
+    s = run_sweep(load_config(TINY), out, jobs=2, progress=False)
+    assert s.done == 12
+    pd.testing.assert_frame_equal(comparable(read_results(out)), comparable(read_results(tiny_serial)))
+
+
+def test_resume_skips_finished_pairs(tiny_serial, tmp_path):
+    out = tmp_path / "lim.parquet"
+    s1 = run_sweep(load_config(TINY), out, jobs=1, limit=2, progress=False)
+    assert s1.done == 4
+    s2 = run_sweep(load_config(TINY), out, jobs=1, progress=False)
+    assert s2.skipped == 4 and s2.done == 8
+    pd.testing.assert_frame_equal(comparable(read_results(out)), comparable(read_results(tiny_serial)))
+
+
+def test_killed_sweep_resumes_to_identical_results(tiny_serial, tmp_path):
+    out = tmp_path / "killed.parquet"
+    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli", "sweep", str(TINY), "-o", str(out), "-j", "1"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(out.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    parts = list(out.glob("part-*.parquet"))
+    assert 2 <= len(parts) < 6, "the kill should land part-way"
+    r = handopt("sweep", TINY, "-o", out, "-j", "1")
+    assert r.returncode == 0, r.stderr
+    assert "resuming" in r.stderr
+    pd.testing.assert_frame_equal(comparable(read_results(out)), comparable(read_results(tiny_serial)))
+
+
+def test_other_config_into_same_output_is_refused(tiny_serial, tmp_path):
+    other = tmp_path / "other.yaml"
+    other.write_text(TINY.read_text().replace("seed: 7", "seed: 8"))
+    r = handopt("sweep", other, "-o", tiny_serial)
+    assert r.returncode == 2
+    assert "different config" in r.stderr and "--overwrite" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_failing_evaluation_is_recorded_and_exit_code_1(tmp_path, monkeypatch):
+    import handopt.sweep.tasks as tasks
+
+    real = tasks._evaluate_one
+
+    def flaky(design, shape, st):
+        if design.topology == "RR":
+            raise RuntimeError("boom")
+        return real(design, shape, st)
+
+    monkeypatch.setattr(tasks, "_evaluate_one", flaky)
+    out = tmp_path / "err.parquet"
+    r = CliRunner().invoke(main, ["sweep", str(TINY), "-o", str(out), "-j", "1", "--no-progress"])
+    assert r.exit_code == 1
+    df = read_results(out)
+    bad = df[df["topology"] == "RR"]
+    assert len(bad) == 4 and bad["error"].str.contains("RuntimeError: boom").all()
+    assert (~bad["valid"]).all() and bad["manipulability"].isna().all()
+    assert (df[df["topology"] != "RR"]["error"] == "").all()
+
+
+def test_rank_aggregates_per_design(tiny_serial):
+    df = read_results(tiny_serial)
+    r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--format", "json", "--top", "100"])
+    assert r.exit_code == 0, r.output
+    ranked = json.loads(r.output)
+    assert len(ranked) == 6
+    H = df.groupby("design_id")["manipulability"].mean()
+    for row in ranked:
+        assert row["H"] == pytest.approx(H[row["design_id"]], abs=1e-12)
+        assert 0.0 <= row["H_norm"] <= 1.0
+    assert [row["H"] for row in ranked] == sorted((row["H"] for row in ranked), reverse=True)
+    r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--by-topology", "--format", "csv"])
+    summary = pd.read_csv(__import__("io").StringIO(r.output))
+    assert set(summary["topology"]) == {"R", "RR", "RRR"} and (summary["count"] == 2).all()
+    r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--topology", "RRR", "--format", "json"])
+    assert {row["topology"] for row in json.loads(r.output)} == {"RRR"}
+
+
+def test_inspect_matches_the_sweep_grid(tiny_serial):
+    cfg = load_config(TINY)
+    df = read_results(tiny_serial)
+    row = df[(df["topology"] == "RRR") & (df["object"] == "T3")].iloc[0]
+    design = json.dumps({"topology": "RRR", "palm": row["palm"], "d": [row["d_1"], row["d_2"], row["d_3"]],
+                         "phi": [row["phi_1"], row["phi_2"], row["phi_3"]]})
+    r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T3", "--pose", "0", "0.07", "0",
+                                  "--command", '{"left": [-1.5, -1.5, -1.5], "right": [-1.5, -1.5, -1.5]}',
+                                  "--config", str(TINY)])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["design_id"] == row["design_id"]
+    for key in ("command_used", "fingers", "energy", "wrench", "feasible", "caged", "cage_depth", "cageable", "radius"):
+        assert key in out
+    assert out["command_used"]["left"] == pytest.approx([cfg.constants.theta_min] * 3)
+    if out["feasible"]:
+        assert out["energy"] == pytest.approx(out["fingers"]["left"]["energy"] + out["fingers"]["right"]["energy"], abs=1e-12)
+        assert len(out["wrench"]) == 3
+    # an off-grid pose works too
+    r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T1", "--pose", "3 mm", "71.5 mm", "0",
+                                  "--command", '{"left": [0, 0, 0], "right": [0, 0, 0]}', "--config", str(TINY)])
+    assert r.exit_code == 0, r.output
+    assert len(json.loads(r.output)["pose"]) == 3
