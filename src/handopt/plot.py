@@ -1,0 +1,566 @@
+"""Figures of hands, energy maps, wrench hulls and rankings (``handopt plot``).
+
+Matplotlib's object-oriented API only: every figure is a :class:`~matplotlib.figure.Figure`
+with its own Agg canvas, so nothing here touches pyplot's global state or the backend and
+it works headless and in threads. Plots are drawn in millimetres and millijoules; the
+library's quantities stay SI. Importing this module needs matplotlib (``handopt[plot]``).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
+
+__all__ = ["DEFAULT_SIZE", "DEFAULT_DPI", "PlotError", "SerialCase", "serial_case", "parse_command",
+           "new_figure", "save", "design_figure", "fractal_design_figure", "energy_data",
+           "energy_figure", "wrench_data", "wrench_figure", "ranking_figure", "pareto_figure"]
+
+#: Figure size (inches) and resolution: 800 × 600 px PNGs unless asked otherwise.
+DEFAULT_SIZE = (8.0, 6.0)
+DEFAULT_DPI = 100
+MM = 1e3
+#: One colour per finger joint count (1, 2, 3), shared by the ranking and Pareto plots.
+JOINT_COLOURS = {1: "#1b9e77", 2: "#d95f02", 3: "#7570b3"}
+_HAND, _OBJ = "#4d4d4d", "#f2c14e"
+
+
+class PlotError(ValueError):
+    """Bad plot input; the message is one line."""
+
+
+def new_figure(size=None) -> Figure:
+    """A figure with its own Agg canvas (no pyplot) and constrained layout."""
+    fig = Figure(figsize=tuple(size or DEFAULT_SIZE), dpi=DEFAULT_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig: Figure, path, dpi: float | None = None) -> str:
+    """Write ``fig`` as SVG when ``path`` ends in ``.svg``, else as PNG; returns the format."""
+    fmt = "svg" if str(path).lower().endswith(".svg") else "png"
+    # No bbox_inches="tight": the pixel size must be the requested one.
+    fig.savefig(path, format=fmt, dpi=dpi or DEFAULT_DPI)
+    return fmt
+
+
+# ------------------------------------------------------------------ serial model access
+@dataclass
+class SerialCase:
+    """One serial design ready to evaluate: the library objects the figures need."""
+
+    design: object  # sweep.sampling.Design (carries the design_id that seeds commands)
+    sd: object  # hands.serial.SerialDesign
+    fm: object  # model.hand.FingerModel
+    shape: object
+    st: object  # sweep.tasks.ModelSettings
+
+    @property
+    def open_theta(self) -> np.ndarray:
+        return self.fm.grid.node_values()[self.fm.open_idx]
+
+    def sampled_commands(self) -> np.ndarray:
+        from .model.grids import command_seed, sample_commands
+
+        res = self.st.resolution
+        return sample_commands(self.fm.grid.is_prismatic, res.joint_samples, res.commands,
+                               res.symmetric_fraction, command_seed(self.st.seed, self.design.design_id))
+
+    def evaluate(self, grid, commands):
+        from .evaluate import field_for
+
+        return field_for(self.sd, self.shape, self.st.resolution, self.st.constants, self.st.seed,
+                         self.design.design_id, grid=grid, commands=commands)
+
+
+def serial_case(design, shape, st) -> SerialCase:
+    from .model.hand import finger_model
+    from .sweep.sampling import serial_design_from_params
+
+    sd = serial_design_from_params(design.topology, design.params)
+    fm = finger_model(sd, st.constants, st.resolution.joint_samples)
+    if not fm.valid:
+        raise PlotError(f"design {design.design_id} ({design.topology}) has no admissible finger "
+                        "configuration (valid = false); nothing to draw")
+    return SerialCase(design, sd, fm, shape, st)
+
+
+def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
+    """Set points snapped to the joint grid, as ``inspect`` does.
+
+    ``text`` is ``{"left": [...], "right": [...]}``, or ``closed`` / ``open`` (every joint
+    at its closing / opening end), or None for closed. Returns ``(left values, right values,
+    (left node, right node))``.
+    """
+    g = fm.grid
+    k = len(g.shape)
+    word = (text or "closed").strip().lower()
+    if word in ("closed", "open"):
+        v = (g.closed if word == "closed" else g.nominal_open).tolist()
+        left, right = v, v
+    else:
+        try:
+            cmd = json.loads(text)
+            left, right = [float(x) for x in cmd["left"]], [float(x) for x in cmd["right"]]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise PlotError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" ({exc})') from None
+        if len(left) != k or len(right) != k:
+            raise PlotError(f"--command: this topology needs {k} set points per finger")
+    snap = [g.snap(left), g.snap(right)]
+    used = [[float(g.values[j][i]) for j, i in enumerate(s)] for s in snap]
+    nodes = tuple(int(np.ravel_multi_index(s, g.shape)) for s in snap)
+    return used[0], used[1], nodes
+
+
+def _fmt_cmd(values, fm) -> str:
+    return "[" + ", ".join(f"{v * MM:.0f}mm" if p else f"{math.degrees(v):.0f}°"
+                           for v, p in zip(values, fm.grid.is_prismatic)) + "]"
+
+
+# ------------------------------------------------------------------ drawing primitives
+def _capsule(p0, p1, r, n=16) -> np.ndarray:
+    """Outline of segment p0→p1 ⊕ disc r (closed polygon, (m, 2))."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    a = math.atan2(*(p1 - p0)[::-1]) if np.any(p1 != p0) else 0.0
+    t0 = np.linspace(a + math.pi / 2, a + 3 * math.pi / 2, n)
+    t1 = np.linspace(a - math.pi / 2, a + math.pi / 2, n)
+    return np.vstack([p0 + r * np.c_[np.cos(t0), np.sin(t0)], p1 + r * np.c_[np.cos(t1), np.sin(t1)]])
+
+
+def draw_object(ax, shape, pose, label=None, dashed=False, alpha=0.9):
+    """The object at ``pose`` (m, rad), filled, in mm."""
+    moved = shape.moved(*pose)
+    for k, b in enumerate(moved.boundary()):
+        ax.add_patch(Polygon(b * MM, closed=True, fc="none" if dashed else _OBJ, ec="#8a6d1f",
+                             lw=1.2, ls="--" if dashed else "-", alpha=alpha, zorder=2,
+                             label=label if k == 0 else None))
+    ax.plot([pose[0] * MM], [pose[1] * MM], marker="+", color="#8a6d1f", ms=8, zorder=2)
+
+
+def draw_serial_hand(ax, sd, theta_left, theta_right, r_link, ghost=False, label=None):
+    """Palm capsule, both fingers' links as capsules of radius ``r_link``, joints marked R/P."""
+    from .hands.serial import world_link_segments
+
+    fc, ec, z = ("none", "#9a9a9a", 1.5) if ghost else ("#bfc7d5", _HAND, 3)
+    ls = ":" if ghost else "-"
+    if not ghost:
+        ax.add_patch(Polygon(_capsule((-sd.palm / 2 * MM, 0), (sd.palm / 2 * MM, 0), r_link * MM),
+                             fc="#7f8fa6", ec=_HAND, lw=1, zorder=z, label="palm"))
+    segs = world_link_segments(sd, theta_left, theta_right)
+    first = True
+    for seg in segs:
+        for s in seg:
+            ax.add_patch(Polygon(_capsule(s[:2] * MM, s[2:] * MM, r_link * MM), fc=fc, ec=ec, lw=1,
+                                 ls=ls, zorder=z, alpha=0.95, label=label if first else None))
+            first = False
+        if ghost:
+            continue
+        for s, kind in zip(seg, sd.topology):
+            # R joints as open circles, P joints as squares, each at the link's start
+            ax.plot(*(s[:2] * MM), marker="o" if kind == "R" else "s", ms=7, mfc="white", mec=_HAND,
+                    mew=1.2, zorder=z + 0.1)
+            ax.annotate(kind, s[:2] * MM, fontsize=6, ha="center", va="center", zorder=z + 0.2)
+        ax.plot(*(seg[-1, 2:] * MM), marker=".", color=_HAND, zorder=z + 0.1)
+
+
+def _square_view(ax, pts_mm, margin=12.0):
+    pts = np.asarray(pts_mm, float).reshape(-1, 2)
+    lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+
+
+def _extent_points(sd, thetas, shape, pose, r_link):
+    from .hands.serial import world_link_segments
+
+    pts = [[-sd.palm / 2 - r_link, -r_link], [sd.palm / 2 + r_link, r_link]]
+    for tl, tr in thetas:
+        for seg in world_link_segments(sd, tl, tr):
+            pts += seg[:, :2].tolist() + seg[:, 2:].tolist()
+    if shape is not None:
+        for b in shape.moved(*pose).boundary():
+            pts += b.tolist()
+    return np.asarray(pts) * MM
+
+
+# ------------------------------------------------------------------ design
+def design_figure(case: SerialCase, pose, command: str | None = None, size=None) -> Figure:
+    """The hand to scale with its fingers settled on the object at ``pose`` under a command."""
+    from .model.hand import settle
+
+    left, right, _ = parse_command(command, case.fm)
+    const, res = case.st.constants, case.st.resolution
+    th, e = [], 0.0
+    for c, right_side in ((left, False), (right, True)):
+        t, ef = settle(case.fm, case.shape, pose, c, const, res.boundary_iterations, right_side)
+        th.append(t)
+        e += ef
+    feasible = th[0] is not None and th[1] is not None
+    fig = new_figure(size)
+    ax = fig.add_subplot()
+    op = case.open_theta
+    draw_object(ax, case.shape, pose, label=f"object {case.shape.id}")
+    draw_serial_hand(ax, case.sd, op, op, const.r_link, ghost=True, label="open configuration")
+    shown = (th[0], th[1]) if feasible else (op, op)
+    draw_serial_hand(ax, case.sd, *shown, const.r_link, label="settled" if feasible else "open (infeasible pose)")
+    _square_view(ax, _extent_points(case.sd, [(op, op), shown], case.shape, pose, const.r_link))
+    state = f"E = {e * MM:.3g} mJ" if feasible else "infeasible pose (object overlaps the palm or the open fingers)"
+    ax.set_title(f"{case.sd.topology} design {case.design.design_id}, palm {case.sd.palm * MM:.0f} mm\n"
+                 f"command L {_fmt_cmd(left, case.fm)} R {_fmt_cmd(right, case.fm)}; {state}", fontsize=9)
+    ax.legend(loc="upper right", fontsize=7)
+    return fig
+
+
+def fractal_design_figure(spec, shape, pose, size=None) -> tuple[Figure, dict]:
+    """Both fractal fingers (tree links, tip discs) after grasping, with the contacts."""
+    from .fractal_eval import inspect_fractal
+    from .hands.fractal import hand_fk, n_finger_joints, n_tips, tree
+
+    rep = inspect_fractal(spec, shape, pose)
+    Theta = np.r_[rep["theta_finger1"], rep["theta_finger2"], rep["opening"]]
+    fk = hand_fk(spec, Theta)
+    t, nj, nt = tree(spec.n), n_finger_joints(spec), n_tips(spec)
+    fig = new_figure(size)
+    ax = fig.add_subplot()
+    ax.axhline(0.0, color="#bbbbbb", lw=0.8, ls="--", zorder=0)  # the closing axis
+    if np.hypot(*np.subtract(rep["settled_pose"][:2], pose[:2])) > 1e-4 or abs(rep["rotation"]) > 1e-3:
+        draw_object(ax, shape, pose, label="test pose", dashed=True, alpha=0.7)
+    draw_object(ax, shape, rep["settled_pose"], label=f"object {shape.id}, settled")
+    pts = [fk["joints"].reshape(-1, 2), fk["centres"]]
+    for f in range(2):
+        J = fk["joints"][f] * MM
+        base = J[0]
+        sx = -1.0 if f == 0 else 1.0  # the actuator carriage sits behind each base
+        ax.add_patch(Polygon([base + (0, -4), base + (0, 4), base + (sx * 10, 4), base + (sx * 10, -4)],
+                             fc="#7f8fa6", ec=_HAND, zorder=3, label="actuator carriage" if f == 0 else None))
+        for g in range(nj - nt):
+            kids = np.flatnonzero(t.parent == g)
+            ax.add_patch(Polygon([J[g], J[kids[0]], J[kids[1]]], fc="#bfc7d5", ec=_HAND, lw=0.8, zorder=3))
+        for k in range(nt):
+            g, c = nj - nt + k, fk["centres"][f * nt + k] * MM
+            ax.plot([J[g, 0], c[0]], [J[g, 1], c[1]], color=_HAND, lw=1.5, zorder=3)
+            ax.add_patch(Circle(c, spec.rho * MM, fc="#bfc7d5", ec=_HAND, lw=0.8, zorder=3))
+        ax.plot(J[:, 0], J[:, 1], "o", ms=3, mfc="white", mec=_HAND, zorder=4)
+    cp = np.asarray(rep["contacts"]["points"]).reshape(-1, 2)
+    if len(cp):
+        fn = np.asarray(rep["contacts"]["normals"]).reshape(-1, 2)
+        f = np.asarray(rep["contacts"]["forces"])
+        # the tip pushes the object along −n; arrows up to 15 mm long for the largest force
+        vec = -fn * (15.0 * f / max(float(f.max()), 1e-12))[:, None]
+        ax.quiver(cp[:, 0] * MM, cp[:, 1] * MM, vec[:, 0], vec[:, 1], angles="xy", scale_units="xy",
+                  scale=1, color="#c0392b", width=0.004, zorder=5)
+        ax.plot(cp[:, 0] * MM, cp[:, 1] * MM, "x", color="#c0392b", ms=7, mew=1.5, zorder=6,
+                label=f"contacts ({len(cp)}), force on object")
+        pts.append(cp)
+    for p in (pose, rep["settled_pose"]):
+        pts += shape.moved(*p).boundary()
+    _square_view(ax, np.vstack(pts) * MM, margin=10.0)
+    ax.set_title(f"fractal n = {spec.n}, opening a = {rep['opening'] * MM:.1f} mm; "
+                 f"{rep['n_contacts']} contacts, {'stable' if rep['stable'] else 'not stable'} "
+                 f"(λ_min = {rep['lambda_min']:.3g} N/m)", fontsize=9)
+    ax.legend(loc="upper right", fontsize=7)
+    return fig, rep
+
+
+# ------------------------------------------------------------------ energy map
+def energy_data(case: SerialCase, nodes, theta: float = 0.0) -> dict:
+    """E, wrench and cage state of one command over the (x, y) pose grid at orientation θ.
+
+    The grid is the config's pose grid with its θ axis anchored at ``theta``, so every
+    (x, y) node is a pose ``handopt inspect`` evaluates with the same grid (equal numbers).
+    The whole θ range is computed because cages and wrenches need the θ neighbours.
+    """
+    from .model.grids import pose_grid
+
+    res = case.st.resolution
+    grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box_x[0], res.pose_box_y[0], theta))
+    ev = case.evaluate(grid, np.array([nodes], dtype=np.int64))
+    t = int(np.argmin(np.abs(grid.thetas - theta)))
+    return {"grid": grid, "t": t, "theta": float(grid.thetas[t]), "E": ev.field.E[0, :, :, t],
+            "feasible": ev.field.feasible[:, :, t], "W": ev.W[0, :, :, t], "caged": ev.caged[0, :, :, t],
+            "B": ev.B[0, :, :, t]}
+
+
+def _cell_edges(v):
+    h = v[1] - v[0]
+    return np.r_[v - h / 2, v[-1] + h / 2]
+
+
+def _mask_outline(mask, xe, ye) -> list:
+    """Cell-edge segments around the True cells of ``mask`` (nx, ny): the exact outline."""
+    m = np.pad(mask, 1)
+    segs = []
+    for i, j in zip(*np.nonzero(mask)):
+        x0, x1, y0, y1 = xe[i], xe[i + 1], ye[j], ye[j + 1]
+        if not m[i, j + 1]:
+            segs.append([(x0, y0), (x0, y1)])
+        if not m[i + 2, j + 1]:
+            segs.append([(x1, y0), (x1, y1)])
+        if not m[i + 1, j]:
+            segs.append([(x0, y0), (x1, y0)])
+        if not m[i + 1, j + 2]:
+            segs.append([(x0, y1), (x1, y1)])
+    return segs
+
+
+def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, size=None) -> tuple[Figure, dict]:
+    """Heatmap of E(c; x, y, θ) for one command with wrench arrows and caged poses outlined."""
+    left, right, nodes = parse_command(command, case.fm)
+    d = energy_data(case, nodes, theta)
+    g = d["grid"]
+    xe, ye = _cell_edges(g.xs) * MM, _cell_edges(g.ys) * MM
+    E = np.ma.masked_where(~d["feasible"] | ~np.isfinite(d["E"]), d["E"] * MM)
+    fig = new_figure(size)
+    ax = fig.add_subplot()
+    cmap = colormaps["viridis"].with_extremes(bad="#d9d9d9")
+    mesh = ax.pcolormesh(xe, ye, E.T, cmap=cmap, shading="flat", zorder=0)
+    fig.colorbar(mesh, ax=ax, label="E (mJ); grey: infeasible", shrink=0.85)
+    W = d["W"]
+    ok = d["feasible"] & ~np.isnan(W[..., 0]) & ~np.isnan(W[..., 1])
+    X, Y = np.meshgrid(g.xs * MM, g.ys * MM, indexing="ij")
+    if ok.any():
+        mag = np.hypot(W[..., 0][ok], W[..., 1][ok])
+        ref = float(np.percentile(mag, 90)) or float(mag.max()) or 1.0
+        # 90 % of the arrows fit inside their cell: big rim gradients must not hide the rest
+        q = ax.quiver(X[ok], Y[ok], W[..., 0][ok], W[..., 1][ok], color="white", edgecolor="black", pivot="middle",
+                      angles="xy", scale_units="xy", scale=ref / (0.9 * g.steps[0] * MM),
+                      linewidth=0.4, width=0.004, zorder=4)
+        ax.quiverkey(q, 0.86, 0.96, ref, f"{ref:.2g} N", labelpos="E", coordinates="axes", labelcolor="white",
+                     fontproperties={"size": 7})
+    segs = _mask_outline(d["caged"], xe, ye)
+    ax.add_collection(LineCollection(segs, colors="#e41a1c", linewidths=1.6, zorder=5))
+    tb = case.st.resolution
+    ax.add_patch(Rectangle((tb.test_box_x[0] * MM, tb.test_box_y[0] * MM), np.ptp(tb.test_box_x) * MM,
+                           np.ptp(tb.test_box_y) * MM, fc="none", ec="white", ls="--", lw=0.8, zorder=1))
+    op = case.open_theta
+    draw_serial_hand(ax, case.sd, op, op, case.st.constants.r_link)
+    handles = [Line2D([], [], color="#e41a1c", lw=1.6, label="caged poses"),
+               Line2D([], [], color="white", ls="--", lw=0.8, label="test box"),
+               Patch(fc="#bfc7d5", ec=_HAND, label="hand (open)")]
+    if d["caged"].any():
+        # the deepest cage shows the object at scale where the hand holds it
+        with np.errstate(invalid="ignore"):  # inf − inf at infeasible poses, masked anyway
+            depth = np.where(d["caged"], d["B"] - d["E"], -np.inf)
+        i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        draw_object(ax, case.shape, (g.xs[i], g.ys[j], d["theta"]), dashed=True, alpha=0.9)
+        handles.append(Line2D([], [], color="#8a6d1f", ls="--", label="object at deepest cage"))
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("object x (mm)")
+    ax.set_ylabel("object y (mm)")
+    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.8)
+    ax.set_title(f"{case.sd.topology} {case.design.design_id} on {case.shape.id}, θ = {math.degrees(d['theta']):.0f}°; "
+                 f"command L {_fmt_cmd(left, case.fm)} R {_fmt_cmd(right, case.fm)}\n"
+                 f"{int(d['feasible'].sum())}/{d['feasible'].size} poses feasible, {int(d['caged'].sum())} caged; "
+                 "arrows: wrench (fx, fy)", fontsize=9)
+    return fig, d
+
+
+# ------------------------------------------------------------------ wrench hull
+def wrench_data(case: SerialCase, pose) -> dict:
+    """Wrench points of every sampled command at ``pose`` (as ``inspect`` computes them)."""
+    from .metrics.ball import ball_radius
+    from .model.grids import pose_grid
+
+    grid = pose_grid(case.st.resolution, case.shape.symmetry_order, anchor=pose)
+    ev = case.evaluate(grid, case.sampled_commands())
+    i = int(np.argmin(np.abs(grid.xs - pose[0])))
+    j = int(np.argmin(np.abs(grid.ys - pose[1])))
+    t = int(np.argmin(np.abs(grid.thetas - pose[2])))
+    W, caged = ev.W[:, i, j, t], ev.caged[:, i, j, t]
+    feasible = bool(ev.field.feasible[i, j, t])
+    ok = ~np.isnan(W).any(axis=1)
+    return {"W": W[ok], "caged": caged[ok], "feasible": feasible, "n_commands": len(W),
+            "radius": ball_radius(W) if feasible else 0.0}
+
+
+def _hull(P):
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return ConvexHull(P) if len(np.unique(P, axis=0)) > P.shape[1] else None
+    except QhullError:  # flat or degenerate sets have no full-dimensional hull
+        return None
+
+
+def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
+    """Wrench points, their convex hull and the largest origin-centred ball inside it."""
+    d = wrench_data(case, pose)
+    W, caged, r = d["W"], d["caged"], d["radius"]
+    D = W.shape[1] if W.ndim == 2 and W.size else (2 if case.shape.symmetry_order == 0 else 3)
+    fig = new_figure(size)
+    hull = _hull(W) if len(W) else None
+    u = np.linspace(0, 2 * np.pi, 73)
+    if D == 2:
+        ax = fig.add_subplot()
+        if hull is not None:
+            v = W[hull.vertices]
+            ax.add_patch(Polygon(v, fc="#a6cee3", ec="#1f78b4", alpha=0.5, label="convex hull"))
+        if r > 0:
+            ax.plot(r * np.cos(u), r * np.sin(u), color="#e31a1c", lw=1.5, label=f"ball r = {r:.3g} N")
+        ax.set_aspect("equal")
+        ax.axhline(0, color="k", lw=0.4)
+        ax.axvline(0, color="k", lw=0.4)
+    else:
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+        ax = fig.add_subplot(projection="3d")
+        if hull is not None:
+            ax.add_collection3d(Poly3DCollection(W[hull.simplices], facecolor="#a6cee3", edgecolor="#1f78b4",
+                                                 linewidths=0.4, alpha=0.25))
+        if r > 0:
+            vv = np.linspace(0, np.pi, 19)
+            ax.plot_wireframe(r * np.outer(np.cos(u), np.sin(vv)), r * np.outer(np.sin(u), np.sin(vv)),
+                              r * np.outer(np.ones_like(u), np.cos(vv)), color="#e31a1c", lw=0.5,
+                              rstride=4, cstride=2, label=f"ball r = {r:.3g} N")
+        ax.scatter([0], [0], [0], color="k", marker="+", s=40)
+        ax.set_zlabel("τ/L (N)")
+        if len(W):
+            span = np.ptp(np.vstack([W, [[0, 0, 0]]]), axis=0)
+            # equal scales, so the ball looks like a ball; a flat set still gets a visible box
+            ax.set_box_aspect(np.maximum(span, 0.2 * max(float(span.max()), 1e-9)))
+    pts = [W[~caged], W[caged]] if len(W) else [np.empty((0, D))] * 2
+    for P, kw in zip(pts, ({"color": "#4d4d4d", "s": 10, "label": f"not caged ({len(pts[0])})"},
+                           {"color": "#e31a1c", "s": 28, "marker": "D", "label": f"caged ({len(pts[1])})"})):
+        if len(P):
+            ax.scatter(*P.T, **kw)
+    ax.set_xlabel("fx (N)")
+    ax.set_ylabel("fy (N)")
+    where = f"({pose[0] * MM:.0f} mm, {pose[1] * MM:.0f} mm, {math.degrees(pose[2]):.0f}°)"
+    status = "" if d["feasible"] else " — infeasible pose, no wrenches"
+    ax.set_title(f"{case.sd.topology} {case.design.design_id} on {case.shape.id} at {where}{status}\n"
+                 f"{len(W)} of {d['n_commands']} commands give a wrench; r(W) = {r:.4g} N", fontsize=9)
+    if len(W) or r > 0:
+        ax.legend(loc="upper left", fontsize=7)
+    return fig, d
+
+
+# ------------------------------------------------------------------ results
+def _joints(topology) -> int:
+    return len(str(topology))
+
+
+def _box(ax, x, vals, colour, w=0.3):
+    """Tukey box (quartiles, whiskers to the furthest value within 1.5 IQR).
+
+    Drawn by hand: ``Axes.boxplot`` reads every rcParam, which imports pyplot and
+    resolves the global backend.
+    """
+    if not len(vals):
+        return
+    q1, med, q3 = np.percentile(vals, [25, 50, 75])
+    lo = vals[vals >= q1 - 1.5 * (q3 - q1)].min()
+    hi = vals[vals <= q3 + 1.5 * (q3 - q1)].max()
+    ax.add_patch(Polygon([(x - w, q1), (x + w, q1), (x + w, q3), (x - w, q3)], fc=colour, alpha=0.35,
+                         ec=colour, zorder=1))
+    ax.plot([x - w, x + w], [med, med], color="k", lw=1.2, zorder=2)
+    ax.plot([x, x], [lo, q1], [x, x], [q3, hi], color=colour, lw=1, zorder=1)
+    ax.plot([x - w / 2, x + w / 2, np.nan, x - w / 2, x + w / 2], [lo, lo, np.nan, hi, hi], color=colour,
+            lw=1, zorder=1)
+
+
+def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) -> Figure:
+    """Serial: ``metric`` (default H) by topology, box + strip, top designs starred.
+    Fractal: the stability metrics by depth n. Both panels when both families are present."""
+    from .hands.serial import SERIAL_TOPOLOGIES
+    from .rank import FAMILY_METRIC
+    from .sweep.tasks import FRACTAL_METRICS
+
+    fams = [f for f in ("serial", "fractal") if (designs["family"] == f).any()]
+    if not fams:
+        raise PlotError("no designs in these results")
+    fig = new_figure(size)
+    subs = fig.subfigures(len(fams), 1) if len(fams) > 1 else [fig]
+    rng = np.random.default_rng(0)  # fixed jitter: the same results give the same picture
+    for sf, fam in zip(subs, fams):
+        d = designs[designs["family"] == fam]
+        if fam == "serial":
+            m = metric if metric and metric in d.columns else FAMILY_METRIC["serial"]
+            topos = [t for t in SERIAL_TOPOLOGIES if (d["topology"] == t).any()]
+            ax = sf.add_subplot()
+            data = [d.loc[d["topology"] == t, m].dropna().to_numpy(float) for t in topos]
+            for x, (vals, t) in enumerate(zip(data, topos)):
+                _box(ax, x, vals, JOINT_COLOURS[_joints(t)])
+            for x, (vals, t) in enumerate(zip(data, topos)):
+                ax.scatter(x + rng.uniform(-0.18, 0.18, len(vals)), vals, s=12, color=JOINT_COLOURS[_joints(t)],
+                           alpha=0.8, zorder=3)
+            best = d.dropna(subset=[m]).sort_values([m, "design_id"], ascending=[False, True]).head(top)
+            pos = {t: i for i, t in enumerate(topos)}
+            ax.scatter([pos[t] for t in best["topology"]], best[m], s=140, marker="*", fc="gold", ec="k",
+                       zorder=4, label=f"top {len(best)}")
+            for k, (_, row) in enumerate(best.iterrows(), 1):
+                ax.annotate(f"{k}. {row['design_id'][:8]}", (pos[row["topology"]], row[m]), xytext=(8, 2),
+                            textcoords="offset points", fontsize=6)
+            ax.set_xticks(range(len(topos)), topos)
+            ax.set_ylabel(m)
+            ax.set_xlabel("topology")
+            handles = [Patch(color=c, alpha=0.6, label=f"{k} joint{'s' if k > 1 else ''}") for k, c in JOINT_COLOURS.items()]
+            ax.legend(handles=handles + [Line2D([], [], marker="*", ls="", mfc="gold", mec="k", ms=11,
+                                                label=f"top {len(best)}")], fontsize=7, loc="upper right")
+            ax.set_title(f"serial designs: {m} by topology ({len(d)} designs)", fontsize=9)
+            ax.grid(True, axis="y", lw=0.3)
+        else:
+            ms = [metric] if metric in FRACTAL_METRICS else ["stable_fraction", "mean_min_stiffness", "mean_contacts"]
+            axes = sf.subplots(1, len(ms), squeeze=False)[0]
+            n = d["n"].astype(int)
+            for ax, m in zip(axes, ms):
+                ns = sorted(n.unique())
+                ax.scatter(n + rng.uniform(-0.12, 0.12, len(n)), d[m], s=16, color="#7570b3", alpha=0.8)
+                ax.plot(ns, [d.loc[n == k, m].mean() for k in ns], "-o", color="k", ms=4, lw=1, label="mean")
+                ax.set_xticks(ns)
+                ax.set_xlabel("depth n")
+                ax.set_ylabel(m)
+                ax.grid(True, lw=0.3)
+            axes[0].legend(fontsize=7)
+            sf.suptitle(f"fractal designs by depth ({len(d)} designs)", fontsize=9)
+    return fig
+
+
+def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
+    """Per-design ``x`` against ``y`` with the Pareto front (both maximised) marked."""
+    from .rank import pareto_front
+
+    for m in (x, y):
+        if m not in designs.columns:
+            have = [c for c in designs.columns if designs[c].dtype.kind == "f"]
+            raise PlotError(f"unknown metric {m!r} (have: {', '.join(have)})")
+    d = designs.dropna(subset=[x, y]).reset_index(drop=True)
+    if d.empty:
+        raise PlotError(f"no design has both {x} and {y}")
+    front = pareto_front(d, [x, y])
+    fig = new_figure(size)
+    ax = fig.add_subplot()
+    serial = d["family"] == "serial"
+    for k, c in JOINT_COLOURS.items():
+        sel = serial & (d["topology"].str.len() == k)
+        if sel.any():
+            ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color=c, alpha=0.75, label=f"{k} joint{'s' if k > 1 else ''}")
+    if (~serial).any():
+        ax.scatter(d.loc[~serial, x], d.loc[~serial, y], s=18, color="#666666", marker="^", label="fractal")
+    f = d[front].sort_values([x, y], ascending=[True, False])
+    # the staircase joins front designs: everything below-left of it is dominated
+    sx = np.repeat(f[x].to_numpy(float), 2)[:-1]
+    sy = np.repeat(f[y].to_numpy(float), 2)[1:]
+    ax.plot(sx, sy, color="#e31a1c", lw=1, zorder=2)
+    ax.scatter(f[x], f[y], s=80, fc="none", ec="#e31a1c", lw=1.5, zorder=3, label=f"Pareto front ({len(f)})")
+    for _, row in f.iterrows():
+        ax.annotate(f"{row['topology']} {row['design_id'][:8]}", (row[x], row[y]), xytext=(5, 4),
+                    textcoords="offset points", fontsize=6)
+    ax.set_xlabel(f"{x} (mean over objects)")
+    ax.set_ylabel(f"{y} (mean over objects)")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"{len(d)} designs: {y} against {x}, both maximised", fontsize=9)
+    return fig, f

@@ -1,0 +1,256 @@
+"""``handopt plot KIND``: figures of designs, energy maps, wrench hulls and rankings.
+
+Only click is imported here: ``handopt --help`` and every other command must not pay for
+(or need) matplotlib, so the figure code in :mod:`handopt.plot` is imported when a plot
+is actually drawn. Exit code 2 for bad input, unusable output or missing matplotlib.
+"""
+from __future__ import annotations
+
+import click
+
+MISSING_MPL = "plotting needs matplotlib: pip install 'handopt[plot]'"
+
+
+def _fail(msg: str):
+    from .cli import _fail as fail  # lazy: cli imports this module while it loads
+
+    fail(msg)
+
+
+def _plot_module():
+    try:
+        import matplotlib  # noqa: F401  (an explicit probe: other ImportErrors are real bugs)
+    except ImportError:
+        _fail(MISSING_MPL)
+    from . import plot
+
+    return plot
+
+
+def _output_options(f):
+    f = click.option("--dpi", type=click.FloatRange(min=10), default=None,
+                     help="Pixels per inch of PNGs [default: 100].")(f)
+    f = click.option("--size", nargs=2, type=click.FloatRange(min=1), default=None, metavar="W H",
+                     help="Figure size in inches [default: 8 6, i.e. 800 x 600 px].")(f)
+    f = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+                     help="Image file: PNG, or SVG when the name ends in .svg.")(f)
+    return f
+
+
+def _check_output(path: str):
+    import os
+
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in ("", ".png", ".svg"):
+        _fail(f"-o {path}: expected a .png or .svg file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        _fail(f"-o {path}: directory {parent} does not exist")
+
+
+def _save(P, fig, path, dpi):
+    try:
+        P.save(fig, path, dpi)
+    except OSError as exc:
+        _fail(f"-o {path}: cannot write ({exc.strerror or exc})")
+    click.echo(f"handopt: wrote {path}", err=True)
+
+
+def _model(design_text, object_key, config_path):
+    """(cfg, Design, Shape, ModelSettings) as ``handopt inspect`` resolves them."""
+    from .inspect import InspectError, _default_config, _shape, parse_design
+    from .sweep.tasks import settings_from_config
+
+    if config_path:
+        from .cli import _load_config
+
+        cfg = _load_config(config_path)
+    else:
+        cfg = _default_config()
+    try:
+        design = parse_design(design_text, cfg)
+        shape = _shape(object_key)
+    except InspectError as exc:
+        _fail(str(exc))
+    return cfg, design, shape, settings_from_config(cfg)
+
+
+def _pose(values):
+    from .units import UnitError, parse_angle, parse_length
+
+    try:
+        return (parse_length(values[0]), parse_length(values[1]), parse_angle(values[2]))
+    except UnitError as exc:
+        _fail(f"--pose: {exc}")
+
+
+def _serial_case(P, design, shape, st, kind):
+    if design.family != "serial":
+        _fail(f"plot {kind} needs a serial design (fractal hands have no energy map; "
+              "use plot design for them)")
+    try:
+        return P.serial_case(design, shape, st)
+    except P.PlotError as exc:
+        _fail(str(exc))
+
+
+def _designs(path):
+    from .rank import aggregate_designs
+    from .sweep.store import read_results
+
+    try:
+        df = read_results(path)
+    except (FileNotFoundError, OSError, ValueError) as exc:
+        _fail(f"{path}: cannot read results: {exc}")
+    if df.empty:
+        _fail(f"{path}: no results yet")
+    return aggregate_designs(df)
+
+
+_DESIGN = click.option("--design", "design_text", required=True,
+                       help="Design JSON (serial or {\"family\": \"fractal\", \"n\": 3}), or a design_id of --config.")
+_OBJECT = click.option("--object", "object_key", required=True, help="Built-in id/name (T3) or an object file.")
+_CONFIG = click.option("--config", "config_path", type=click.Path(dir_okay=False),
+                       help="Resolution and constants (default: the built-in defaults).")
+_POSE = click.option("--pose", nargs=3, required=True, metavar="X Y THETA",
+                     help="Object pose (m m rad; '40 mm', '15 deg' accepted).")
+
+
+@click.group()
+def plot():
+    """Draw figures: a hand on an object, energy maps, wrench hulls, rankings, Pareto fronts.
+
+    \b
+    Needs matplotlib (pip install 'handopt[plot]'). Examples:
+      handopt plot design --design '{"topology": "RRP", "palm": 0.08, "d": [0.05, 0.04, 0.03], "phi": [0, 0, 0]}' \\
+          --object T3 --pose 0 0.06 0 -o hand.png
+      handopt plot ranking results.parquet -o ranking.svg
+    """
+
+
+@plot.command()
+@_DESIGN
+@_OBJECT
+@_POSE
+@click.option("--command", "command_text",
+              help='Set points {"left": [...], "right": [...]}, or open / closed [default: closed]. Serial only.')
+@_CONFIG
+@_output_options
+def design(design_text, object_key, pose, command_text, config_path, output, size, dpi):
+    """The hand to scale with its fingers settled on the object at a pose.
+
+    Serial: palm and link capsules, R/P joints, the open configuration dotted. Fractal:
+    both tree fingers after the grasp, the contacts and their forces on the object.
+    """
+    P = _plot_module()
+    _check_output(output)
+    _, d, shape, st = _model(design_text, object_key, config_path)
+    q = _pose(pose)
+    try:
+        if d.family == "fractal":
+            from .sweep.tasks import _fractal_spec
+
+            if command_text:
+                click.echo("handopt: --command is ignored for fractal designs (one closing actuator)", err=True)
+            fig, _ = P.fractal_design_figure(_fractal_spec(d.params, st), shape, q, size=size)
+        else:
+            fig = P.design_figure(P.serial_case(d, shape, st), q, command_text, size=size)
+    except P.PlotError as exc:
+        _fail(str(exc))
+    _save(P, fig, output, dpi)
+
+
+@plot.command()
+@_DESIGN
+@_OBJECT
+@click.option("--command", "command_text", required=True,
+              help='Set points {"left": [...], "right": [...]}, or open / closed.')
+@click.option("--theta", default="0", show_default=True, help="Object orientation (rad; '30 deg' accepted).")
+@_CONFIG
+@_output_options
+def energy(design_text, object_key, command_text, theta, config_path, output, size, dpi):
+    """Heatmap of E over (x, y) at one orientation for one command (serial designs).
+
+    Grey cells are infeasible poses, arrows the wrench (fx, fy), red outlines the caged
+    poses; the hand is drawn open.
+    """
+    from .units import UnitError, parse_angle
+
+    P = _plot_module()
+    _check_output(output)
+    _, d, shape, st = _model(design_text, object_key, config_path)
+    try:
+        th = parse_angle(theta)
+    except UnitError as exc:
+        _fail(f"--theta: {exc}")
+    case = _serial_case(P, d, shape, st, "energy")
+    try:
+        fig, _ = P.energy_figure(case, command_text, th, size=size)
+    except P.PlotError as exc:
+        _fail(str(exc))
+    _save(P, fig, output, dpi)
+
+
+@plot.command()
+@_DESIGN
+@_OBJECT
+@_POSE
+@_CONFIG
+@_output_options
+def wrench(design_text, object_key, pose, config_path, output, size, dpi):
+    """Wrench points of all sampled commands at one pose, their hull and ball (serial).
+
+    3-D (fx, fy, tau/L), or 2-D (fx, fy) for circles; caged commands highlighted. The
+    ball radius r(W) (the pose's manipulability, as ``inspect`` reports it) is printed.
+    """
+    P = _plot_module()
+    _check_output(output)
+    _, d, shape, st = _model(design_text, object_key, config_path)
+    q = _pose(pose)
+    case = _serial_case(P, d, shape, st, "wrench")
+    fig, data = P.wrench_figure(case, q, size=size)
+    _save(P, fig, output, dpi)
+    click.echo(f"radius: {data['radius']:.6g} N ({len(data['W'])} wrench points, "
+               f"{int(data['caged'].sum())} caged, feasible: {str(data['feasible']).lower()})")
+
+
+@plot.command()
+@click.argument("results", type=click.Path())
+@click.option("--metric", help="Serial metric to plot [default: H]; a fractal metric plots only that one by depth.")
+@click.option("--top", type=click.IntRange(min=0), default=5, show_default=True, help="Designs to highlight.")
+@_output_options
+def ranking(results, metric, top, output, size, dpi):
+    """Serial designs' metric by topology (box + strip, colour = joint count), top designs
+    starred; fractal designs' stability metrics by depth n."""
+    P = _plot_module()
+    _check_output(output)
+    designs = _designs(results)
+    if metric and metric not in designs.columns:
+        _fail(f"--metric: unknown metric {metric!r}")
+    try:
+        fig = P.ranking_figure(designs, metric, top, size=size)
+    except P.PlotError as exc:
+        _fail(str(exc))
+    _save(P, fig, output, dpi)
+
+
+@plot.command()
+@click.argument("results", type=click.Path())
+@click.option("--x", "x_metric", required=True, help="Metric on the x axis (maximised).")
+@click.option("--y", "y_metric", required=True, help="Metric on the y axis (maximised).")
+@click.option("--family", type=click.Choice(["serial", "fractal"]), help="Only this family's designs.")
+@_output_options
+def pareto(results, x_metric, y_metric, family, output, size, dpi):
+    """Per-design aggregates of two metrics with their Pareto front; prints the front."""
+    P = _plot_module()
+    _check_output(output)
+    designs = _designs(results)
+    if family:
+        designs = designs[designs["family"] == family]
+    try:
+        fig, front = P.pareto_figure(designs, x_metric, y_metric, size=size)
+    except P.PlotError as exc:
+        _fail(str(exc))
+    _save(P, fig, output, dpi)
+    click.echo(front[["design_id", "family", "topology", x_metric, y_metric]].to_string(
+        index=False, float_format=lambda v: f"{v:.4g}"))
