@@ -13,7 +13,7 @@ objects: [T1, T3, T9]
 resolution:
   joint_samples: 6
   pose_step: 20 mm
-  angle_step: 45 deg
+  angle_step: 30 deg
   commands: 32
 
 families:

@@ -29,7 +29,7 @@ def random_case(seed):
                      # boxes offset by odd amounts: exact touching (a floating-point tie
                      # between the two geometries) must not be what a case tests
                      pose_box_x=(-0.1203, 0.1197), pose_box_y=(-0.0493 if step == 0.05 else -0.0393, 0.2007),
-                     test_box_x=(-0.06, 0.06), test_box_y=(0.01 if step == 0.03 else 0.0, 0.13 if step == 0.03 else 0.15), boundary_iterations=20)
+                     test_box_x=(-0.06, 0.06), test_box_y=(0.01 if step == 0.03 else 0.0, 0.13 if step == 0.03 else 0.15), boundary_iterations=40)
     return design, obj, res
 
 

@@ -8,10 +8,13 @@ for every pose and every requested command node
 where F(q) is the grid component containing θ_open of configurations that are palm-
 admissible and do not penetrate the object, and B(q) are the boundary points: along every
 grid edge from a node of F(q) to a palm-admissible neighbour that penetrates the object,
-the last free point found by ``iters`` bisection steps on the penetration predicate. The
-minimum over F ∪ B is a weighted-L1 distance transform, done separably: for each axis a,
-a 1-D pass along a that also sees the boundary points lying on a-lines, then plain passes
-along the other axes; the result is the minimum over the axes.
+the last free point found by ``iters`` bisection steps on the penetration predicate.
+
+The minimum over F is a weighted-L1 distance transform over the grid (separable passes).
+A boundary point on the edge i → j along axis a can beat that only for commands c beyond
+it (on j's side) with U(i; c) − w_a·min(|c_a − θ_i,a|, h_a) below the current minimum;
+edges that pass this test for no sampled command are never bisected. The result is
+exactly the minimum over F ∪ B (the skipped points cannot be lower), far cheaper.
 """
 from __future__ import annotations
 
@@ -68,8 +71,8 @@ def _line_start(i, stride_a, n):
 
 
 @njit(cache=True)
-def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
-    """1-D L1 transform along axis a from grid sources and (optionally) a's boundary points."""
+def _pass_sources(v, comp, a, gvals, w, n, N, stride):
+    """1-D L1 transform along axis a from the component's nodes."""
     st = stride[a]
     for i in range(N):
         if not _line_start(i, st, n):
@@ -81,8 +84,6 @@ def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
             if comp[node]:
                 last = g
             v[node] = w[a] * (g - last) if last > -np.inf else np.inf
-            if use_b and comp[node] and not math.isnan(bup[a, node]):
-                last = bup[a, node]
         nxt = np.inf
         for m in range(n - 1, -1, -1):
             node = i + m * st
@@ -93,8 +94,6 @@ def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
                 val = w[a] * (nxt - g)
                 if val < v[node]:
                     v[node] = val
-            if use_b and comp[node] and not math.isnan(bdn[a, node]):
-                nxt = bdn[a, node]
 
 
 @njit(cache=True)
@@ -117,27 +116,13 @@ def _pass_plain(v, b, gvals, w, n, N, stride):
 
 
 @njit(cache=True)
-def _distance_transform(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, out_row, v, best):
-    for i in range(N):
-        best[i] = np.inf
-    any_b = False
-    for a in range(k):
-        if has_b[a]:
-            any_b = True
-    for a in range(k):
-        if any_b and not has_b[a]:
-            continue
-        if not any_b and a > 0:
-            break
-        _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, has_b[a])
-        for b in range(k):
-            if b != a:
-                _pass_plain(v, b, gvals, w, n, N, stride)
-        for i in range(N):
-            if v[i] < best[i]:
-                best[i] = v[i]
+def _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, out_row, v):
+    """min over the component of U(·; c) for each command node (separable L1 passes)."""
+    _pass_sources(v, comp, 0, gvals, w, n, N, stride)
+    for b in range(1, k):
+        _pass_plain(v, b, gvals, w, n, N, stride)
     for c in range(cmd_nodes.shape[0]):
-        out_row[c] = best[cmd_nodes[c]]
+        out_row[c] = v[cmd_nodes[c]]
 
 
 @njit(cache=True)
@@ -191,12 +176,13 @@ def _prepare(types, d, phi, gvals):
 
 @njit(cache=True)
 def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
-                  palm, x, y, theta, iters, far_ok, N, stride, nodes, segs, reach, total_reach,
-                  status, col, free, comp, queue, bup, bdn, has_b, th, seg):
-    """Free component and boundary points at one pose.
+                  palm, x, y, theta, far_ok, N, stride, nodes, segs, reach, total_reach,
+                  status, col, free, comp, queue, edges):
+    """Free component and its boundary edges at one pose.
 
-    Returns 0 (infeasible), 1 (feasible, object within reach) or 2 (feasible, object out
-    of every link's reach: the result is the same for all such poses).
+    Returns ``(kind, m)``: kind 0 = infeasible, 1 = feasible, 2 = feasible with the object
+    out of every link's reach (then the result is the same for all such poses); ``m``
+    boundary edges are written to ``edges`` as rows (node i, axis a, direction ±1).
     """
     k = types.shape[0]
     n = gvals.shape[1]
@@ -204,10 +190,10 @@ def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, of
     s = math.sin(theta)
     bound = L + r_link
     if _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-        return 0
+        return 0, 0
     far = math.hypot(x, y) >= total_reach + bound
     if far and far_ok:
-        return 2
+        return 2, 0
     for lev in range(k):
         width = n ** (lev + 1)
         sub = stride[lev]
@@ -235,52 +221,113 @@ def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, of
         col[i] = status[k - 1, i] == 2
         free[i] = adm[i] and not col[i]
     if not free[open_idx]:
-        return 0
+        return 0, 0
     _component(free, open_idx, n, k, N, stride, comp, queue)
-    for a in range(k):
-        has_b[a] = False
-        for i in range(N):
-            bup[a, i] = np.nan
-            bdn[a, i] = np.nan
     if far:
-        return 2
+        return 2, 0
+    m = 0
     for i in range(N):
         if not comp[i]:
             continue
         for a in range(k):
             ia = (i // stride[a]) % n
             for dirn in (-1, 1):
-                if not (0 <= ia + dirn < n):
-                    continue
-                j = i + dirn * stride[a]
-                if not (adm[j] and col[j]):
-                    continue
-                for q in range(k):
-                    th[q] = nodes[i, q]
-                base = gvals[a, ia]
-                step = gvals[a, ia + dirn] - base
-                lo = 0.0
-                hi = 1.0
-                for _ in range(iters):
-                    mid = 0.5 * (lo + hi)
-                    th[a] = base + mid * step
-                    _fk(types, d, phi, th, seg)
-                    hit = False
-                    for lk in range(a, k):
-                        if _seg_penetrates(seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3],
-                                           x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-                            hit = True
-                            break
-                    if hit:
-                        hi = mid
-                    else:
-                        lo = mid
-                if dirn > 0:
-                    bup[a, i] = base + lo * step
-                else:
-                    bdn[a, i] = base + lo * step
-                has_b[a] = True
-    return 1
+                if 0 <= ia + dirn < n:
+                    j = i + dirn * stride[a]
+                    if adm[j] and col[j]:
+                        edges[m, 0] = i
+                        edges[m, 1] = a
+                        edges[m, 2] = dirn
+                        m += 1
+    return 1, m
+
+
+@njit(cache=True)
+def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact):
+    """Penetration (exact=False: 1.0/0.0) or signed clearance (exact=True, metres) of links ≥ a."""
+    _fk(types, d, phi, th, seg)
+    k = types.shape[0]
+    best = np.inf
+    for lk in range(a, k):
+        ax = seg[lk, 0]
+        ay = seg[lk, 1]
+        bx = seg[lk, 2]
+        by = seg[lk, 3]
+        far = pt_seg_dist(x, y, ax, ay, bx, by) - bound
+        if far >= 0.0 and (not exact or far >= best):
+            if far < best:
+                best = far  # a lower bound of this link's clearance; exact enough far away
+            continue
+        ox0 = c * (ax - x) + s * (ay - y)
+        oy0 = -s * (ax - x) + c * (ay - y)
+        ox1 = c * (bx - x) + s * (by - y)
+        oy1 = -s * (bx - x) + c * (by - y)
+        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1,
+                                   0.0 if exact else r_link) - r_link
+        if g < best:
+            best = g
+        if not exact and best < 0.0:
+            return -1.0
+    return best
+
+
+@njit(cache=True)
+def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+            bound, r_link, iters, th, seg):
+    """Last free value of joint a on the edge from node i toward its colliding neighbour.
+
+    The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
+    steps isolate it, then Illinois (safeguarded regula falsi) on the signed clearance
+    converges superlinearly; the value returned is always on the free side.
+    """
+    k = types.shape[0]
+    n = gvals.shape[1]
+    for q in range(k):
+        th[q] = nodes[i, q]
+    ia = (i // stride[a]) % n
+    base = gvals[a, ia]
+    step = gvals[a, ia + dirn] - base
+    lo = 0.0
+    hi = 1.0
+    tol = 0.5 ** iters
+    for _ in range(min(iters, 5)):
+        mid = 0.5 * (lo + hi)
+        th[a] = base + mid * step
+        if _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False) < 0.0:
+            hi = mid
+        else:
+            lo = mid
+    if hi - lo > tol:
+        th[a] = base + lo * step
+        glo = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+        th[a] = base + hi * step
+        ghi = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+        side = 0
+        for _ in range(60):
+            if hi - lo <= tol:
+                break
+            t = 0.5 * (lo + hi)
+            if glo > 0.0 and ghi < 0.0:
+                t = (lo * ghi - hi * glo) / (ghi - glo)
+                if not (lo < t < hi):
+                    t = 0.5 * (lo + hi)
+            th[a] = base + t * step
+            g = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+            if g < 0.0:
+                hi = t
+                ghi = g
+                if side == -1:
+                    glo *= 0.5
+                side = -1
+            else:
+                lo = t
+                glo = g
+                if side == 1:
+                    ghi *= 0.5
+                side = 1
+                if g < 1e-13:
+                    break  # on the free side within 1e-13 m of contact
+    return base + lo * step
 
 
 @njit(cache=True)
@@ -329,20 +376,25 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     free = np.zeros(N, dtype=np.bool_)
     comp = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
-    bup = np.empty((k, N))
-    bdn = np.empty((k, N))
-    has_b = np.zeros(k, dtype=np.bool_)
+    edges = np.empty((2 * k * N, 3), dtype=np.int64)
     v = np.empty(N)
-    best = np.empty(N)
     th = np.empty(k)
     seg = np.empty((k, 4))
+    cmdv = np.empty((C, k))
+    for cc in range(C):
+        cmdv[cc] = nodes[cmd_nodes[cc]]
+    h = np.empty(k)
+    for a in range(k):
+        h[a] = abs(gvals[a, 1] - gvals[a, 0])
+    bound = L + r_link
     untouched = np.empty(C)
     have_untouched = False
     for p in range(P):
-        kind = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L,
-                             r_link, palm, poses[p, 0], poses[p, 1], poses[p, 2], iters, have_untouched,
-                             N, stride, nodes, segs, reach, total_reach, status, col, free, comp,
-                             queue, bup, bdn, has_b, th, seg)
+        x = poses[p, 0]
+        y = poses[p, 1]
+        kind, m = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L,
+                                r_link, palm, x, y, poses[p, 2], have_untouched, N, stride, nodes,
+                                segs, reach, total_reach, status, col, free, comp, queue, edges)
         if kind == 0:
             E[p, :] = np.inf
             continue
@@ -350,10 +402,43 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
         if kind == 2 and have_untouched:
             E[p, :] = untouched
             continue
-        _distance_transform(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, E[p], v, best)
+        row = E[p]
+        _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, row, v)
         if kind == 2:
-            untouched[:] = E[p]
+            untouched[:] = row
             have_untouched = True
+            continue
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        for e in range(m):
+            i = edges[e, 0]
+            a = edges[e, 1]
+            dirn = edges[e, 2]
+            gi = nodes[i, a]
+            relevant = False
+            for cc in range(C):
+                gain = (cmdv[cc, a] - gi) * dirn
+                if gain <= 0.0:
+                    continue  # the command is not beyond the boundary: node i is as good
+                if gain > h[a]:
+                    gain = h[a]
+                ui = 0.0
+                for q in range(k):
+                    ui += w[q] * abs(nodes[i, q] - cmdv[cc, q])
+                if ui - w[a] * gain < row[cc]:
+                    relevant = True
+                    break
+            if not relevant:
+                continue
+            b = _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
+                        verts, offs, bound, r_link, iters, th, seg)
+            for cc in range(C):
+                u = w[a] * abs(b - cmdv[cc, a])
+                for q in range(k):
+                    if q != a:
+                        u += w[q] * abs(nodes[i, q] - cmdv[cc, q])
+                if u < row[cc]:
+                    row[cc] = u
     return E, feasible
 
 
@@ -366,7 +451,7 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     -------
     feasible : bool
     sources : (m, k) float64
-        Nodes of the free component and the boundary points; the settled configuration
+        Nodes of the free component and all boundary points; the settled configuration
         for command c is the source minimising U(θ; c).
     """
     k = types.shape[0]
@@ -376,35 +461,31 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     free = np.zeros(N, dtype=np.bool_)
     comp = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
-    bup = np.empty((k, N))
-    bdn = np.empty((k, N))
-    has_b = np.zeros(k, dtype=np.bool_)
+    edges = np.empty((2 * k * N, 3), dtype=np.int64)
     th = np.empty(k)
     seg = np.empty((k, 4))
-    kind = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
-                         palm, pose[0], pose[1], pose[2], iters, False, N, stride, nodes, segs, reach,
-                         total_reach, status, col, free, comp, queue, bup, bdn, has_b, th, seg)
+    kind, m = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
+                            palm, pose[0], pose[1], pose[2], False, N, stride, nodes, segs, reach,
+                            total_reach, status, col, free, comp, queue, edges)
     if kind == 0:
         return False, np.empty((0, k))
-    m = 0
+    n_comp = 0
     for i in range(N):
         if comp[i]:
-            m += 1
-            for a in range(k):
-                if not math.isnan(bup[a, i]):
-                    m += 1
-                if not math.isnan(bdn[a, i]):
-                    m += 1
-    out = np.empty((m, k))
+            n_comp += 1
+    out = np.empty((n_comp + m, k))
     r = 0
     for i in range(N):
         if comp[i]:
             out[r] = nodes[i]
             r += 1
-            for a in range(k):
-                for b in (bup[a, i], bdn[a, i]):
-                    if not math.isnan(b):
-                        out[r] = nodes[i]
-                        out[r, a] = b
-                        r += 1
+    c = math.cos(pose[2])
+    s = math.sin(pose[2])
+    for e in range(m):
+        i = edges[e, 0]
+        a = edges[e, 1]
+        out[r] = nodes[i]
+        out[r, a] = _bisect(types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], pose[0], pose[1], c, s,
+                            circ, ell, cap, verts, offs, L + r_link, r_link, iters, th, seg)
+        r += 1
     return True, out
