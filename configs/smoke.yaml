@@ -8,7 +8,8 @@ seed: 1
 # A circle (2-D wrench space), a polygon and a non-convex shape.
 objects: [T1, T3, T9]
 
-# Coarse grids: 6 samples per joint, a 20 mm / 45 deg pose grid, 32 commands. The pose
+# Coarse grids: 6 samples per joint, a 20 mm / 30 deg pose grid, 32 commands (30 deg, not
+# 45: the square needs at least three orientations per 90-degree period for a torque). The pose
 # and test boxes stay at their defaults (both are multiples of 20 mm from the origin).
 resolution:
   joint_samples: 6

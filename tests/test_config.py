@@ -357,7 +357,7 @@ def test_shipped_configs_load():
     assert [o.key for o in k.objects] == ["T1", "T3", "T9"]
     r = k.resolution
     assert (r.joint_samples, r.commands) == (6, 32) and r.pose_step == pytest.approx(0.02)
-    assert r.angle_step == pytest.approx(math.pi / 4)
+    assert r.angle_step == pytest.approx(math.pi / 6)
 
 
 # --------------------------------------------------------------------------- object files

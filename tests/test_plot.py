@@ -24,7 +24,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SMOKE = str(ROOT / "configs" / "smoke.yaml")
 PX = (600, 800)  # default figure: 8 × 6 in at 100 dpi
 # The smoke config's three-joint RRR design, with a command that cages the square at θ = 0.
-RRR = "07ca422b"
+
+
+def _smoke_rrr_id() -> str:
+    """The smoke config's three-joint RRR design (its id depends on the resolution)."""
+    from handopt.config import load_config
+    from handopt.sweep.sampling import sample_designs
+
+    return next(d.design_id for d in sample_designs(load_config(SMOKE)) if d.topology == "RRR")
+
+
+RRR = _smoke_rrr_id()
 CAGING = json.dumps({"left": [-0.3142, -1.5708, -0.3142], "right": [-0.3142, -1.5708, -0.3142]})
 FRACTAL_CFG = """name: frac-plot-test
 seed: 1
