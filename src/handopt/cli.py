@@ -187,7 +187,10 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
             if missing:
                 _fail(f"--pareto: unknown metric(s) {', '.join(missing)}")
             ranked = ranked.assign(pareto=rk.pareto_front(ranked, cols))
-        _emit(ranked.head(top), fmt)
+        shown = ranked.head(top)
+        if fmt == "table":  # the header already names the family; keep the table narrow
+            shown = shown.drop(columns=[c for c in ("family", "valid", "n_objects") if c in shown.columns])
+        _emit(shown, fmt)
 
 
 def _parse_json(text, what):
