@@ -235,7 +235,7 @@ def _ball_radius(points):
     if len(pts) == 0:
         return 0.0
     D = pts.shape[1]
-    if len(pts) < D + 1 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-12 * max(1e-300, np.abs(pts).max())) < D:
+    if len(pts) < D + 1 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-7 * np.sqrt(len(pts)) * max(1e-300, np.abs(pts).max())) < D:
         return 0.0
     try:
         hull = ConvexHull(pts)
@@ -250,7 +250,7 @@ def _ball_radius(points):
         if normal @ (centre - P[0]) > 0:
             normal = -normal
         best = min(best, float(normal @ P[0]))  # distance of origin to the plane (signed)
-    return best if best > 1e-12 * np.abs(pts).max() else 0.0
+    return best if best > 1e-7 * np.abs(pts).max() else 0.0
 
 
 def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: Constants,

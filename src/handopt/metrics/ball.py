@@ -6,7 +6,7 @@ import numpy as np
 __all__ = ["ball_radius"]
 
 
-def ball_radius(points: np.ndarray, rel_tol: float = 1e-12) -> float:
+def ball_radius(points: np.ndarray, rel_tol: float = 1e-7) -> float:
     """Ferrari–Canny radius r(W) of a point set.
 
     Parameters
@@ -19,7 +19,9 @@ def ball_radius(points: np.ndarray, rel_tol: float = 1e-12) -> float:
     float
         ``max(0, min over facets of the origin's distance to the facet plane)``; 0 when
         the set has fewer than D + 1 affinely independent points or the origin is not
-        strictly inside the hull.
+        strictly inside the hull. Flatness and the radius are judged relative to the
+        largest wrench component: below ``rel_tol`` of it they are numerical zero (the
+        finite-difference wrenches themselves are only that precise).
     """
     W = np.asarray(points, dtype=float)
     if W.ndim != 2:
