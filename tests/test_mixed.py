@@ -1,0 +1,46 @@
+"""Both families in one sweep: stored together, ranked family by family (DESIGN.md §7–8)."""
+import json
+from pathlib import Path
+
+import numpy as np
+from click.testing import CliRunner
+
+from handopt.cli import main
+from handopt.config import load_config_text
+from handopt.rank import aggregate_designs
+from handopt.sweep.runner import run_sweep
+from handopt.sweep.store import read_results
+
+MIXED = """\
+seed: 3
+objects: [T1, T3]
+resolution: {joint_samples: 4, pose_step: 20 mm, angle_step: 30 deg, commands: 8, fractal_angle_step: 45 deg,
+             fractal_offsets: [0 mm]}
+families:
+  serial: {topologies: [RR], count: 1, palm: {values: [80 mm]}}
+  fractal: {n: {values: [1, 2]}}
+"""
+
+
+def test_mixed_families_sweep_and_rank(tmp_path):
+    cfg = load_config_text(MIXED, str(tmp_path / "mixed.yaml"))
+    out = tmp_path / "mixed.parquet"
+    s = run_sweep(cfg, out, jobs=1, progress=False)
+    assert s.done == 6 and s.errors == 0
+    df = read_results(out)
+    assert set(df["family"]) == {"serial", "fractal"}
+    fr = df[df["family"] == "fractal"]
+    se = df[df["family"] == "serial"]
+    # each family fills its own metrics and leaves the other's empty
+    assert fr["stable_fraction"].notna().all() and fr["manipulability"].isna().all()
+    assert se["manipulability"].notna().all() and se["stable_fraction"].isna().all()
+    assert set(fr["topology"]) == {"n1", "n2"} and np.isnan(fr["palm"]).all()
+    agg = aggregate_designs(df)
+    assert agg[agg["family"] == "fractal"]["H"].isna().all()
+    r = CliRunner().invoke(main, ["rank", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "# fractal family, ranked by stable_fraction" in r.output
+    assert "# serial family, ranked by H" in r.output
+    r = CliRunner().invoke(main, ["rank", str(out), "--family", "fractal", "--by-topology", "--format", "json"])
+    summary = json.loads(r.output)
+    assert {row["topology"] for row in summary} == {"n1", "n2"}
