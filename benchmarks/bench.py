@@ -1,0 +1,228 @@
+"""Speed figures of the serial evaluator (the "fast" issue's benchmark).
+
+Prints, on a fixed seeded sample of Model W (design, object) pairs covering all 14
+topologies and all 10 objects at the default resolution:
+
+- the numba compile time, measured separately in a fresh process with an empty cache;
+- mean and median seconds per pair split into phases (finger model, free sets and energy
+  tables, wrench fields, caging, hulls and scores, Parquet I/O);
+- throughput in pairs per second with 1 and 2 workers and the speed-up;
+- peak RSS of this process and of its workers;
+- the reference evaluator's time on small cases against the fast one's on identical
+  inputs (the fast/reference speed ratio);
+- a projection of the full study's wall time (6250 designs × 10 objects) for 1 and 2
+  workers, weighting each topology by its share of the study.
+
+    python benchmarks/bench.py [--pairs 28] [--reference-cases 3] [--skip-compile]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_COMPILE_SNIPPET = """
+import math, time
+t0 = time.perf_counter()
+from handopt.evaluate import evaluate_serial
+from handopt.hands.serial import SerialDesign
+from handopt.model.grids import Resolution
+from handopt.objects import builtin
+t1 = time.perf_counter()
+res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)
+d = SerialDesign("RRP", 0.08, (0.04, 0.04, 0.03), (0.0, 0.0, 0.0))
+for obj in ("T1", "T7", "T8", "T9"):
+    evaluate_serial(d, builtin(obj), res)
+t2 = time.perf_counter()
+for obj in ("T1", "T7", "T8", "T9"):
+    evaluate_serial(d, builtin(obj), res)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def compile_time() -> tuple[float, float, float]:
+    """(import s, first calls s, same calls again s) in a fresh process with no numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, capture_output=True,
+                             text=True, check=True).stdout.split()
+        cold = [float(v) for v in out]
+        warm = [float(v) for v in subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env,
+                                                 capture_output=True, text=True, check=True).stdout.split()]
+    return cold, warm
+
+
+def sample_pairs(n_pairs: int, seed: int = 0):
+    """Seeded pairs: topology i mod 14 (random design of it), object i mod 10."""
+    from handopt.config import load_config
+    from handopt.sweep.sampling import sample_designs
+
+    cfg = load_config(ROOT / "configs" / "modelw.yaml")
+    designs = sample_designs(cfg)
+    by_topo = {}
+    for d in designs:
+        by_topo.setdefault(d.topology, []).append(d)
+    topos = list(by_topo)
+    rng = np.random.default_rng(seed)
+    pairs = []
+    for i in range(n_pairs):
+        pool = by_topo[topos[i % len(topos)]]
+        pairs.append((pool[int(rng.integers(len(pool)))], f"T{i % 10 + 1}"))
+    counts = {t: len(v) for t, v in by_topo.items()}
+    return cfg, pairs, counts
+
+
+def phases(design, key, st, tmpdir) -> dict:
+    """Time one pair phase by phase (the same computation as evaluate_serial)."""
+    from handopt.metrics.caging import escape_barrier
+    from handopt.metrics.manipulability import aggregate, pose_scores
+    from handopt.model.grids import command_seed, pose_grid, sample_commands
+    from handopt.model.hand import finger_model, hand_field
+    from handopt.model.wrench import wrench_field
+    from handopt.objects import builtin
+    from handopt.sweep.sampling import serial_design_from_params
+    from handopt.sweep.store import SCHEMA, ResultStore
+
+    res, const = st.resolution, st.constants
+    shape = builtin(key)
+    sd = serial_design_from_params(design.topology, design.params)
+    t = [time.perf_counter()]
+    fm = finger_model(sd, const, res.joint_samples)
+    t.append(time.perf_counter())
+    if not fm.valid:
+        return {"valid": False}
+    grid = pose_grid(res, shape.symmetry_order)
+    cmds = sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
+                           command_seed(st.seed, design.design_id))
+    field = hand_field(fm, shape, grid, cmds, const, res)
+    t.append(time.perf_counter())
+    W = wrench_field(field.E, field.feasible, grid.steps, float(shape.L), shape.symmetry_order == 0)
+    t.append(time.perf_counter())
+    B = escape_barrier(field.E, field.feasible)
+    with np.errstate(invalid="ignore"):
+        caged = field.feasible[None] & (B - field.E >= const.eps_cage)
+    t.append(time.perf_counter())
+    per = [pose_scores(W[:, i, j, k], caged[:, i, j, k], bool(field.feasible[i, j, k]))
+           for i, j in zip(*np.nonzero(grid.test)) for k in range(len(grid.thetas))]
+    metrics = aggregate(per)
+    t.append(time.perf_counter())
+    row = design.row()
+    row.update(object=key, valid=True, error="", eval_seconds=t[-1] - t[0], **metrics)
+    store = ResultStore(tmpdir)
+    store.path.mkdir(exist_ok=True)
+    store.write_part([{**{f.name: None for f in SCHEMA}, **row}])
+    t.append(time.perf_counter())
+    names = ["finger_model", "energy_tables", "wrenches", "caging", "hulls_scores", "io"]
+    out = {n: t[i + 1] - t[i] for i, n in enumerate(names)}
+    out["total"] = t[-1] - t[0]
+    out["valid"] = True
+    return out
+
+
+def _pair_seconds(design, key, st):
+    from handopt.objects import builtin
+    from handopt.sweep.tasks import evaluate_rows
+
+    t0 = time.perf_counter()
+    evaluate_rows(design, [(key, builtin(key))], st)
+    return time.perf_counter() - t0
+
+
+def throughput(pairs, st, jobs: int) -> float:
+    from joblib import Parallel, delayed
+
+    t0 = time.perf_counter()
+    Parallel(n_jobs=jobs, backend="loky")(delayed(_pair_seconds)(d, k, st) for d, k in pairs)
+    return len(pairs) / (time.perf_counter() - t0)
+
+
+def reference_ratio(n_cases: int):
+    """(fast s, reference s) on the agreement tests' small random cases, identical inputs."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_reference_agreement import C, random_case  # the same seeded cases the tests use
+
+    from handopt.evaluate import evaluate_serial
+    from handopt.reference import reference_evaluate
+
+    fast = ref = 0.0
+    for seed in range(6, 6 + n_cases):  # three-joint topologies: the cases that cost
+        design, obj, res = random_case(seed)
+        evaluate_serial(design, obj, res, C, 3, f"case{seed}")  # warm
+        t0 = time.perf_counter()
+        evaluate_serial(design, obj, res, C, 3, f"case{seed}")
+        fast += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        reference_evaluate(design, obj, res, C, 3, f"case{seed}")
+        ref += time.perf_counter() - t0
+    return fast, ref
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--pairs", type=int, default=28, help="sample size (pairs), covers 14 topologies x 10 objects")
+    ap.add_argument("--reference-cases", type=int, default=3)
+    ap.add_argument("--skip-compile", action="store_true")
+    ap.add_argument("--skip-throughput", action="store_true")
+    args = ap.parse_args(argv)
+
+    from handopt.sweep.tasks import settings_from_config
+
+    print(f"# machine: {os.cpu_count()} cores; python {sys.version.split()[0]}")
+    if not args.skip_compile:
+        cold, warm = compile_time()
+        print(f"numba compile (fresh process, empty cache): import {cold[0]:.2f} s, first calls {cold[1]:.2f} s "
+              f"(repeat in-process {cold[2]:.3f} s) -> compile ~{cold[1] - cold[2]:.1f} s; "
+              f"with the cache filled: first calls {warm[1]:.2f} s")
+    cfg, pairs, counts = sample_pairs(args.pairs)
+    st = settings_from_config(cfg)
+    phases(*pairs[0], st, tempfile.mkdtemp())  # warm the numba cache in this process
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for d, k in pairs:
+            r = phases(d, k, st, tmp)
+            r.update(topology=d.topology, object=k)
+            rows.append(r)
+    valid = [r for r in rows if r["valid"]]
+    names = ["finger_model", "energy_tables", "wrenches", "caging", "hulls_scores", "io", "total"]
+    print(f"\nphases per (design, object), default resolution, 1 worker, {len(valid)} valid of {len(rows)} pairs:")
+    print(f"{'phase':14s} {'mean s':>9s} {'median s':>9s} {'share':>6s}")
+    tot = np.mean([r["total"] for r in valid])
+    for n in names:
+        v = [r[n] for r in valid]
+        print(f"{n:14s} {np.mean(v):9.3f} {np.median(v):9.3f} {np.mean(v) / tot:6.1%}")
+    print("\nper topology (mean s per pair):", ", ".join(
+        f"{t} {np.mean([r['total'] for r in valid if r['topology'] == t]):.2f}" for t in counts
+        if any(r["topology"] == t for r in valid)))
+    per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
+    study_1 = sum(counts[t] * 10 * per_topo[t] for t in counts)
+    if not args.skip_throughput:
+        tp1 = throughput(pairs, st, 1)
+        tp2 = throughput(pairs, st, 2)
+        print(f"\nthroughput: 1 worker {tp1:.3f} pairs/s, 2 workers {tp2:.3f} pairs/s, speed-up {tp2 / tp1:.2f}x")
+    else:
+        tp1 = tp2 = math.nan
+    self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    child_rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(f"peak RSS: this process {self_rss:.0f} MiB, largest worker {child_rss:.0f} MiB")
+    if args.reference_cases:
+        fast, ref = reference_ratio(args.reference_cases)
+        print(f"\nreference evaluator on {args.reference_cases} small cases: fast {fast:.3f} s, reference {ref:.2f} s, "
+              f"fast/reference speed ratio {ref / fast:.0f}x")
+    speed = tp2 / tp1 if tp1 == tp1 else 2.0
+    print(f"\nprojection, full study (6250 designs x 10 objects, topology-weighted): "
+          f"1 worker {study_1 / 3600:.2f} h, 2 workers {study_1 / speed / 3600:.2f} h")
+
+
+if __name__ == "__main__":
+    main()
