@@ -2,39 +2,64 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["wrench_field"]
 
 
-def _diff(E, feas, axis, h, wrap):
-    """Central difference along ``axis`` (one-sided next to infeasible poses).
-
-    E : (C, nx, ny, nt); feas : (nx, ny, nt). Returns (C, nx, ny, nt) with NaN where
-    no valid difference exists.
-    """
-    ax = axis + 1
-    n = E.shape[ax]
-    if wrap:
-        Ep = np.roll(E, -1, axis=ax)
-        Em = np.roll(E, 1, axis=ax)
-        fp = np.roll(feas, -1, axis=axis)
-        fm = np.roll(feas, 1, axis=axis)
+@njit(cache=True)
+def _diff(E, feas, c, i, j, t, axis, h, nx, ny, nt):
+    """Central difference of E[c] at (i, j, t) along axis (one-sided next to infeasible
+    poses); NaN when neither neighbour is feasible. θ (axis 2) wraps around."""
+    if axis == 0:
+        okm = i > 0 and feas[i - 1, j, t]
+        okp = i < nx - 1 and feas[i + 1, j, t]
+        em = E[c, i - 1, j, t] if okm else 0.0
+        ep = E[c, i + 1, j, t] if okp else 0.0
+    elif axis == 1:
+        okm = j > 0 and feas[i, j - 1, t]
+        okp = j < ny - 1 and feas[i, j + 1, t]
+        em = E[c, i, j - 1, t] if okm else 0.0
+        ep = E[c, i, j + 1, t] if okp else 0.0
     else:
-        pad = [(0, 0)] * E.ndim
-        pad[ax] = (1, 1)
-        Epad = np.pad(E, pad, constant_values=np.inf)
-        fpad = np.pad(feas, [(1, 1) if i == axis else (0, 0) for i in range(feas.ndim)], constant_values=False)
-        sl = lambda a, s, e, dim: a[(slice(None),) * dim + (slice(s, e),)]
-        Ep = sl(Epad, 2, n + 2, ax)
-        Em = sl(Epad, 0, n, ax)
-        fp = sl(fpad, 2, n + 2, axis)
-        fm = sl(fpad, 0, n, axis)
-    with np.errstate(invalid="ignore"):
-        central = (Ep - Em) / (2 * h)
-        fwd = (Ep - E) / h
-        bwd = (E - Em) / h
-    out = np.where(fp & fm, central, np.where(fp, fwd, np.where(fm, bwd, np.nan)))
-    return np.where(feas, out, np.nan)
+        tm = (t - 1) % nt
+        tp = (t + 1) % nt
+        okm = feas[i, j, tm]
+        okp = feas[i, j, tp]
+        em = E[c, i, j, tm]
+        ep = E[c, i, j, tp]
+    e0 = E[c, i, j, t]
+    if okm and okp:
+        return (ep - em) / (2.0 * h)
+    if okp:
+        return (ep - e0) / h
+    if okm:
+        return (e0 - em) / h
+    return np.nan
+
+
+@njit(cache=True)
+def _field(E, feas, hx, hy, ht, inv_L, D):
+    C, nx, ny, nt = E.shape
+    W = np.full((C, nx, ny, nt, D), np.nan)
+    hs = (hx, hy, ht)
+    for i in range(nx):
+        for j in range(ny):
+            for t in range(nt):
+                if not feas[i, j, t]:
+                    continue
+                for c in range(C):
+                    ok = True
+                    for a in range(D):
+                        g = _diff(E, feas, c, i, j, t, a, hs[a], nx, ny, nt)
+                        if np.isnan(g):
+                            ok = False
+                            break
+                        W[c, i, j, t, a] = -g * (inv_L if a == 2 else 1.0)
+                    if not ok:
+                        for a in range(D):
+                            W[c, i, j, t, a] = np.nan
+    return W
 
 
 def wrench_field(E: np.ndarray, feasible: np.ndarray, steps, L: float, two_d: bool) -> np.ndarray:
@@ -50,14 +75,9 @@ def wrench_field(E: np.ndarray, feasible: np.ndarray, steps, L: float, two_d: bo
 
     Returns
     -------
-    (C, nx, ny, nt, D) float64, D = 2 or 3, in newtons; rows with any NaN component
-    mean "no wrench" for that command there.
+    (C, nx, ny, nt, D) float64, D = 2 or 3, in newtons; a NaN row means "no wrench" for
+    that command there (no valid difference along some axis).
     """
-    hx, hy, ht = steps
-    comps = [-_diff(E, feasible, 0, hx, False), -_diff(E, feasible, 1, hy, False)]
-    if not two_d:
-        comps.append(-_diff(E, feasible, 2, ht, True) / L)
-    W = np.stack(comps, axis=-1)
-    bad = np.isnan(W).any(axis=-1)
-    W[bad] = np.nan
-    return W
+    hx, hy, ht = (float(s) for s in steps)
+    return _field(np.ascontiguousarray(E), np.ascontiguousarray(feasible), hx, hy, ht,
+                  1.0 / float(L), 2 if two_d else 3)
