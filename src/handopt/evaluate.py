@@ -1,4 +1,4 @@
-"""Evaluate one serial design against one object (the library's public entry point)."""
+"""Evaluate serial designs against objects (the library's public entry points)."""
 from __future__ import annotations
 
 import time
@@ -11,9 +11,10 @@ from .metrics.caging import escape_barrier
 from .metrics.manipulability import METRICS, aggregate, pose_scores
 from .model.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
 from .model.hand import FingerModel, HandField, finger_model, hand_field
+from .model.shared import shared_hand_fields
 from .model.wrench import wrench_field
 
-__all__ = ["Evaluation", "evaluate_serial", "field_for", "METRICS"]
+__all__ = ["Evaluation", "evaluate_serial", "evaluate_serial_group", "field_for", "METRICS"]
 
 
 @dataclass
@@ -27,6 +28,20 @@ class Evaluation:
     caged: np.ndarray  # (C, nx, ny, nt) bool
 
 
+def _complete(fm: FingerModel, field: HandField, shape, constants: Constants) -> Evaluation:
+    grid = field.grid
+    W = wrench_field(field.E, field.feasible, grid.steps, float(shape.L), shape.symmetry_order == 0)
+    B = escape_barrier(field.E, field.feasible)
+    with np.errstate(invalid="ignore"):
+        caged = field.feasible[None] & (B - field.E >= constants.eps_cage)
+    return Evaluation(fm, field, W, B, caged)
+
+
+def _commands(fm: FingerModel, res: Resolution, seed: int, design_id: str) -> np.ndarray:
+    return sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
+                           command_seed(seed, design_id))
+
+
 def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants,
               seed: int, design_id: str, grid: PoseGrid | None = None,
               commands: np.ndarray | None = None) -> Evaluation | None:
@@ -37,17 +52,24 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
     fm = finger_model(design, constants, res.joint_samples)
     if not fm.valid:
         return None
-    if grid is None:
-        grid = pose_grid(res, shape.symmetry_order)
-    if commands is None:
-        commands = sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands,
-                                   res.symmetric_fraction, command_seed(seed, design_id))
-    field = hand_field(fm, shape, grid, commands, constants, res)
-    W = wrench_field(field.E, field.feasible, grid.steps, float(shape.L), shape.symmetry_order == 0)
-    B = escape_barrier(field.E, field.feasible)
-    with np.errstate(invalid="ignore"):
-        caged = field.feasible[None] & (B - field.E >= constants.eps_cage)
-    return Evaluation(fm, field, W, B, caged)
+    grid = grid if grid is not None else pose_grid(res, shape.symmetry_order)
+    commands = commands if commands is not None else _commands(fm, res, seed, design_id)
+    return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants)
+
+
+def _scores(ev: Evaluation | None) -> dict:
+    if ev is None:
+        out = {m: 0.0 for m in METRICS}
+        out["valid"] = False
+        return out
+    grid = ev.field.grid
+    per_pose = []
+    for i, j in zip(*np.nonzero(grid.test)):
+        for t in range(len(grid.thetas)):
+            per_pose.append(pose_scores(ev.W[:, i, j, t], ev.caged[:, i, j, t], bool(ev.field.feasible[i, j, t])))
+    out = aggregate(per_pose)
+    out["valid"] = True
+    return out
 
 
 def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
@@ -65,17 +87,33 @@ def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
     t0 = time.perf_counter()
     res = res or Resolution()
     constants = constants or Constants()
-    ev = field_for(design, shape, res, constants, seed, design_id)
-    if ev is None:
-        out = {m: 0.0 for m in METRICS}
-        out.update(valid=False, eval_seconds=time.perf_counter() - t0)
-        return out
-    grid = ev.field.grid
-    per_pose = []
-    ii, jj = np.nonzero(grid.test)
-    for i, j in zip(ii, jj):
-        for t in range(len(grid.thetas)):
-            per_pose.append(pose_scores(ev.W[:, i, j, t], ev.caged[:, i, j, t], bool(ev.field.feasible[i, j, t])))
-    out = aggregate(per_pose)
-    out.update(valid=True, eval_seconds=time.perf_counter() - t0)
+    out = _scores(field_for(design, shape, res, constants, seed, design_id))
+    out["eval_seconds"] = time.perf_counter() - t0
     return out
+
+
+def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, constants: Constants,
+                          seed: int, design_ids: list[str]) -> list[dict]:
+    """:func:`evaluate_serial` for designs that share one finger geometry (any palms).
+
+    The finger energy tables are computed once for the group (shared across palm widths
+    and the mirror finger, see :mod:`handopt.model.shared`); ``eval_seconds`` splits the
+    shared time evenly.
+    """
+    t0 = time.perf_counter()
+    fms = [finger_model(d, constants, res.joint_samples) for d in designs]
+    live = [i for i, fm in enumerate(fms) if fm.valid]
+    results: list = [None] * len(designs)
+    for i in range(len(designs)):
+        if i not in live:
+            results[i] = _scores(None)
+    if live:
+        grid = pose_grid(res, shape.symmetry_order)
+        cmds = [_commands(fms[i], res, seed, design_ids[i]) for i in live]
+        fields = shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res)
+        for i, field in zip(live, fields):
+            results[i] = _scores(_complete(fms[i], field, shape, constants))
+    share = (time.perf_counter() - t0) / max(len(designs), 1)
+    for r in results:
+        r["eval_seconds"] = share
+    return results

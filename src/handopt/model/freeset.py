@@ -25,7 +25,7 @@ from numba import njit
 
 from .geometry import pt_seg_dist, shape_segment_distance
 
-__all__ = ["finger_energy_table", "finger_sources"]
+__all__ = ["finger_energy_table", "finger_sources", "palm_clear"]
 
 R_JOINT = 0
 P_JOINT = 1
@@ -189,7 +189,8 @@ def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, of
     c = math.cos(theta)
     s = math.sin(theta)
     bound = L + r_link
-    if _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
+    # palm < 0: the caller checks the palm itself (tables shared across palm widths)
+    if palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
         return 0, 0
     far = math.hypot(x, y) >= total_reach + bound
     if far and far_ok:
@@ -489,3 +490,17 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
                             circ, ell, cap, verts, offs, L + r_link, r_link, iters, th, seg)
         r += 1
     return True, out
+
+
+@njit(cache=True)
+def palm_clear(circ, ell, cap, verts, offs, L, r_link, palm, poses):
+    """Whether the object at each world pose (P, 3) keeps off the palm capsule
+    (−palm/2, 0)–(palm/2, 0) of radius r_link."""
+    P = poses.shape[0]
+    out = np.empty(P, dtype=np.bool_)
+    for p in range(P):
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        out[p] = not _seg_penetrates(-0.5 * palm, 0.0, 0.5 * palm, 0.0, poses[p, 0], poses[p, 1], c, s,
+                                     circ, ell, cap, verts, offs, L + r_link, r_link)
+    return out
