@@ -53,3 +53,25 @@ def test_group_metrics_equal_single_metrics():
         single = evaluate_serial(d, shape, RES, C, 5, i)
         for m in ("manipulability", "manipulability_free", "cageable_fraction", "feasible_fraction", "max_radius"):
             assert g[m] == pytest.approx(single[m], abs=1e-9), m
+
+
+@pytest.mark.parametrize("obj", ["T3", "T7", "T10"])
+def test_bisect_all_mode_gives_the_same_table(obj):
+    from handopt.model.freeset import finger_energy_table
+    from handopt.model.geometry import pack_shape
+
+    d = SerialDesign("RPR", 0.08, (0.045, 0.04, 0.035), (0.1, -0.4, 0.3))
+    fm = finger_model(d, C, 6)
+    shape = builtin(obj)
+    poses = pose_grid(RES, shape.symmetry_order).poses()
+    poses[:, 0] += d.palm / 2
+    args = (np.array([0, 1, 0]), np.array(d.d), np.array(d.phi), np.stack(fm.grid.values), fm.grid.weights,
+            fm.admissible, fm.open_idx, *pack_shape(shape), float(shape.L), C.r_link, d.palm, poses,
+            np.arange(fm.grid.n_nodes), 30)
+    E1, f1 = finger_energy_table(*args, False)
+    E2, f2 = finger_energy_table(*args, True)
+    assert np.array_equal(f1, f2)
+    fin = np.isfinite(E1)
+    assert np.array_equal(fin, np.isfinite(E2))
+    assert np.abs(E1[fin] - E2[fin]).max() <= 1e-12
+    assert (np.ptp(E1[f1], axis=0) > 0).any()

@@ -97,6 +97,37 @@ def _pass_sources(v, comp, a, gvals, w, n, N, stride):
 
 
 @njit(cache=True)
+def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
+    """1-D L1 transform along axis a from grid sources and (optionally) a's boundary points."""
+    st = stride[a]
+    for i in range(N):
+        if not _line_start(i, st, n):
+            continue
+        last = -np.inf
+        for m in range(n):
+            node = i + m * st
+            g = gvals[a, m]
+            if comp[node]:
+                last = g
+            v[node] = w[a] * (g - last) if last > -np.inf else np.inf
+            if use_b and comp[node] and not math.isnan(bup[a, node]):
+                last = bup[a, node]
+        nxt = np.inf
+        for m in range(n - 1, -1, -1):
+            node = i + m * st
+            g = gvals[a, m]
+            if comp[node]:
+                nxt = g
+            if nxt < np.inf:
+                val = w[a] * (nxt - g)
+                if val < v[node]:
+                    v[node] = val
+            if use_b and comp[node] and not math.isnan(bdn[a, node]):
+                nxt = bdn[a, node]
+
+
+
+@njit(cache=True)
 def _pass_plain(v, b, gvals, w, n, N, stride):
     st = stride[b]
     step = w[b] * (gvals[b, 1] - gvals[b, 0])
@@ -123,6 +154,33 @@ def _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, out_row, v):
         _pass_plain(v, b, gvals, w, n, N, stride)
     for c in range(cmd_nodes.shape[0]):
         out_row[c] = v[cmd_nodes[c]]
+
+
+@njit(cache=True)
+def _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, out_row, v, best):
+    """min over the component and all boundary points, for every command node: per axis a,
+    a 1-D pass along a that sees a's boundary points, plain passes along the others."""
+    for i in range(N):
+        best[i] = np.inf
+    any_b = False
+    for a in range(k):
+        if has_b[a]:
+            any_b = True
+    for a in range(k):
+        if any_b and not has_b[a]:
+            continue
+        if not any_b and a > 0:
+            break
+        _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, has_b[a])
+        for b in range(k):
+            if b != a:
+                _pass_plain(v, b, gvals, w, n, N, stride)
+        for i in range(N):
+            if v[i] < best[i]:
+                best[i] = v[i]
+    for c in range(cmd_nodes.shape[0]):
+        out_row[c] = best[cmd_nodes[c]]
+
 
 
 @njit(cache=True)
@@ -333,7 +391,7 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
 
 @njit(cache=True)
 def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, verts, offs,
-                        L, r_link, palm, poses, cmd_nodes, iters):
+                        L, r_link, palm, poses, cmd_nodes, iters, bisect_all=False):
     """Energy table of one finger for a list of object poses.
 
     Parameters
@@ -357,6 +415,11 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
         Flat node indices of the commands wanted.
     iters : int
         Bisection steps per boundary edge.
+    bisect_all : bool
+        Locate every boundary point and take the minimum with boundary-aware transform
+        passes (cost independent of the number of commands; for large command sets),
+        instead of bisecting only the edges that can matter to the sampled commands.
+        Both give the minimum over F ∪ B.
 
     Returns
     -------
@@ -390,6 +453,10 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     bound = L + r_link
     untouched = np.empty(C)
     have_untouched = False
+    bup = np.empty((k, N))
+    bdn = np.empty((k, N))
+    has_b = np.zeros(k, dtype=np.bool_)
+    best = np.empty(N)
     for p in range(P):
         x = poses[p, 0]
         y = poses[p, 1]
@@ -411,6 +478,26 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
             continue
         c = math.cos(poses[p, 2])
         s = math.sin(poses[p, 2])
+        if bisect_all:
+            if m == 0:
+                continue
+            for a in range(k):
+                has_b[a] = False
+                for i in range(N):
+                    bup[a, i] = np.nan
+                    bdn[a, i] = np.nan
+            for e in range(m):
+                i = edges[e, 0]
+                a = edges[e, 1]
+                b = _bisect(types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y, c, s, circ, ell,
+                            cap, verts, offs, bound, r_link, iters, th, seg)
+                if edges[e, 2] > 0:
+                    bup[a, i] = b
+                else:
+                    bdn[a, i] = b
+                has_b[a] = True
+            _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, row, v, best)
+            continue
         for e in range(m):
             i = edges[e, 0]
             a = edges[e, 1]

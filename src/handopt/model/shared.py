@@ -20,7 +20,11 @@ from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
 from .hand import FingerModel, HandField
 
-__all__ = ["mirror_angle", "shared_hand_fields"]
+__all__ = ["mirror_angle", "shared_hand_fields", "BISECT_ALL_ABOVE"]
+
+#: With more distinct command nodes than this, locating every boundary point and using
+#: boundary-aware transform passes is cheaper than testing each edge against each command.
+BISECT_ALL_ABOVE = 400
 
 
 def mirror_angle(shape, thetas: np.ndarray, period: float) -> float | None:
@@ -66,7 +70,6 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
     d0 = fms[0].design
     types = np.array([1 if c == "P" else 0 for c in d0.topology], dtype=np.int64)
     gvals = np.ascontiguousarray(np.stack(fms[0].grid.values))
-    nodes = np.unique(np.concatenate([c.ravel() for c in commands]))
     # group palms by admissible set and open configuration
     groups: dict = {}
     for i, fm in enumerate(fms):
@@ -75,6 +78,7 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
     period = grid.period if grid.period else 2 * math.pi
     for idx in groups.values():
         fm = fms[idx[0]]
+        nodes = np.unique(np.concatenate([commands[i].ravel() for i in idx]))
         # finger-frame poses every design of the group needs, left and right
         want = []
         for i in idx:
@@ -104,7 +108,7 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
             E, feas = finger_energy_table(types, np.array(d0.d), np.array(d0.phi), gvals, fm.grid.weights,
                                           fm.admissible, fm.open_idx, *pk, float(shape.L), constants.r_link,
                                           -1.0, np.ascontiguousarray(allp[first]), nodes,
-                                          int(res.boundary_iterations))
+                                          int(res.boundary_iterations), len(nodes) > BISECT_ALL_ABOVE)
             tables[tag] = (E, feas, inv.ravel())
         n = len(world)
         for k, i in enumerate(idx):
