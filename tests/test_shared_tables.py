@@ -75,3 +75,25 @@ def test_bisect_all_mode_gives_the_same_table(obj):
     assert np.array_equal(fin, np.isfinite(E2))
     assert np.abs(E1[fin] - E2[fin]).max() <= 1e-12
     assert (np.ptp(E1[f1], axis=0) > 0).any()
+
+
+def test_group_rows_equal_design_rows(tmp_path):
+    from handopt.config import load_config
+    from handopt.sweep.sampling import sample_designs
+    from handopt.sweep.tasks import evaluate_group_rows, evaluate_rows, finger_groups, resolve_objects, settings_from_config
+    from pathlib import Path
+
+    cfg = load_config(Path(__file__).parent / "data" / "tiny.yaml")
+    st = settings_from_config(cfg)
+    objects = list(resolve_objects(cfg).items())
+    groups = finger_groups(sample_designs(cfg))
+    assert sorted(map(len, groups)) == [2, 2, 2]  # three finger geometries x two palms
+    for g in groups:
+        grouped = evaluate_group_rows(g, objects, st)
+        single = [r for d in g for r in evaluate_rows(d, objects, st)]
+        key = lambda r: (r["design_id"], r["object"])
+        for a, b in zip(sorted(grouped, key=key), sorted(single, key=key)):
+            assert key(a) == key(b) and a["error"] == b["error"] == ""
+            for m in ("manipulability", "manipulability_free", "manipulability_caged", "cageable_fraction",
+                      "feasible_fraction", "max_radius"):
+                assert a[m] == pytest.approx(b[m], abs=1e-9), m

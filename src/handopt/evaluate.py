@@ -8,7 +8,8 @@ import numpy as np
 
 from .hands.serial import Constants, SerialDesign
 from .metrics.caging import escape_barrier
-from .metrics.manipulability import METRICS, aggregate, pose_scores
+from .metrics.ball import ball_radius
+from .metrics.manipulability import METRICS, aggregate
 from .model.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
 from .model.hand import FingerModel, HandField, finger_model, hand_field
 from .model.shared import shared_hand_fields
@@ -57,16 +58,39 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
     return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants)
 
 
+def _origin_in_box(W: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """Per pose, whether the origin is strictly inside the bounding box of the wrenches
+    of the commands in ``use`` (C, P) — a necessary condition for a non-zero radius."""
+    D = W.shape[-1]
+    ok = use & ~np.isnan(W).any(axis=-1)
+    with np.errstate(invalid="ignore"):
+        lo = np.where(ok[..., None], W, np.inf).min(axis=0)
+        hi = np.where(ok[..., None], W, -np.inf).max(axis=0)
+    return (lo < 0).all(axis=-1) & (hi > 0).all(axis=-1) & (ok.sum(axis=0) > D)
+
+
 def _scores(ev: Evaluation | None) -> dict:
     if ev is None:
         out = {m: 0.0 for m in METRICS}
         out["valid"] = False
         return out
     grid = ev.field.grid
+    mask = np.broadcast_to(grid.test[:, :, None], grid.shape)
+    W = ev.W[:, mask]  # (C, P, D) over test poses
+    caged = ev.caged[:, mask]
+    feas = ev.field.feasible[mask]
+    # the hull is only built where the cheap test cannot already say "radius 0"
+    need = _origin_in_box(W, np.ones_like(caged)) & feas
+    need_c = _origin_in_box(W, caged) & feas
     per_pose = []
-    for i, j in zip(*np.nonzero(grid.test)):
-        for t in range(len(grid.thetas)):
-            per_pose.append(pose_scores(ev.W[:, i, j, t], ev.caged[:, i, j, t], bool(ev.field.feasible[i, j, t])))
+    for p in range(W.shape[1]):
+        if not feas[p]:
+            per_pose.append({"feasible": False, "cageable": False, "radius": 0.0, "radius_caged": 0.0})
+            continue
+        cg = bool(caged[:, p].any())
+        per_pose.append({"feasible": True, "cageable": cg,
+                         "radius": ball_radius(W[:, p]) if need[p] else 0.0,
+                         "radius_caged": ball_radius(W[caged[:, p], p]) if need_c[p] else 0.0})
     out = aggregate(per_pose)
     out["valid"] = True
     return out

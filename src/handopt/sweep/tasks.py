@@ -12,7 +12,8 @@ from ..metrics.manipulability import METRICS as SERIAL_METRICS
 from ..model.grids import Resolution
 from .sampling import Design, serial_design_from_params
 
-__all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows",
+__all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows", "evaluate_group_rows",
+           "finger_groups",
            "SERIAL_METRICS", "FRACTAL_METRICS", "ALL_METRICS"]
 
 FRACTAL_METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement",
@@ -98,4 +99,48 @@ def evaluate_rows(design: Design, objects: list, st: ModelSettings) -> list[dict
             row["error"] = f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
         row["eval_seconds"] = time.perf_counter() - t0
         rows.append(row)
+    return rows
+
+
+def finger_groups(designs: list[Design]) -> list[list[Design]]:
+    """Designs grouped by finger geometry (serial designs differing only in palm width),
+    in first-appearance order; fractal designs stay alone. One group is one sweep task,
+    so its finger tables are computed once (see :mod:`handopt.model.shared`)."""
+    groups: dict = {}
+    for d in designs:
+        if d.family == "serial":
+            key = (d.topology,) + tuple((n, round(v, 12)) for n, v in sorted(d.params.items()) if n != "palm")
+        else:
+            key = ("fractal", d.design_id)
+        groups.setdefault(key, []).append(d)
+    return list(groups.values())
+
+
+def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings) -> list[dict]:
+    """Rows of every (design, object) of a finger group; shared tables for serial groups.
+
+    Falls back to one design at a time if the shared evaluation raises, so that an error
+    is recorded against the pair that caused it.
+    """
+    from ..evaluate import evaluate_serial_group
+
+    if len(designs) == 1 or designs[0].family != "serial":
+        return [r for d in designs for r in evaluate_rows(d, objects, st)]
+    rows = []
+    sds = [serial_design_from_params(d.topology, d.params) for d in designs]
+    ids = [d.design_id for d in designs]
+    for key, shape in objects:
+        try:
+            outs = evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids)
+        except Exception:
+            for d in designs:
+                rows += evaluate_rows(d, [(key, shape)], st)
+            continue
+        for d, out in zip(designs, outs):
+            row = d.row()
+            row["object"] = key
+            for m in ALL_METRICS:
+                row[m] = float(out[m]) if m in out else math.nan
+            row.update(valid=bool(out["valid"]), error="", eval_seconds=out["eval_seconds"])
+            rows.append(row)
     return rows
