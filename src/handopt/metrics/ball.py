@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 __all__ = ["ball_radius"]
 
@@ -33,18 +34,14 @@ def ball_radius(points: np.ndarray, rel_tol: float = 1e-7) -> float:
     # cheap rejection: the origin must be strictly inside the bounding box
     if (W.min(axis=0) >= 0).any() or (W.max(axis=0) <= 0).any():
         return 0.0
-    W = np.unique(W, axis=0)
-    if W.shape[0] < D + 1:
-        return 0.0
     scale = float(np.abs(W).max())
     centred = W - W.mean(axis=0)
-    sv = np.linalg.svd(centred, compute_uv=False)
-    if sv[-1] <= rel_tol * max(scale, 1e-300) * np.sqrt(W.shape[0]):
+    # smallest singular value of the centred set, from its D×D scatter matrix
+    smin = float(np.sqrt(max(np.linalg.eigvalsh(centred.T @ centred)[0], 0.0)))
+    if smin <= rel_tol * scale * np.sqrt(m):
         return 0.0
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
-        hull = ConvexHull(W)
+        hull = ConvexHull(W)  # duplicates and interior points are qhull's to drop
     except QhullError:
         return 0.0
     dist = -hull.equations[:, -1]  # unit outward normals: n·x + b ≤ 0 inside
