@@ -5,7 +5,8 @@
 
 Run it from two checkouts (e.g. ``PYTHONPATH=<old>/src``) and compare: every metric of
 every pair must agree to 1e-9. The sample: 12 seeded Model W designs (all joint counts)
-on T1, T3, T7, T9 at a medium resolution, evaluated one design at a time.
+on T1, T3, T7, T9 at a medium resolution (boundary points to 2^-40 of a cell, so that
+the old pure-bisection kernel is as exact as the new one), one design at a time.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def evaluate(out_path: str) -> None:
     rng = np.random.default_rng(2026)
     res = Resolution(joint_samples=8, pose_step=0.015, angle_step=math.radians(30), commands=64,
                      pose_box_x=(-0.12, 0.12), pose_box_y=(-0.015, 0.21), test_box_x=(-0.075, 0.075),
-                     test_box_y=(0.0, 0.15))
+                     test_box_y=(0.0, 0.15), boundary_iterations=40)
     topos = ["RR", "RP", "PR", "RRR", "RRP", "RPR", "PRR", "PRP", "RPP", "PPR", "RRR", "RRP"]
     out = {}
     for i, topo in enumerate(topos):
