@@ -111,36 +111,81 @@ def designs(config, fmt, list_all):
 @main.command()
 @click.argument("config", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", default="results.parquet", show_default=True, help="Results directory.")
-@click.option("-j", "--jobs", type=int, default=1, show_default=True, help="Worker processes (-1: all cores).")
+@click.option("-j", "--jobs", type=int, default=1, show_default=True,
+              help="Worker processes (-1: all cores); loky only.")
 @click.option("--limit", type=click.IntRange(min=1), help="Only the first N designs.")
 @click.option("--seed", type=click.IntRange(min=0), help="Override the config's seed.")
 @click.option("--overwrite", is_flag=True, help="Replace results of a different config in OUTPUT.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when stderr is a terminal).")
-def sweep(config, output, jobs, limit, seed, overwrite, progress):
+@click.option("--backend", type=click.Choice(["loky", "dask"]), default="loky", show_default=True,
+              help="loky: local worker processes; dask: a running Dask cluster (needs handopt[dask]).")
+@click.option("--scheduler", metavar="tcp://HOST:PORT",
+              help="Dask scheduler address (default: $DASK_SCHEDULER_ADDRESS).")
+@click.option("--scheduler-file", type=click.Path(dir_okay=False),
+              help="Dask scheduler file (as written by `dask scheduler --scheduler-file`).")
+@click.option("--max-memory", default="4GiB", show_default=True, envvar="HANDOPT_MAX_MEMORY",
+              help="Refuse a resolution needing more per worker (e.g. 2GiB, 512MiB, none); "
+                   "env HANDOPT_MAX_MEMORY.")
+@click.pass_context
+def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, scheduler, scheduler_file,
+          max_memory):
     """Evaluate every (design, object) pair of CONFIG into a Parquet dataset.
 
-    Re-running into the same OUTPUT resumes: finished pairs are skipped.
+    Re-running into the same OUTPUT resumes: finished pairs are skipped. Ctrl-C or
+    SIGTERM stop the sweep, keeping every finished pair.
     """
-    from .sweep.runner import run_sweep
+    import shlex
+
+    from .sweep.backends import BackendError
+    from .sweep.runner import SweepError, parse_size, run_sweep
     from .sweep.store import StoreError
 
-    cfg = _load_config(config)
-    if seed is not None:
-        cfg = cfg.model_copy(update={"seed": seed})
-    if jobs == 0 or jobs < -1:
-        _fail("--jobs must be a positive number of workers or -1 (all cores)")
     try:
-        s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress)
-    except StoreError as exc:
-        _fail(str(exc))
+        cfg = _load_config(config)
+        if seed is not None:
+            cfg = cfg.model_copy(update={"seed": seed})
+        if jobs == 0 or jobs < -1:
+            _fail("--jobs must be a positive number of workers or -1 (all cores)")
+        try:
+            limit_bytes = parse_size(max_memory)
+        except ValueError as exc:
+            _fail(f"--max-memory: {exc}")
+        jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE
+        if backend == "dask":
+            if scheduler and scheduler_file:
+                _fail("give --scheduler or --scheduler-file, not both")
+            if jobs_given:
+                click.echo("handopt: note: -j is ignored with --backend dask (the cluster's workers run the tasks)",
+                           err=True)
+        elif scheduler or scheduler_file:
+            _fail("--scheduler and --scheduler-file need --backend dask")
+        try:
+            s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress,
+                          backend=backend, max_memory=limit_bytes, scheduler=scheduler,
+                          scheduler_file=scheduler_file)
+        except (StoreError, SweepError, BackendError) as exc:
+            _fail(str(exc))
+    except KeyboardInterrupt:  # before or after the sweep proper: nothing half-done
+        click.echo("handopt: interrupted (SIGINT)", err=True)
+        sys.exit(EXIT_SIGINT)
     click.echo(f"{s.done} pairs evaluated, {s.skipped} already done, {s.errors} failed, "
                f"in {s.seconds:.1f} s -> {output}", err=True)
     if s.interrupted:
+        again = ["handopt", "sweep", str(config), "-o", str(output)]
+        again += ["--seed", str(seed)] if seed is not None else []
+        again += ["--limit", str(limit)] if limit is not None else []
+        again += ["-j", str(jobs)] if jobs_given and backend == "loky" else []
+        if backend == "dask":
+            again += ["--backend", "dask"]
+            again += ["--scheduler", scheduler] if scheduler else []
+            again += ["--scheduler-file", str(scheduler_file)] if scheduler_file else []
         click.echo(f"handopt: interrupted ({s.interrupted}); finished results are kept. Resume with: "
-                   f"handopt sweep {config} -o {output}" + (f" --seed {seed}" if seed is not None else ""), err=True)
+                   f"{shlex.join(again)}", err=True)
         sys.exit(EXIT_SIGINT if s.interrupted == "SIGINT" else EXIT_SIGTERM)
     if s.errors:
-        click.echo(f"handopt: {s.errors} evaluations failed; their rows hold the error text "
+        n = len(s.dead_designs)
+        died = f" ({n} design{'' if n == 1 else 's'} killed {'its' if n == 1 else 'their'} worker twice)" if n else ""
+        click.echo(f"handopt: {s.errors} evaluations failed{died}; their rows hold the error text "
                    f"(handopt rank {output} shows n_errors)", err=True)
         sys.exit(EXIT_ERRORS)
     click.echo(f"next: handopt rank {output}", err=True)

@@ -1,22 +1,42 @@
 """Running a sweep: plan the (design, object) pairs, evaluate in parallel, store, resume."""
 from __future__ import annotations
 
+import math
 import os
+import re
 import signal
 import sys
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .. import __version__
+from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
 from .sampling import Design, sample_designs
 from .store import ResultStore
 from .tasks import ModelSettings, evaluate_rows, resolve_objects, settings_from_config
 
-__all__ = ["SweepSummary", "run_sweep", "Terminated", "estimate_memory"]
+__all__ = ["SweepSummary", "run_sweep", "Terminated", "SweepError", "MemoryLimitError",
+           "BackendError", "estimate_memory", "parse_size", "format_size", "DEFAULT_MAX_MEMORY"]
+
+DEFAULT_MAX_MEMORY = 4 * 2**30  # bytes per worker
+_BASELINE = 256 * 2**20  # an idle worker: interpreter, numpy, scipy, numba and the kernels
 
 
-class Terminated(Exception):
-    """SIGTERM arrived: stop like Ctrl-C, but exit 143."""
+class Terminated(BaseException):
+    """SIGTERM arrived: stop like Ctrl-C, but exit 143.
+
+    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` on the way
+    (an evaluation's error capture, for one) can swallow it.
+    """
+
+
+class SweepError(RuntimeError):
+    """A sweep refused before any work (its ``str()`` is one line)."""
+
+
+class MemoryLimitError(SweepError):
+    """The resolution needs more memory per worker than allowed."""
 
 
 @dataclass
@@ -28,85 +48,244 @@ class SweepSummary:
     seconds: float
     corrupt_parts: list
     interrupted: str = ""  # "", "SIGINT" or "SIGTERM"
+    worker_deaths: int = 0  # tasks whose worker died (each was retried once)
+    dead_designs: list = field(default_factory=list)  # design_ids recorded as failed
 
 
 def _task(design: Design, objects: list, st: ModelSettings) -> list[dict]:
     return evaluate_rows(design, objects, st)
 
 
-def estimate_memory(cfg) -> int:
-    """Peak bytes one worker needs for the largest (design, object) evaluation."""
+# --------------------------------------------------------------------------- memory
+_SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtT]?)(i?)([bB]?)\s*$")
+
+
+def parse_size(text) -> int | None:
+    """Bytes of a size such as ``2GiB``, ``512 MiB``, ``4G`` (binary), ``1.5GB`` (decimal),
+    ``1000000``; ``none``/``off`` for no limit. Raises ValueError."""
+    s = str(text).strip()
+    if s.lower() in ("none", "off", "unlimited"):
+        return None
+    m = _SIZE.match(s)
+    if not m:
+        raise ValueError(f"expected a size such as 2GiB, 512MiB or 'none', got {s!r}")
+    num, unit, binary, b = m.groups()
+    power = "kmgt".find(unit.lower()) + 1 if unit else 0
+    if binary and not unit:
+        raise ValueError(f"expected a size such as 2GiB, 512MiB or 'none', got {s!r}")
+    base = 1000 if (unit and b and not binary) else 1024  # GB decimal; G, GiB binary
+    value = float(num) * base ** power
+    if not math.isfinite(value) or value < 1:
+        raise ValueError(f"expected a positive size, got {s!r}")
+    return int(value)
+
+
+def format_size(n: float) -> str:
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit, p in (("TiB", 4), ("GiB", 3), ("MiB", 2), ("KiB", 1)):
+        if n >= 1024 ** p:
+            return f"{n / 1024 ** p:.3g} {unit}"
+    return f"{int(n)} B"
+
+
+def _serial_grid(cfg, objects=None) -> tuple[float, float]:
+    """(commands + 2, poses) of the largest serial evaluation, as floats (may be huge)."""
     r = cfg.resolution
-    nx = int(round((r.pose_box.x[1] - r.pose_box.x[0]) / r.pose_step)) + 1
-    ny = int(round((r.pose_box.y[1] - r.pose_box.y[0]) / r.pose_step)) + 1
-    nt = max(1, int(round(2 * 3.141592653589793 / r.angle_step)))
-    poses = nx * ny * nt
-    cmds = r.commands + 2
-    nodes = r.joint_samples ** 3
-    # E, E_left, E_right, barrier, caged: ~4.1 float arrays over (commands × poses); the
-    # wrench field 3 more; plus per-node kernel scratch and the finger tables.
-    return int(8 * cmds * poses * 7.2 + 8 * nodes * 40 + 16 * poses * cmds)
+    nx = round((r.pose_box.x[1] - r.pose_box.x[0]) / r.pose_step) + 1
+    ny = round((r.pose_box.y[1] - r.pose_box.y[0]) / r.pose_step) + 1
+    orders = [getattr(s, "symmetry_order", 1) for s in objects.values()] if objects else [1]
+    nt = 1.0
+    for k in orders:  # a circle has one orientation; order k covers 2π/k
+        if k:
+            nt = max(nt, float(round(2 * math.pi / k / r.angle_step)) if math.isfinite(2 * math.pi / k / r.angle_step)
+                     else math.inf)
+    return float(r.commands + 2), float(nx) * float(ny) * nt
+
+
+def estimate_memory(cfg, objects=None) -> int:
+    """Peak bytes one worker needs for the largest (design, object) evaluation.
+
+    A serial evaluation holds about 12 float64 arrays over (commands + 2) × poses at its
+    peak -- the finger and hand energies, the wrench field (3 components) and its
+    gradients, the escape barrier and temporaries -- measured at 96 bytes per
+    (command, pose) at three resolutions; poses = nx·ny·nθ for the least symmetric
+    object (nθ = 2π / angle_step for an asymmetric one). Plus the per-node finger
+    tables (joint_samples³ nodes) and an idle worker's own footprint. Fractal
+    evaluations are small (a few poses at a time).
+    """
+    total = float(_BASELINE)
+    if cfg.families.serial is not None:
+        cmds, poses = _serial_grid(cfg, objects)
+        nodes = float(cfg.resolution.joint_samples) ** 3
+        total += 8.0 * 12 * cmds * poses + 8.0 * 40 * nodes
+    return int(min(total, 2.0 ** 62))
+
+
+def check_memory(cfg, limit: int | None, objects=None) -> int:
+    est = estimate_memory(cfg, objects)
+    if limit is not None and est > limit:
+        cmds, poses = _serial_grid(cfg, objects)
+        shown = f"{poses:,.0f}" if poses < 1e15 else f"{poses:.3g}"
+        raise MemoryLimitError(
+            f"the resolution needs about {format_size(est)} per worker (one serial evaluation: "
+            f"{cmds:.0f} commands x {shown} poses), over the limit of {format_size(limit)}; "
+            f"coarsen pose_step, angle_step or commands, or raise --max-memory (HANDOPT_MAX_MEMORY)")
+    return est
+
+
+# --------------------------------------------------------------------------- the sweep
+class _Signals:
+    """SIGINT/SIGTERM during a sweep: the first stops it (exception in the main thread,
+    handled by run_sweep); a second one during the clean-up quits at once."""
+
+    def __init__(self, store):
+        self.store = store
+        self.received = ""
+        self.saved = {}
+
+    def __enter__(self):
+        if threading.current_thread() is not threading.main_thread():
+            return self  # a library caller's thread: signals are not ours to take
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old = signal.getsignal(sig)
+            if old is signal.SIG_IGN:
+                continue  # e.g. a background job: keep ignoring it (nohup semantics)
+            self.saved[sig] = old
+            signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        name = "SIGINT" if signum == signal.SIGINT else "SIGTERM"
+        if self.received:  # impatient: the lock goes, the parts on disk are complete
+            self.store.close()
+            os._exit(130 if name == "SIGINT" else 143)
+        self.received = name
+        raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+    def __exit__(self, *exc):
+        for sig, old in self.saved.items():
+            signal.signal(sig, old)
+        return False
+
+    def stop_now(self):
+        """Re-raise a signal that arrived while a worker death was being handled."""
+        if self.received == "SIGINT":
+            raise KeyboardInterrupt()
+        if self.received == "SIGTERM":
+            raise Terminated()
 
 
 def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool = False,
-              progress: bool | None = None, backend: str = "loky", log=None) -> SweepSummary:
+              progress: bool | None = None, backend: str = "loky", log=None,
+              max_memory: int | None = DEFAULT_MAX_MEMORY, scheduler: str | None = None,
+              scheduler_file: str | None = None, client=None) -> SweepSummary:
     """Evaluate every (design, object) pair of ``cfg`` into the results directory ``out``.
 
-    Finished pairs already in ``out`` are skipped (resume). Raises :class:`StoreError`
-    for an unusable output; Ctrl-C and SIGTERM stop dispatching and return a summary
-    with ``interrupted`` set, every finished part kept on disk.
+    Finished pairs already in ``out`` are skipped (resume). ``backend`` is ``"loky"``
+    (local worker processes, ``jobs`` of them) or ``"dask"`` (a running Dask cluster:
+    ``client``, or ``scheduler`` address / ``scheduler_file`` / ``DASK_SCHEDULER_ADDRESS``).
+
+    Raises :class:`StoreError` for an unusable output, :class:`MemoryLimitError` when the
+    resolution needs more than ``max_memory`` bytes per worker (before any work) and
+    :class:`BackendError` for an unusable backend. Ctrl-C and SIGTERM stop dispatching
+    and return a summary with ``interrupted`` set, every finished part kept on disk. A
+    worker that dies has its in-flight tasks retried once, each alone in a worker; a
+    task that kills its worker again is recorded as failed rows.
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     t0 = time.perf_counter()
+    if backend not in ("loky", "dask"):
+        raise SweepError(f"unknown backend {backend!r} (loky or dask)")
     designs = sample_designs(cfg)
+    n_designs = len(designs)
     if limit is not None:
         designs = designs[:limit]
     objects = resolve_objects(cfg)
+    check_memory(cfg, max_memory, objects)
     st = settings_from_config(cfg)
+    own_client = False
+    if backend == "dask" and client is None:
+        from .backends import connect_dask
+
+        scheduler = scheduler or (None if scheduler_file else os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
+        if not scheduler and not scheduler_file:
+            raise BackendError("the dask backend needs --scheduler tcp://HOST:PORT, --scheduler-file PATH "
+                               "or DASK_SCHEDULER_ADDRESS")
+        client = connect_dask(scheduler, scheduler_file)
+        own_client = True
     manifest = {"config": cfg.canonical(), "config_hash": cfg.hash(), "handopt_version": __version__,
-                "seed": cfg.seed, "objects": list(objects), "designs_total": len(sample_designs(cfg))}
+                "seed": cfg.seed, "objects": list(objects), "designs_total": n_designs}
     store = ResultStore(out)
-    store.open(manifest, overwrite=overwrite)
-    old_term = signal.getsignal(signal.SIGTERM)
-
-    def on_term(signum, frame):
-        raise Terminated()
-
     summary = SweepSummary(len(designs) * len(objects), 0, 0, 0, 0.0, [])
+    sig = _Signals(store)
+    clean = False
     try:
-        signal.signal(signal.SIGTERM, on_term)
-        done, bad = store.finished()
-        summary.corrupt_parts = bad
-        for b in bad:
-            log(f"handopt: corrupt part file {b} removed; its pairs will be recomputed")
-        tasks = []
-        for d in designs:
-            todo = [(k, s) for k, s in objects.items() if (d.design_id, k) not in done]
-            summary.skipped += len(objects) - len(todo)
-            if todo:
-                tasks.append((d, todo))
-        if summary.skipped:
-            log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
-        bar = _progress(sum(len(t[1]) for t in tasks), progress)
-        try:
-            for rows in _execute(tasks, st, jobs, backend):
-                store.write_part(rows)
-                summary.done += len(rows)
-                summary.errors += sum(1 for r in rows if r["error"])
-                if bar is not None:
-                    bar.update(len(rows))
-        finally:
-            if bar is not None:
-                bar.close()
-    except KeyboardInterrupt:
-        summary.interrupted = "SIGINT"
-    except Terminated:
-        summary.interrupted = "SIGTERM"
-    finally:
-        signal.signal(signal.SIGTERM, old_term)
-        store.close()
+        with sig:
+            try:
+                store.open(manifest, overwrite=overwrite)
+                done, bad = store.finished()
+                summary.corrupt_parts = bad
+                for b in bad:
+                    log(f"handopt: corrupt part file {b} removed; its pairs will be recomputed")
+                tasks = []
+                for d in designs:
+                    todo = tuple(k for k in objects if (d.design_id, k) not in done)
+                    summary.skipped += len(objects) - len(todo)
+                    if todo:
+                        tasks.append((d, todo))
+                if summary.skipped:
+                    log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
+                bar = _progress(sum(len(t[1]) for t in tasks), progress)
+                rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
+                try:
+                    for rows in rows_iter:
+                        store.write_part(rows)
+                        summary.done += len(rows)
+                        summary.errors += sum(1 for r in rows if r["error"])
+                        if bar is not None:
+                            bar.update(len(rows))
+                finally:
+                    rows_iter.close()
+                    if bar is not None:
+                        bar.close()
+                clean = True
+            except KeyboardInterrupt:
+                summary.interrupted = "SIGINT"
+            except Terminated:
+                summary.interrupted = "SIGTERM"
+            finally:
+                if not clean and backend == "loky":
+                    shutdown_loky()  # interrupted or failed: no worker outlives the sweep
+                if own_client:
+                    _close_client(client)
+                store.close()
+    except Exception as exc:
+        if backend == "dask" and _from_dask(exc):
+            raise BackendError(f"the dask cluster failed ({type(exc).__name__}: {' '.join(str(exc).split())}); "
+                               f"finished parts are kept, re-run the same command to resume") from None
+        raise
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _from_dask(exc) -> bool:
+    import concurrent.futures
+
+    mod = type(exc).__module__ or ""
+    return mod.startswith(("distributed", "dask", "tornado")) or isinstance(
+        exc, (concurrent.futures.CancelledError, concurrent.futures.TimeoutError, TimeoutError))
+
+
+def _close_client(client) -> None:
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            client.close(timeout=10)
+    except Exception:  # pragma: no cover - a dead scheduler: nothing to close
+        pass
 
 
 def _progress(total: int, enabled: bool | None):
@@ -119,22 +298,53 @@ def _progress(total: int, enabled: bool | None):
     return tqdm(total=total, unit="pair", file=sys.stderr, smoothing=0.05)
 
 
-def _execute(tasks, st, jobs: int, backend: str):
+def _death_reason(exc) -> str:
+    m = re.search(r"exit codes? of the workers? (?:are|is) \{([^}]*)\}", str(exc))
+    if m:
+        return f"exit code {m.group(1)}"
+    text = " ".join(str(exc).split())
+    return text[:160] if text else type(exc).__name__
+
+
+def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, sig):
     """Yield each task's rows as it finishes (completion order; results don't depend on it)."""
-    if jobs == 1 or len(tasks) <= 1:
-        for d, objs in tasks:
-            yield _task(d, objs, st)
+    if backend == "loky" and (jobs == 1 or len(tasks) <= 1):
+        for d, keys in tasks:
+            yield _task(d, [(k, objects[k]) for k in keys], st)
         return
-    from joblib import Parallel, delayed
+    deaths = death_types()
+    if backend == "dask":
+        from .backends import share_dask
 
-    n_jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
-    par = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered", batch_size=1,
-                   pre_dispatch="2*n_jobs")
-    gen = par(delayed(_task)(d, objs, st) for d, objs in tasks)
-    try:
-        yield from gen
-    finally:
-        close = getattr(gen, "close", None)
-        if close is not None:
-            close()
+        slots = max(1, sum(client.nthreads().values()))
+        st, objects = share_dask(client, st, objects)
+    else:
+        slots = jobs if jobs > 0 else (os.cpu_count() or 1)
 
+    def on_death(i):
+        d, keys = tasks[i]
+        summary.dead_designs.append(d.design_id)
+        log(f"handopt: the worker died again on design {d.design_id} ({d.topology}); "
+            f"its {len(keys)} pairs are recorded as failed")
+
+    pending = list(range(len(tasks)))
+    while pending:
+        dispatched, finished = [], set()
+        gen = parallel_round(pending, tasks, objects, st, jobs, backend, client, dispatched)
+        try:
+            for i, rows in gen:
+                finished.add(i)
+                yield rows
+            return
+        except deaths as exc:
+            sig.stop_now()  # a group-wide SIGTERM kills the workers too: that is no crash
+            inflight = [i for i in dict.fromkeys(dispatched) if i not in finished]
+            later = [i for i in pending if i not in finished and i not in set(inflight)]
+            summary.worker_deaths += 1
+            log(f"handopt: a worker process died ({_death_reason(exc)}); retrying the {len(inflight)} "
+                f"task(s) in flight, each alone in a worker")
+        finally:
+            gen.close()
+        for _, rows in isolated_retry(inflight, tasks, objects, st, slots, backend, client, on_death):
+            yield rows
+        pending = later

@@ -52,6 +52,11 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _reason(exc: OSError) -> str:
+    """One-line cause of an OSError (Arrow's own IO errors have no strerror)."""
+    return exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
+
+
 class ResultStore:
     """A results directory opened for one sweep."""
 
@@ -67,7 +72,7 @@ class ResultStore:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise StoreError(f"{self.path}: cannot create output directory: {exc.strerror}") from None
+            raise StoreError(f"{self.path}: cannot create output directory: {_reason(exc)}") from None
         self._lock()
         try:
             old = self.manifest()
@@ -76,12 +81,15 @@ class ResultStore:
                     raise StoreError(
                         f"{self.path} holds results of a different config (hash {old.get('config_hash', '?')[:12]}, "
                         f"this one {manifest['config_hash'][:12]}); use --overwrite to replace them or choose another -o")
-            if old is None or old.get("config_hash") != manifest["config_hash"]:
-                for p in self.path.glob("part-*.parquet"):
-                    p.unlink()
-            for p in self.path.glob(".tmp-*"):
-                p.unlink()  # left by a killed writer; the part it was writing is redone
-            self._write_json(MANIFEST, manifest)
+            try:
+                if old is None or old.get("config_hash") != manifest["config_hash"]:
+                    for p in self.path.glob("part-*.parquet"):
+                        p.unlink()
+                for p in self.path.glob(".tmp-*"):
+                    p.unlink()  # left by a killed writer; the part it was writing is redone
+                self._write_json(MANIFEST, manifest)
+            except OSError as exc:
+                raise StoreError(f"{self.path}: cannot write here: {_reason(exc)}") from None
         except BaseException:
             self.close()
             raise
@@ -101,16 +109,23 @@ class ResultStore:
                 raise StoreError(f"{self.path} is being written by another sweep ({holder or 'unknown holder'}); "
                                  f"wait for it, or remove {lock} if that process is gone") from None
             except OSError as exc:
-                raise StoreError(f"{self.path}: cannot write here: {exc.strerror}") from None
-            with os.fdopen(fd, "w") as fh:
-                fh.write(me)
+                raise StoreError(f"{self.path}: cannot write here: {_reason(exc)}") from None
+            try:
+                with os.fdopen(fd, "w") as fh:
+                    fh.write(me)
+            except OSError as exc:  # e.g. a full disk: the file exists but names nobody
+                lock.unlink(missing_ok=True)
+                raise StoreError(f"{self.path}: cannot write here: {_reason(exc)}") from None
             self._locked = True
             return
 
     def close(self) -> None:
         if self._locked:
-            (self.path / LOCK).unlink(missing_ok=True)
             self._locked = False
+            try:
+                (self.path / LOCK).unlink(missing_ok=True)
+            except OSError:  # the directory went away or read-only: nothing more to do
+                pass
 
     # -- reading ---------------------------------------------------------------------
     def manifest(self) -> dict | None:
@@ -123,14 +138,23 @@ class ResultStore:
             return {}
 
     def finished(self) -> tuple[set, list[str]]:
-        """Finished (design_id, object) pairs, and the corrupt part files removed."""
+        """Finished (design_id, object) pairs, and the corrupt part files removed.
+
+        Every part is read in full and its schema checked, so a truncated, garbled or
+        foreign file is found here (and its pairs recomputed), not by a later reader.
+        """
         done, bad = set(), []
         for p in sorted(self.path.glob("part-*.parquet")):
             try:
-                t = pq.read_table(p, columns=["design_id", "object"])
+                t = pq.read_table(p)
+                if not t.schema.equals(SCHEMA, check_metadata=False):
+                    raise ValueError("unexpected columns")
             except Exception as exc:  # truncated or garbled: recompute its pairs
                 bad.append(f"{p.name} ({type(exc).__name__})")
-                p.unlink()
+                try:
+                    p.unlink()
+                except OSError as err:
+                    raise StoreError(f"{p}: corrupt, and cannot be removed: {_reason(err)}") from None
                 continue
             done.update(zip(t.column("design_id").to_pylist(), t.column("object").to_pylist()))
         return done, bad
@@ -147,9 +171,14 @@ class ResultStore:
             with open(tmp, "rb") as fh:
                 os.fsync(fh.fileno())
             os.replace(tmp, self.path / name)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            raise StoreError(f"{self.path}: cannot write results ({exc.strerror}); "
+        except BaseException as exc:  # a full disk, or Ctrl-C / SIGTERM mid-write: no debris
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+            if not isinstance(exc, OSError):
+                raise
+            raise StoreError(f"{self.path}: cannot write results ({_reason(exc)}); "
                              f"finished parts are kept, re-run the same command to resume") from None
         return self.path / name
 

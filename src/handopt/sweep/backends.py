@@ -1,0 +1,374 @@
+"""Where a sweep's tasks run: in-process, local loky workers, or a Dask cluster (§8).
+
+Every backend runs the same function, :func:`worker_task`, on the same inputs, so the
+rows do not depend on the backend, the number of workers or the completion order.
+
+A worker that dies mid-task (killed, out of memory, a segfault in compiled code) breaks
+the whole joblib call, and joblib cannot say which task was the culprit. The runner
+therefore retries every task that was in flight at the time *in isolation* (one task per
+worker process, or per Dask future), so a second death names its task exactly; such a
+task is then recorded as failed rows (see :func:`dead_rows`).
+"""
+from __future__ import annotations
+
+import collections
+import math
+import os
+import signal
+import threading
+import uuid
+import warnings
+from concurrent.futures import FIRST_COMPLETED, wait
+
+from .tasks import ALL_METRICS, evaluate_rows
+
+__all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
+           "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky"]
+
+DASK_MISSING = "the dask backend needs dask[distributed]: pip install 'handopt[dask]'"
+WORKER_DIED = "WorkerDied: the worker process died while evaluating this design (retried once)"
+
+
+class BackendError(RuntimeError):
+    """A backend that cannot be used (dask missing, scheduler unreachable); one line."""
+
+
+class WorkerLost(RuntimeError):
+    """A Dask worker left the cluster while a joblib round was running."""
+
+
+# --------------------------------------------------------------------------- the task
+def worker_init() -> None:
+    """Initialiser of local worker processes: Ctrl-C is the parent's business.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent stops dispatching
+    and shuts the workers down, so a worker must not die of it (or print a traceback).
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def worker_task(i: int, design, keys: tuple, objects: dict, st) -> tuple[int, list[dict]]:
+    """Rows of one task (a design against the objects ``keys``), tagged with its index."""
+    # Test-only hook (tests/test_robustness.py): simulate a worker dying on one design.
+    if os.environ.get("HANDOPT_TEST_KILL_DESIGN") == design.design_id:
+        os._exit(1)
+    return i, evaluate_rows(design, [(k, objects[k]) for k in keys], st)
+
+
+def dead_rows(design, keys, reason: str = WORKER_DIED) -> list[dict]:
+    """Failed rows for a task whose worker died twice."""
+    rows = []
+    for k in keys:
+        row = design.row()
+        row["object"] = k
+        row.update({m: math.nan for m in ALL_METRICS})
+        row.update(valid=False, error=reason, eval_seconds=math.nan)
+        rows.append(row)
+    return rows
+
+
+def death_types() -> tuple:
+    """Exception types meaning "a worker process died" for the installed backends."""
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    types = [TerminatedWorkerError, WorkerLost]
+    try:
+        from distributed.scheduler import KilledWorker
+    except ImportError:
+        pass
+    else:
+        types.append(KilledWorker)
+    return tuple(types)
+
+
+# --------------------------------------------------------------------------- dask
+def connect_dask(address: str | None = None, scheduler_file: str | None = None, timeout=None):
+    """A ``distributed.Client`` for a running scheduler (BackendError if it can't).
+
+    ``timeout`` (seconds) defaults to Dask's ``distributed.comm.timeouts.connect``
+    (30 s; e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``)."""
+    try:
+        import distributed
+    except ImportError:
+        raise BackendError(DASK_MISSING) from None
+    where = address or f"the scheduler in {scheduler_file}"
+    if scheduler_file is not None and not os.path.isfile(scheduler_file):
+        raise BackendError(f"--scheduler-file {scheduler_file}: no such file")
+    import logging
+
+    # the client's own warnings (a worker lost, keys rescheduled) would drown ours
+    logging.getLogger("distributed.client").setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # version-mismatch chatter; real errors raise
+            kw = {} if timeout is None else {"timeout": timeout}
+            if scheduler_file is not None:
+                return distributed.Client(scheduler_file=scheduler_file, set_as_default=False, **kw)
+            return distributed.Client(address, set_as_default=False, **kw)
+    except (OSError, ValueError, TypeError) as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise BackendError(f"cannot connect to the dask scheduler at {where}: {msg}") from None
+
+
+def _identity(x):
+    return x
+
+
+def share_dask(client, st, objects):
+    """Send the shared inputs (model settings, object shapes) to the cluster once.
+
+    As the results of tiny tasks rather than ``client.scatter``: scattered data lost with
+    a dying worker cannot be recovered (every task needing it is then cancelled), while a
+    task's result is simply recomputed by the scheduler. Returns two futures, passed to
+    every task in place of the values; designs are small and travel with their task.
+    """
+    return (client.submit(_identity, st, key=f"handopt-settings-{uuid.uuid4().hex}", pure=False),
+            client.submit(_identity, objects, key=f"handopt-objects-{uuid.uuid4().hex}", pure=False))
+
+
+# --------------------------------------------------------------------------- one round
+def parallel_round(idxs, tasks, objects, st, jobs: int, backend: str, client, dispatched: list):
+    """Yield ``(i, rows)`` for the tasks ``idxs`` through joblib, in completion order.
+
+    ``dispatched`` collects the indices joblib has pulled from the task iterator, so that
+    after a worker death the runner knows which tasks were in flight. For the dask
+    backend ``objects`` and ``st`` are the futures of :func:`share_dask`.
+    """
+    from joblib import Parallel, delayed, parallel_config
+
+    def calls():
+        for i in idxs:
+            d, keys = tasks[i]
+            dispatched.append(i)
+            yield delayed(worker_task)(i, d, keys, objects, st)
+
+    if backend == "dask":
+        threads = _dask_threads(client)
+        if threads < 2:
+            # joblib runs a one-thread "cluster" in this very process: use futures instead
+            yield from _dask_futures_round(idxs, tasks, objects, st, client, dispatched)
+            return
+        cfg = parallel_config(backend=_dask_backend(client))
+        n_jobs = -1
+    else:
+        cfg = parallel_config(backend="loky", initializer=worker_init)
+        n_jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
+    # An interrupted round has in-flight tasks by design: joblib need not say so.
+    warnings.filterwarnings("ignore", message=r".*(have been cancelled|executed +but not used)",
+                            category=UserWarning, module=r"joblib\.")
+    watch = None
+    with cfg:
+        par = Parallel(n_jobs=n_jobs, return_as="generator_unordered", batch_size=1,
+                       pre_dispatch="2*n_jobs")
+        gen = par(calls())
+        try:
+            if backend == "dask":
+                watch = _DaskWatch(client, par)
+            yield from gen
+        finally:
+            if watch is not None:
+                watch.stop()
+            gen.close()
+
+
+def _dask_threads(client, timeout: float = 60.0) -> int:
+    """Worker threads of the cluster, waiting a while for a first worker."""
+    n = sum(client.nthreads().values())
+    if n == 0:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except Exception:
+            raise BackendError(f"the dask cluster has no workers (waited {timeout:g} s)") from None
+        n = sum(client.nthreads().values())
+    return n
+
+
+def _dask_futures_round(idxs, tasks, objects, st, client, dispatched):
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    futs = {}
+    for i in idxs:
+        dispatched.append(i)
+        futs[client.submit(worker_task, i, tasks[i][0], tasks[i][1], objects, st, pure=False)] = i
+    try:
+        for f in as_completed(list(futs), loop=client.loop):
+            try:
+                yield f.result()
+            except KilledWorker as exc:
+                raise WorkerLost(f"a dask task killed its workers ({' '.join(str(exc).split())[:100]})") from None
+    finally:
+        client.cancel(list(futs))
+
+
+def _dask_backend(client):
+    """joblib's Dask backend, told of failed tasks.
+
+    joblib's own backend only reports a task through its success callback: a task that
+    fails at the Dask level (KilledWorker after repeated worker deaths, a cancelled
+    future) only gets its concurrent future's exception set, which the generator never
+    looks at -- it waits for ever. Here the callback hears of the failure too, and every
+    callback is remembered for :class:`_DaskWatch`.
+    """
+    import asyncio
+
+    from joblib._dask import DaskDistributedBackend
+
+    class HandoptDaskBackend(DaskDistributedBackend):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.all_callbacks = []
+
+        def submit(self, func, callback=None):
+            self.all_callbacks.append(callback)
+            return super().submit(func, callback)
+
+        async def _collect(self):
+            while self._continue:
+                async for future, result in self.waiting_futures:
+                    cf_future = self._results.pop(future)
+                    callback = self._callbacks.pop(future)
+                    if future.status == "error" or isinstance(result, BaseException):
+                        exc = result if isinstance(result, BaseException) else result[1]
+                        cf_future.set_exception(exc)
+                        callback(exc)  # joblib registers it as the task's error
+                    else:
+                        cf_future.set_result(result)
+                        callback(result)
+                await asyncio.sleep(0.01)
+
+    return HandoptDaskBackend(client=client)
+
+
+class _DaskWatch(threading.Thread):
+    """Ends a joblib round on Dask when a worker leaves the cluster.
+
+    A finished result lost with a dying worker before it was fetched stops joblib's
+    collector for good (the fetch fails inside it), and the round would wait for ever.
+    So when a worker disappears, every task of the round is failed with
+    :class:`WorkerLost` through its callback (joblib keeps the first outcome of a task,
+    so finished ones are unaffected): joblib aborts the round, and the runner retries
+    the tasks that were in flight with plain Dask futures, which survive such losses,
+    before it starts a new round for the rest.
+    """
+
+    def __init__(self, client, par, interval: float = 0.5):
+        super().__init__(name="handopt-dask-watch", daemon=True)
+        self.client, self.par, self.interval = client, par, interval
+        self._stop = threading.Event()
+        self.workers = set(client.nthreads())
+        self.start()
+
+    def run(self):
+        while not self._stop.wait(self.interval):
+            try:
+                now = set(self.client.nthreads())
+            except Exception as exc:  # the scheduler is gone
+                now, why = set(), f"lost the dask scheduler ({type(exc).__name__})"
+            else:
+                why = ""
+            lost = self.workers - now
+            self.workers |= now
+            if lost and not why:
+                why = f"dask worker {sorted(lost)[0]} left the cluster"
+            if why:
+                backend = getattr(self.par, "_backend", None)
+                for callback in list(getattr(backend, "all_callbacks", None) or ()):
+                    try:
+                        callback(WorkerLost(why))
+                    except Exception:  # aborting already
+                        pass
+                return
+
+    def stop(self):
+        self._stop.set()
+
+
+# --------------------------------------------------------------------------- isolated retry
+def isolated_retry(idxs, tasks, objects, st, slots: int, backend: str, client, on_death):
+    """Yield ``(i, rows)`` for ``idxs``, each task alone in its worker.
+
+    A task whose worker dies gives :func:`dead_rows` (and ``on_death(i)`` is called).
+    """
+    if backend == "dask":
+        yield from _retry_dask(idxs, tasks, objects, st, client, on_death)
+    else:
+        yield from _retry_loky(idxs, tasks, objects, st, max(1, slots), on_death)
+
+
+def _retry_loky(idxs, tasks, objects, st, slots, on_death):
+    from joblib.externals.loky import ProcessPoolExecutor
+    from joblib.externals.loky.process_executor import BrokenProcessPool
+
+    queue = collections.deque(idxs)
+    pools = [None] * slots
+    running = {}  # future -> (slot, i)
+    try:
+        while queue or running:
+            busy = {s for s, _ in running.values()}
+            for s in range(slots):
+                if queue and s not in busy:
+                    if pools[s] is None:
+                        pools[s] = ProcessPoolExecutor(max_workers=1, initializer=worker_init)
+                    i = queue.popleft()
+                    running[pools[s].submit(worker_task, i, *tasks[i], objects, st)] = (s, i)
+            finished, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
+            for f in finished:
+                s, i = running.pop(f)
+                try:
+                    yield f.result()
+                except BrokenProcessPool:
+                    pools[s].shutdown(wait=True, kill_workers=True)
+                    pools[s] = None
+                    on_death(i)
+                    yield i, dead_rows(*tasks[i])
+    finally:
+        for p in pools:
+            if p is not None:
+                p.shutdown(wait=True, kill_workers=True)
+
+
+def _retry_dask(idxs, tasks, objects, st, client, on_death):
+    # The scheduler already retries a task whose worker died (allowed-failures), but it
+    # charges a death to every task assigned to that worker, so an innocent task queued
+    # next to the culprit can fail too: those that fail together are retried once more,
+    # one at a time, and only a task that fails alone is recorded as failed.
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    def submit(i):
+        return client.submit(worker_task, i, tasks[i][0], tasks[i][1], objects, st, pure=False)
+
+    futs = {submit(i): i for i in idxs}
+    alone = []
+    try:
+        for f in as_completed(list(futs), loop=client.loop):
+            try:
+                yield f.result()
+            except KilledWorker:
+                alone.append(futs[f])
+        for i in alone:
+            f = submit(i)
+            futs[f] = i
+            try:
+                yield f.result()
+            except KilledWorker:
+                on_death(i)
+                yield i, dead_rows(*tasks[i])
+    finally:
+        client.cancel(list(futs))
+
+
+def shutdown_loky() -> None:
+    """Kill and join loky's reusable workers, if any (after an interrupt or an error)."""
+    try:
+        from joblib.externals.loky import reusable_executor
+    except ImportError:  # pragma: no cover
+        return
+    ex = getattr(reusable_executor, "_executor", None)
+    if ex is not None:
+        try:
+            ex.shutdown(wait=True, kill_workers=True)
+        except Exception:  # pragma: no cover - already broken: nothing left to stop
+            pass
