@@ -15,7 +15,7 @@ from handopt.sweep.sampling import sample_designs  # noqa: E402
 from handopt.sweep.store import read_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ROOT / "tests" / "data" / "tiny.yaml"
+TINY = ROOT / "tests" / "data" / "tiny_one_palm.yaml"  # one design per task
 VICTIM = sample_designs(load_config(TINY))[2].design_id
 
 

@@ -27,7 +27,7 @@ from handopt.sweep.sampling import sample_designs
 from handopt.sweep.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ROOT / "tests" / "data" / "tiny.yaml"
+TINY = ROOT / "tests" / "data" / "tiny_one_palm.yaml"  # one design per task
 
 
 def comparable(df):

@@ -127,7 +127,14 @@ def test_failing_evaluation_is_recorded_and_exit_code_1(tmp_path, monkeypatch):
             raise RuntimeError("boom")
         return real(design, shape, st)
 
+    def flaky_group(sds, shape, st, ids):
+        if sds[0].topology == "RR":
+            raise RuntimeError("boom")  # the group falls back to one design at a time
+        return real_group(sds, shape, st, ids)
+
+    real_group = tasks._evaluate_group
     monkeypatch.setattr(tasks, "_evaluate_one", flaky)
+    monkeypatch.setattr(tasks, "_evaluate_group", flaky_group)
     out = tmp_path / "err.parquet"
     r = CliRunner().invoke(main, ["sweep", str(TINY), "-o", str(out), "-j", "1", "--no-progress"])
     assert r.exit_code == 1

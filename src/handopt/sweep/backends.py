@@ -20,7 +20,7 @@ import uuid
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from .tasks import ALL_METRICS, evaluate_rows
+from .tasks import ALL_METRICS, evaluate_group_rows
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
            "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky"]
@@ -48,18 +48,19 @@ def worker_init() -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def worker_task(i: int, design, keys: tuple, objects: dict, st) -> tuple[int, list[dict]]:
-    """Rows of one task (a design against the objects ``keys``), tagged with its index."""
+def worker_task(i: int, designs: tuple, keys: tuple, objects: dict, st) -> tuple[int, list[dict]]:
+    """Rows of one task (a finger group of designs against the objects ``keys``), tagged
+    with its index."""
     # Test-only hook (tests/test_robustness.py): simulate a worker dying on one design.
-    if os.environ.get("HANDOPT_TEST_KILL_DESIGN") == design.design_id:
+    if any(os.environ.get("HANDOPT_TEST_KILL_DESIGN") == d.design_id for d in designs):
         os._exit(1)
-    return i, evaluate_rows(design, [(k, objects[k]) for k in keys], st)
+    return i, evaluate_group_rows(list(designs), [(k, objects[k]) for k in keys], st)
 
 
-def dead_rows(design, keys, reason: str = WORKER_DIED) -> list[dict]:
+def dead_rows(designs, keys, reason: str = WORKER_DIED) -> list[dict]:
     """Failed rows for a task whose worker died twice."""
     rows = []
-    for k in keys:
+    for design, k in ((d, k) for d in designs for k in keys):
         row = design.row()
         row["object"] = k
         row.update({m: math.nan for m in ALL_METRICS})

@@ -14,7 +14,7 @@ from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
 from .sampling import Design, sample_designs
 from .store import ResultStore
-from .tasks import ModelSettings, evaluate_rows, resolve_objects, settings_from_config
+from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
 
 __all__ = ["SweepSummary", "run_sweep", "Terminated", "SweepError", "MemoryLimitError",
            "BackendError", "estimate_memory", "parse_size", "format_size", "DEFAULT_MAX_MEMORY"]
@@ -52,8 +52,29 @@ class SweepSummary:
     dead_designs: list = field(default_factory=list)  # design_ids recorded as failed
 
 
-def _task(design: Design, objects: list, st: ModelSettings) -> list[dict]:
-    return evaluate_rows(design, objects, st)
+def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
+    return evaluate_group_rows(list(designs), objects, st)
+
+
+def plan_tasks(designs: list, keys: list, done: set) -> tuple[list, int]:
+    """Tasks ``(designs, object keys)`` for the pairs not in ``done``, and the skip count.
+
+    A task is a finger group (designs differing only in palm width), so its finger tables
+    are computed once; a group whose designs need different objects (a run cut by
+    ``--limit``, say) is split into one task per design.
+    """
+    tasks, skipped = [], 0
+    for group in finger_groups(designs):
+        todo = [(d, tuple(k for k in keys if (d.design_id, k) not in done)) for d in group]
+        skipped += sum(len(keys) - len(t) for _, t in todo)
+        todo = [(d, t) for d, t in todo if t]
+        if not todo:
+            continue
+        if len({t for _, t in todo}) == 1:
+            tasks.append((tuple(d for d, _ in todo), todo[0][1]))
+        else:
+            tasks.extend(((d,), t) for d, t in todo)
+    return tasks, skipped
 
 
 # --------------------------------------------------------------------------- memory
@@ -228,15 +249,10 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 summary.corrupt_parts = bad
                 for b in bad:
                     log(f"handopt: corrupt part file {b} removed; its pairs will be recomputed")
-                tasks = []
-                for d in designs:
-                    todo = tuple(k for k in objects if (d.design_id, k) not in done)
-                    summary.skipped += len(objects) - len(todo)
-                    if todo:
-                        tasks.append((d, todo))
+                tasks, summary.skipped = plan_tasks(designs, list(objects), done)
                 if summary.skipped:
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
-                bar = _progress(sum(len(t[1]) for t in tasks), progress)
+                bar = _progress(sum(len(t[0]) * len(t[1]) for t in tasks), progress)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
                     for rows in rows_iter:
@@ -309,8 +325,8 @@ def _death_reason(exc) -> str:
 def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, sig):
     """Yield each task's rows as it finishes (completion order; results don't depend on it)."""
     if backend == "loky" and (jobs == 1 or len(tasks) <= 1):
-        for d, keys in tasks:
-            yield _task(d, [(k, objects[k]) for k in keys], st)
+        for ds, keys in tasks:
+            yield _task(ds, [(k, objects[k]) for k in keys], st)
         return
     deaths = death_types()
     if backend == "dask":
@@ -322,10 +338,11 @@ def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, 
         slots = jobs if jobs > 0 else (os.cpu_count() or 1)
 
     def on_death(i):
-        d, keys = tasks[i]
-        summary.dead_designs.append(d.design_id)
-        log(f"handopt: the worker died again on design {d.design_id} ({d.topology}); "
-            f"its {len(keys)} pairs are recorded as failed")
+        ds, keys = tasks[i]
+        summary.dead_designs.extend(d.design_id for d in ds)
+        log(f"handopt: the worker died again on design{'s' if len(ds) > 1 else ''} "
+            f"{', '.join(d.design_id for d in ds)} ({ds[0].topology}); "
+            f"its {len(ds) * len(keys)} pairs are recorded as failed")
 
     pending = list(range(len(tasks)))
     while pending:

@@ -116,14 +116,18 @@ def finger_groups(designs: list[Design]) -> list[list[Design]]:
     return list(groups.values())
 
 
+def _evaluate_group(sds: list, shape, st: ModelSettings, ids: list[str]) -> list[dict]:
+    from ..evaluate import evaluate_serial_group
+
+    return evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids)
+
+
 def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings) -> list[dict]:
     """Rows of every (design, object) of a finger group; shared tables for serial groups.
 
     Falls back to one design at a time if the shared evaluation raises, so that an error
     is recorded against the pair that caused it.
     """
-    from ..evaluate import evaluate_serial_group
-
     if len(designs) == 1 or designs[0].family != "serial":
         return [r for d in designs for r in evaluate_rows(d, objects, st)]
     rows = []
@@ -131,7 +135,7 @@ def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings)
     ids = [d.design_id for d in designs]
     for key, shape in objects:
         try:
-            outs = evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids)
+            outs = _evaluate_group(sds, shape, st, ids)
         except Exception:
             for d in designs:
                 rows += evaluate_rows(d, [(key, shape)], st)
