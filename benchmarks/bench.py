@@ -130,21 +130,27 @@ def phases(design, key, st, tmpdir) -> dict:
     return out
 
 
-def _pair_seconds(design, key, st):
+def _group_seconds(group, key, st):
     from handopt.objects import builtin
-    from handopt.sweep.tasks import evaluate_rows
+    from handopt.sweep.tasks import evaluate_group_rows
 
     t0 = time.perf_counter()
-    evaluate_rows(design, [(key, builtin(key))], st)
+    evaluate_group_rows(group, [(key, builtin(key))], st)
     return time.perf_counter() - t0
 
 
-def throughput(pairs, st, jobs: int) -> float:
+def group_tasks(pairs, designs_by_finger):
+    """The sweep's tasks for the sample: each pair's whole finger group (its 5 palm widths)."""
+    return [(designs_by_finger[d.design_id], k) for d, k in pairs]
+
+
+def throughput(tasks, st, jobs: int) -> tuple[float, list]:
+    """(pairs per second, seconds per task) running the sweep's group tasks on ``jobs`` workers."""
     from joblib import Parallel, delayed
 
     t0 = time.perf_counter()
-    Parallel(n_jobs=jobs, backend="loky")(delayed(_pair_seconds)(d, k, st) for d, k in pairs)
-    return len(pairs) / (time.perf_counter() - t0)
+    secs = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, st) for g, k in tasks)
+    return sum(len(g) for g, _ in tasks) / (time.perf_counter() - t0), secs
 
 
 def reference_ratio(n_cases: int):
@@ -207,9 +213,20 @@ def main(argv=None):
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * 10 * per_topo[t] for t in counts)
     if not args.skip_throughput:
-        tp1 = throughput(pairs, st, 1)
-        tp2 = throughput(pairs, st, 2)
-        print(f"\nthroughput: 1 worker {tp1:.3f} pairs/s, 2 workers {tp2:.3f} pairs/s, speed-up {tp2 / tp1:.2f}x")
+        from handopt.sweep.sampling import sample_designs
+        from handopt.sweep.tasks import finger_groups
+
+        by_finger = {d.design_id: g for g in finger_groups(sample_designs(cfg)) for d in g}
+        tasks = group_tasks(pairs, by_finger)
+        tp1, secs = throughput(tasks, st, 1)
+        tp2, _ = throughput(tasks, st, 2)
+        n = sum(len(g) for g, _ in tasks)
+        print(f"\nsweep tasks (each pair's finger group: 5 palm widths sharing finger tables), {n} pairs:")
+        print(f"throughput: 1 worker {tp1:.3f} pairs/s, 2 workers {tp2:.3f} pairs/s, speed-up {tp2 / tp1:.2f}x")
+        per_pair = {t: np.mean([s_ / len(g) for (g, _), s_ in zip(tasks, secs) if g[0].topology == t] or [0.0])
+                    for t in counts}
+        print("per topology, grouped (mean s per pair):", ", ".join(f"{t} {per_pair[t]:.2f}" for t in counts))
+        study_1 = sum(counts[t] * 10 * per_pair[t] for t in counts)
     else:
         tp1 = tp2 = math.nan
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
