@@ -71,32 +71,6 @@ def _line_start(i, stride_a, n):
 
 
 @njit(cache=True)
-def _pass_sources(v, comp, a, gvals, w, n, N, stride):
-    """1-D L1 transform along axis a from the component's nodes."""
-    st = stride[a]
-    for i in range(N):
-        if not _line_start(i, st, n):
-            continue
-        last = -np.inf
-        for m in range(n):
-            node = i + m * st
-            g = gvals[a, m]
-            if comp[node]:
-                last = g
-            v[node] = w[a] * (g - last) if last > -np.inf else np.inf
-        nxt = np.inf
-        for m in range(n - 1, -1, -1):
-            node = i + m * st
-            g = gvals[a, m]
-            if comp[node]:
-                nxt = g
-            if nxt < np.inf:
-                val = w[a] * (nxt - g)
-                if val < v[node]:
-                    v[node] = val
-
-
-@njit(cache=True)
 def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
     """1-D L1 transform along axis a from grid sources and (optionally) a's boundary points."""
     st = stride[a]
@@ -147,9 +121,9 @@ def _pass_plain(v, b, gvals, w, n, N, stride):
 
 
 @njit(cache=True)
-def _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, out_row, v):
+def _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, out_row, v, bup, bdn):
     """min over the component of U(·; c) for each command node (separable L1 passes)."""
-    _pass_sources(v, comp, 0, gvals, w, n, N, stride)
+    _pass_boundary(v, comp, bup, bdn, 0, gvals, w, n, N, stride, False)
     for b in range(1, k):
         _pass_plain(v, b, gvals, w, n, N, stride)
     for c in range(cmd_nodes.shape[0]):
@@ -471,7 +445,7 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
             E[p, :] = untouched
             continue
         row = E[p]
-        _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, row, v)
+        _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, row, v, bup, bdn)
         if kind == 2:
             untouched[:] = row
             have_untouched = True
