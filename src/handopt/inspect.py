@@ -12,7 +12,7 @@ from .sweep.sampling import Design, design_id, sample_designs, serial_design_fro
 from .sweep.tasks import settings_from_config
 from .units import UnitError, parse_angle, parse_length
 
-__all__ = ["InspectError", "inspect_design", "parse_design"]
+__all__ = ["InspectError", "inspect_design", "parse_design", "parse_command"]
 
 
 class InspectError(ValueError):
@@ -68,6 +68,32 @@ def parse_design(text: str, cfg) -> Design:
     return Design(design_id("serial", topo, params, model), "serial", topo, params)
 
 
+def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
+    """Joint set points snapped to the finger's grid.
+
+    ``text`` is ``{"left": [...], "right": [...]}`` (SI), or ``closed`` / ``open`` (every
+    joint at its closing / opening end), or None for closed. Returns ``(left values,
+    right values, (left node, right node))``.
+    """
+    g = fm.grid
+    k = len(g.shape)
+    word = (text or "closed").strip().lower()
+    if word in ("closed", "open"):
+        left = right = (g.closed if word == "closed" else g.nominal_open).tolist()
+    else:
+        try:
+            cmd = json.loads(text)
+            left, right = [float(x) for x in cmd["left"]], [float(x) for x in cmd["right"]]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise InspectError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" ({exc})') from None
+        if len(left) != k or len(right) != k:
+            raise InspectError(f"--command: this topology needs {k} set points per finger")
+    snap = [g.snap(left), g.snap(right)]
+    used = [[float(g.values[j][i]) for j, i in enumerate(s)] for s in snap]
+    nodes = tuple(int(np.ravel_multi_index(s, g.shape)) for s in snap)
+    return used[0], used[1], nodes
+
+
 def _shape(key: str):
     from .objects import ObjectFileError, builtin, load_object_file
 
@@ -112,19 +138,10 @@ def _inspect_serial(design: Design, shape, q, command_text, st) -> dict:
     fm = finger_model(sd, const, res.joint_samples)
     if not fm.valid:
         return {"valid": False, "error": "no admissible finger configuration"}
-    k = sd.n_joints
     if command_text is None:
         raise InspectError("--command is required for serial designs")
-    try:
-        cmd = json.loads(command_text)
-        left, right = [float(v) for v in cmd["left"]], [float(v) for v in cmd["right"]]
-    except (ValueError, KeyError, TypeError) as exc:
-        raise InspectError(f'--command: expected {{"left": [...], "right": [...]}} ({exc})') from None
-    if len(left) != k or len(right) != k:
-        raise InspectError(f"--command: topology {sd.topology} needs {k} set points per finger")
-    snap = [fm.grid.snap(left), fm.grid.snap(right)]
-    used = [[float(fm.grid.values[j][i]) for j, i in enumerate(s)] for s in snap]
-    nodes = [int(np.ravel_multi_index(s, fm.grid.shape)) for s in snap]
+    used_l, used_r, nodes = parse_command(command_text, fm)
+    used = [used_l, used_r]
     sampled = sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
                               command_seed(st.seed, design.design_id))
     cmds = np.vstack([sampled, [nodes]])

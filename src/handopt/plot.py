@@ -7,7 +7,6 @@ library's quantities stay SI. Importing this module needs matplotlib (``handopt[
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
@@ -93,30 +92,14 @@ def serial_case(design, shape, st) -> SerialCase:
 
 
 def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
-    """Set points snapped to the joint grid, as ``inspect`` does.
+    """Set points snapped to the joint grid, exactly as ``inspect`` does
+    (:func:`handopt.inspect.parse_command`)."""
+    from .inspect import InspectError, parse_command as parse
 
-    ``text`` is ``{"left": [...], "right": [...]}``, or ``closed`` / ``open`` (every joint
-    at its closing / opening end), or None for closed. Returns ``(left values, right values,
-    (left node, right node))``.
-    """
-    g = fm.grid
-    k = len(g.shape)
-    word = (text or "closed").strip().lower()
-    if word in ("closed", "open"):
-        v = (g.closed if word == "closed" else g.nominal_open).tolist()
-        left, right = v, v
-    else:
-        try:
-            cmd = json.loads(text)
-            left, right = [float(x) for x in cmd["left"]], [float(x) for x in cmd["right"]]
-        except (ValueError, KeyError, TypeError) as exc:
-            raise PlotError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" ({exc})') from None
-        if len(left) != k or len(right) != k:
-            raise PlotError(f"--command: this topology needs {k} set points per finger")
-    snap = [g.snap(left), g.snap(right)]
-    used = [[float(g.values[j][i]) for j, i in enumerate(s)] for s in snap]
-    nodes = tuple(int(np.ravel_multi_index(s, g.shape)) for s in snap)
-    return used[0], used[1], nodes
+    try:
+        return parse(text, fm)
+    except InspectError as exc:
+        raise PlotError(str(exc)) from None
 
 
 def _fmt_cmd(values, fm) -> str:

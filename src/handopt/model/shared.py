@@ -63,7 +63,6 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
     One :class:`HandField` per design, as :func:`handopt.model.hand.hand_field` gives.
     """
     world = grid.poses()
-    nt = len(grid.thetas)
     beta = mirror_angle(shape, grid.thetas, grid.period)
     packed = pack_shape(shape)
     packed_m = pack_shape(shape, mirror=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
-from .sampling import Design, sample_designs
+from .sampling import sample_designs
 from .store import ResultStore
 from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
 
