@@ -25,7 +25,7 @@ from numba import njit
 
 from .geometry import pt_seg_dist, shape_segment_distance
 
-__all__ = ["finger_energy_table", "finger_sources", "palm_clear"]
+__all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources", "palm_clear"]
 
 R_JOINT = 0
 P_JOINT = 1
@@ -207,33 +207,26 @@ def _prepare(types, d, phi, gvals):
 
 
 @njit(cache=True)
-def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
-                  palm, x, y, theta, far_ok, N, stride, nodes, segs, reach, total_reach,
-                  status, col, free, comp, queue, edges):
-    """Free component and its boundary edges at one pose.
+def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
+             segs, reach, total_reach, status, col):
+    """Which grid nodes penetrate the object at one pose (palm-independent); ``col`` (N,).
 
-    Returns ``(kind, m)``: kind 0 = infeasible, 1 = feasible, 2 = feasible with the object
-    out of every link's reach (then the result is the same for all such poses); ``m``
-    boundary edges are written to ``edges`` as rows (node i, axis a, direction ±1).
+    Returns True when the object is out of every link's reach (then ``col`` is all False).
+    A link's subtree is skipped once an ancestor link penetrates or the object is beyond
+    the subtree's reach.
     """
     k = types.shape[0]
     n = gvals.shape[1]
-    c = math.cos(theta)
-    s = math.sin(theta)
     bound = L + r_link
-    # palm < 0: the caller checks the palm itself (tables shared across palm widths)
-    if palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
-        return 0, 0
     far = math.hypot(x, y) >= total_reach + bound
-    if far and far_ok:
-        return 2, 0
+    if far:
+        for i in range(N):
+            col[i] = False
+        return True
     for lev in range(k):
         width = n ** (lev + 1)
         sub = stride[lev]
         for pre in range(width):
-            if far:
-                status[lev, pre] = 3
-                continue
             if lev > 0:
                 ps = status[lev - 1, pre // n]
                 if ps == 2 or ps == 3:
@@ -252,13 +245,25 @@ def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, of
                 status[lev, pre] = 1
     for i in range(N):
         col[i] = status[k - 1, i] == 2
+    return False
+
+
+@njit(cache=True)
+def _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edges, want_edges):
+    """Free component of θ_open for one admissible set, and its boundary edges.
+
+    Returns ``(ok, m)``: ok False when θ_open itself is blocked; ``m`` boundary edges
+    (node i of the component, axis a, direction ±1 toward an admissible penetrating
+    neighbour) written to ``edges``.
+    """
+    for i in range(N):
         free[i] = adm[i] and not col[i]
     if not free[open_idx]:
-        return 0, 0
+        return False, 0
     _component(free, open_idx, n, k, N, stride, comp, queue)
-    if far:
-        return 2, 0
     m = 0
+    if not want_edges:
+        return True, 0
     for i in range(N):
         if not comp[i]:
             continue
@@ -272,7 +277,7 @@ def _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, of
                         edges[m, 1] = a
                         edges[m, 2] = dirn
                         m += 1
-    return 1, m
+    return True, m
 
 
 @njit(cache=True)
@@ -364,6 +369,193 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
 
 
 @njit(cache=True)
+def _boundary_value(cu, cs, stamp, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
+                    cap, verts, offs, bound, r_link, iters, th, seg):
+    """The edge's boundary point, computed once per pose whichever admissible sets ask."""
+    slot = 0 if dirn > 0 else 1
+    if cs[slot, a, i] != stamp:
+        cu[slot, a, i] = _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
+                                 cap, verts, offs, bound, r_link, iters, th, seg)
+        cs[slot, a, i] = stamp
+    return cu[slot, a, i]
+
+
+@njit(cache=True)
+def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
+                         palm, poses, rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
+    """Energy tables of one finger geometry for several palm-admissible sets at once.
+
+    The palm only removes nodes, so collisions and boundary points are computed once per
+    pose for every set; the free component and the transform are per set.
+
+    Parameters
+    ----------
+    types, d, phi, gvals, w, circ … L, r_link, palm, iters
+        As :func:`finger_energy_table`.
+    adms : (G, n**k) bool
+        Palm admissibility per node of each set; ``opens`` (G,) their θ_open indices.
+    poses : (P, 3) float64
+        Object poses in the finger frame.
+    rowmap : (G, P) int64
+        Row of pose p in set g's table, −1 when set g does not need the pose.
+    cmd_nodes : (sum C_g,) int64
+        Command nodes of every set, concatenated; set g's are ``cmd_off[g]:cmd_off[g+1]``.
+    out_off : (G + 1,) int64
+        Offsets of the sets' tables in the flat output (R_g · C_g values each).
+    bisect_all : bool
+        See :func:`finger_energy_table` (one choice for all sets).
+
+    Returns
+    -------
+    E : (out_off[G],) float64
+        Set g's table (R_g, C_g), row-major, at ``out_off[g]``.
+    feasible : (sum R_g,) bool
+        Set g's R_g rows follow those of the sets before it; see :func:`finger_energy_table`.
+    """
+    k = types.shape[0]
+    n = gvals.shape[1]
+    G = adms.shape[0]
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    P = poses.shape[0]
+    rows = np.zeros(G, dtype=np.int64)
+    for g in range(G):
+        for p in range(P):
+            if rowmap[g, p] >= 0:
+                rows[g] += 1
+    feas_off = np.zeros(G + 1, dtype=np.int64)
+    for g in range(G):
+        feas_off[g + 1] = feas_off[g] + rows[g]
+    E = np.empty(out_off[G])
+    feasible = np.zeros(feas_off[G], dtype=np.bool_)
+    status = np.zeros((k, N), dtype=np.int8)  # 1 free, 2 penetrating, 3 subtree out of reach
+    col = np.zeros(N, dtype=np.bool_)
+    free = np.zeros(N, dtype=np.bool_)
+    comp = np.zeros(N, dtype=np.bool_)
+    queue = np.empty(N, dtype=np.int64)
+    edges = np.empty((2 * k * N, 3), dtype=np.int64)
+    v = np.empty(N)
+    th = np.empty(k)
+    seg = np.empty((k, 4))
+    Ctot = cmd_nodes.shape[0]
+    cmdv = np.empty((Ctot, k))
+    for cc in range(Ctot):
+        cmdv[cc] = nodes[cmd_nodes[cc]]
+    h = np.empty(k)
+    for a in range(k):
+        h[a] = abs(gvals[a, 1] - gvals[a, 0])
+    bound = L + r_link
+    untouched = np.empty(Ctot)
+    have_untouched = np.zeros(G, dtype=np.bool_)
+    bup = np.full((k, N), np.nan)
+    bdn = np.full((k, N), np.nan)
+    cu = np.empty((2, k, N))
+    cs = np.full((2, k, N), -1, dtype=np.int64)
+    has_b = np.zeros(k, dtype=np.bool_)
+    best = np.empty(N)
+    for p in range(P):
+        wanted = False
+        all_far_ready = True
+        for g in range(G):
+            if rowmap[g, p] >= 0:
+                wanted = True
+                if not have_untouched[g]:
+                    all_far_ready = False
+        if not wanted:
+            continue
+        x = poses[p, 0]
+        y = poses[p, 1]
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        blocked = palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, x, y, c, s, circ, ell, cap, verts,
+                                                  offs, bound, r_link)
+        far = math.hypot(x, y) >= total_reach + bound
+        if not blocked and not (far and all_far_ready):
+            far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
+                           segs, reach, total_reach, status, col)
+        for g in range(G):
+            r = rowmap[g, p]
+            if r < 0:
+                continue
+            c0 = cmd_off[g]
+            C = cmd_off[g + 1] - c0
+            base = out_off[g] + r * C
+            fr = feas_off[g] + r
+            if blocked:
+                for cc in range(C):
+                    E[base + cc] = np.inf
+                continue
+            if far and have_untouched[g]:
+                feasible[fr] = True
+                for cc in range(C):
+                    E[base + cc] = untouched[c0 + cc]
+                continue
+            ok, m = _component_edges(adms[g], opens[g], col, n, k, N, stride, free, comp, queue, edges, not far)
+            if not ok:
+                for cc in range(C):
+                    E[base + cc] = np.inf
+                continue
+            feasible[fr] = True
+            row = E[base:base + C]
+            cn = cmd_nodes[c0:c0 + C]
+            _distance_transform(comp, gvals, w, n, k, N, stride, cn, row, v, bup, bdn)
+            if far:
+                untouched[c0:c0 + C] = row
+                have_untouched[g] = True
+                continue
+            if bisect_all:
+                if m == 0:
+                    continue
+                for a in range(k):
+                    has_b[a] = False
+                for e in range(m):
+                    i = edges[e, 0]
+                    a = edges[e, 1]
+                    b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y,
+                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg)
+                    if edges[e, 2] > 0:
+                        bup[a, i] = b
+                    else:
+                        bdn[a, i] = b
+                    has_b[a] = True
+                _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cn, row, v, best)
+                for e in range(m):  # leave the arrays all-NaN for the next set
+                    if edges[e, 2] > 0:
+                        bup[edges[e, 1], edges[e, 0]] = np.nan
+                    else:
+                        bdn[edges[e, 1], edges[e, 0]] = np.nan
+                continue
+            for e in range(m):
+                i = edges[e, 0]
+                a = edges[e, 1]
+                dirn = edges[e, 2]
+                gi = nodes[i, a]
+                relevant = False
+                for cc in range(C):
+                    gain = (cmdv[c0 + cc, a] - gi) * dirn
+                    if gain <= 0.0:
+                        continue  # the command is not beyond the boundary: node i is as good
+                    if gain > h[a]:
+                        gain = h[a]
+                    ui = 0.0
+                    for q in range(k):
+                        ui += w[q] * abs(nodes[i, q] - cmdv[c0 + cc, q])
+                    if ui - w[a] * gain < row[cc]:
+                        relevant = True
+                        break
+                if not relevant:
+                    continue
+                b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s,
+                                    circ, ell, cap, verts, offs, bound, r_link, iters, th, seg)
+                for cc in range(C):
+                    u = w[a] * abs(b - cmdv[c0 + cc, a])
+                    for q in range(k):
+                        if q != a:
+                            u += w[q] * abs(nodes[i, q] - cmdv[c0 + cc, q])
+                    if u < row[cc]:
+                        row[cc] = u
+    return E, feasible
+
+
 def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, verts, offs,
                         L, r_link, palm, poses, cmd_nodes, iters, bisect_all=False):
     """Energy table of one finger for a list of object poses.
@@ -382,7 +574,8 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
         The packed object (see :func:`handopt.model.geometry.pack_shape`); ``L`` its
         characteristic length (bounding radius about its centroid).
     r_link, palm : float
-        Link radius and palm width (m); the palm is the segment (0,0)–(palm,0).
+        Link radius and palm width (m); the palm is the segment (0,0)–(palm,0); a
+        negative palm skips the object-on-palm test (the caller makes it).
     poses : (P, 3) float64
         Object poses in the finger frame (x, y, θ).
     cmd_nodes : (C,) int64
@@ -402,106 +595,14 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     feasible : (P,) bool
         False where the object overlaps the palm or the open configuration.
     """
-    k = types.shape[0]
-    n = gvals.shape[1]
-    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
-    P = poses.shape[0]
-    C = cmd_nodes.shape[0]
-    E = np.empty((P, C))
-    feasible = np.zeros(P, dtype=np.bool_)
-    status = np.zeros((k, N), dtype=np.int8)  # 1 free, 2 penetrating, 3 subtree out of reach
-    col = np.zeros(N, dtype=np.bool_)
-    free = np.zeros(N, dtype=np.bool_)
-    comp = np.zeros(N, dtype=np.bool_)
-    queue = np.empty(N, dtype=np.int64)
-    edges = np.empty((2 * k * N, 3), dtype=np.int64)
-    v = np.empty(N)
-    th = np.empty(k)
-    seg = np.empty((k, 4))
-    cmdv = np.empty((C, k))
-    for cc in range(C):
-        cmdv[cc] = nodes[cmd_nodes[cc]]
-    h = np.empty(k)
-    for a in range(k):
-        h[a] = abs(gvals[a, 1] - gvals[a, 0])
-    bound = L + r_link
-    untouched = np.empty(C)
-    have_untouched = False
-    bup = np.empty((k, N))
-    bdn = np.empty((k, N))
-    has_b = np.zeros(k, dtype=np.bool_)
-    best = np.empty(N)
-    for p in range(P):
-        x = poses[p, 0]
-        y = poses[p, 1]
-        kind, m = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L,
-                                r_link, palm, x, y, poses[p, 2], have_untouched, N, stride, nodes,
-                                segs, reach, total_reach, status, col, free, comp, queue, edges)
-        if kind == 0:
-            E[p, :] = np.inf
-            continue
-        feasible[p] = True
-        if kind == 2 and have_untouched:
-            E[p, :] = untouched
-            continue
-        row = E[p]
-        _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, row, v, bup, bdn)
-        if kind == 2:
-            untouched[:] = row
-            have_untouched = True
-            continue
-        c = math.cos(poses[p, 2])
-        s = math.sin(poses[p, 2])
-        if bisect_all:
-            if m == 0:
-                continue
-            for a in range(k):
-                has_b[a] = False
-                for i in range(N):
-                    bup[a, i] = np.nan
-                    bdn[a, i] = np.nan
-            for e in range(m):
-                i = edges[e, 0]
-                a = edges[e, 1]
-                b = _bisect(types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y, c, s, circ, ell,
-                            cap, verts, offs, bound, r_link, iters, th, seg)
-                if edges[e, 2] > 0:
-                    bup[a, i] = b
-                else:
-                    bdn[a, i] = b
-                has_b[a] = True
-            _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, row, v, best)
-            continue
-        for e in range(m):
-            i = edges[e, 0]
-            a = edges[e, 1]
-            dirn = edges[e, 2]
-            gi = nodes[i, a]
-            relevant = False
-            for cc in range(C):
-                gain = (cmdv[cc, a] - gi) * dirn
-                if gain <= 0.0:
-                    continue  # the command is not beyond the boundary: node i is as good
-                if gain > h[a]:
-                    gain = h[a]
-                ui = 0.0
-                for q in range(k):
-                    ui += w[q] * abs(nodes[i, q] - cmdv[cc, q])
-                if ui - w[a] * gain < row[cc]:
-                    relevant = True
-                    break
-            if not relevant:
-                continue
-            b = _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
-                        verts, offs, bound, r_link, iters, th, seg)
-            for cc in range(C):
-                u = w[a] * abs(b - cmdv[cc, a])
-                for q in range(k):
-                    if q != a:
-                        u += w[q] * abs(nodes[i, q] - cmdv[cc, q])
-                if u < row[cc]:
-                    row[cc] = u
-    return E, feasible
+    P = len(poses)
+    C = len(cmd_nodes)
+    E, feas = finger_energy_tables(
+        types, d, phi, gvals, w, np.asarray(adm, dtype=np.bool_)[None], np.array([open_idx], dtype=np.int64),
+        circ, ell, cap, verts, offs, L, r_link, palm, np.ascontiguousarray(poses, dtype=np.float64),
+        np.arange(P, dtype=np.int64)[None], np.ascontiguousarray(cmd_nodes, dtype=np.int64),
+        np.array([0, C], dtype=np.int64), np.array([0, P * C], dtype=np.int64), int(iters), bool(bisect_all))
+    return E.reshape(P, C), feas
 
 
 @njit(cache=True)
@@ -526,10 +627,16 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
     th = np.empty(k)
     seg = np.empty((k, 4))
-    kind, m = _pose_freeset(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
-                            palm, pose[0], pose[1], pose[2], False, N, stride, nodes, segs, reach,
-                            total_reach, status, col, free, comp, queue, edges)
-    if kind == 0:
+    n = gvals.shape[1]
+    c = math.cos(pose[2])
+    s = math.sin(pose[2])
+    if palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, pose[0], pose[1], c, s, circ, ell, cap, verts,
+                                       offs, L + r_link, r_link):
+        return False, np.empty((0, k))
+    _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, pose[0], pose[1], c, s, N, stride,
+             segs, reach, total_reach, status, col)
+    ok, m = _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edges, True)
+    if not ok:
         return False, np.empty((0, k))
     n_comp = 0
     for i in range(N):
@@ -541,8 +648,6 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
         if comp[i]:
             out[r] = nodes[i]
             r += 1
-    c = math.cos(pose[2])
-    s = math.sin(pose[2])
     for e in range(m):
         i = edges[e, 0]
         a = edges[e, 1]

@@ -40,7 +40,8 @@ def pack_shape(shape, mirror: bool = False) -> tuple:
 
 
 @njit(cache=True, inline="always")
-def pt_seg_dist(px, py, ax, ay, bx, by):
+def _pt_seg_dist2(px, py, ax, ay, bx, by):
+    """Squared distance from P to segment AB (minima are taken on squares, one sqrt last)."""
     dx = bx - ax
     dy = by - ay
     dd = dx * dx + dy * dy
@@ -53,7 +54,12 @@ def pt_seg_dist(px, py, ax, ay, bx, by):
             t = 1.0
     ex = ax + t * dx - px
     ey = ay + t * dy - py
-    return math.sqrt(ex * ex + ey * ey)
+    return ex * ex + ey * ey
+
+
+@njit(cache=True, inline="always")
+def pt_seg_dist(px, py, ax, ay, bx, by):
+    return math.sqrt(_pt_seg_dist2(px, py, ax, ay, bx, by))
 
 
 @njit(cache=True, inline="always")
@@ -61,26 +67,31 @@ def _cross(ox, oy, ax, ay, bx, by):
     return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
 
 
-@njit(cache=True)
-def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):
-    """Distance between segments AB and CD (0 when they cross or touch)."""
+@njit(cache=True, inline="always")
+def _seg_seg_dist2(ax, ay, bx, by, cx, cy, dx, dy):
     d1 = _cross(cx, cy, dx, dy, ax, ay)
     d2 = _cross(cx, cy, dx, dy, bx, by)
     d3 = _cross(ax, ay, bx, by, cx, cy)
     d4 = _cross(ax, ay, bx, by, dx, dy)
     if d1 * d2 < 0.0 and d3 * d4 < 0.0:
         return 0.0
-    m = pt_seg_dist(ax, ay, cx, cy, dx, dy)
-    v = pt_seg_dist(bx, by, cx, cy, dx, dy)
+    m = _pt_seg_dist2(ax, ay, cx, cy, dx, dy)
+    v = _pt_seg_dist2(bx, by, cx, cy, dx, dy)
     if v < m:
         m = v
-    v = pt_seg_dist(cx, cy, ax, ay, bx, by)
+    v = _pt_seg_dist2(cx, cy, ax, ay, bx, by)
     if v < m:
         m = v
-    v = pt_seg_dist(dx, dy, ax, ay, bx, by)
+    v = _pt_seg_dist2(dx, dy, ax, ay, bx, by)
     if v < m:
         m = v
     return m
+
+
+@njit(cache=True)
+def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):
+    """Distance between segments AB and CD (0 when they cross or touch)."""
+    return math.sqrt(_seg_seg_dist2(ax, ay, bx, by, cx, cy, dx, dy))
 
 
 @njit(cache=True)
@@ -201,13 +212,13 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
     m = np.inf
     j = end - 1
     for i in range(start, end):
-        v = seg_seg_dist(ax, ay, bx, by, verts[j, 0], verts[j, 1], verts[i, 0], verts[i, 1])
+        v = _seg_seg_dist2(ax, ay, bx, by, verts[j, 0], verts[j, 1], verts[i, 0], verts[i, 1])
         if v < m:
             m = v
             if m == 0.0:
                 return 0.0
         j = i
-    return m
+    return math.sqrt(m)
 
 
 @njit(cache=True)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ..hands.serial import Constants
-from .freeset import finger_energy_table, palm_clear
+from .freeset import finger_energy_tables, palm_clear
 from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
 from .hand import FingerModel, HandField
@@ -63,72 +63,77 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
     One :class:`HandField` per design, as :func:`handopt.model.hand.hand_field` gives.
     """
     world = grid.poses()
+    n = len(world)
     beta = mirror_angle(shape, grid.thetas, grid.period)
     packed = pack_shape(shape)
     packed_m = pack_shape(shape, mirror=True)
     d0 = fms[0].design
     types = np.array([1 if c == "P" else 0 for c in d0.topology], dtype=np.int64)
     gvals = np.ascontiguousarray(np.stack(fms[0].grid.values))
-    # group palms by admissible set and open configuration
+    period = grid.period if grid.period else 2 * math.pi
+    # palms with one admissible set and open configuration share a table
     groups: dict = {}
     for i, fm in enumerate(fms):
         groups.setdefault((fm.admissible.tobytes(), fm.open_idx), []).append(i)
-    out: list = [None] * len(fms)
-    period = grid.period if grid.period else 2 * math.pi
-    for idx in groups.values():
-        fm = fms[idx[0]]
-        nodes = np.unique(np.concatenate([commands[i].ravel() for i in idx]))
-        # finger-frame poses every design of the group needs, left and right
-        want = []
-        for i in idx:
-            p = fms[i].design.palm
-            left = world.copy()
-            left[:, 0] += p / 2
-            right = world.copy()
-            right[:, 0] = -world[:, 0] + p / 2
-            right[:, 2] = -world[:, 2]
-            want.append((left, right))
-        tables = {}
-        sides = [("S", 0)] if beta is not None else [("S", 0), ("M", 1)]
-        for tag, side in sides:
-            if beta is not None:
-                allp = np.concatenate([w[0] for w in want] + [w[1] for w in want])
-                allp = allp.copy()
-                # right-finger poses: mirrored object at −θ is the object at −θ + β
-                n = len(world)
-                for k in range(len(idx)):
-                    sl = slice((len(idx) + k) * n, (len(idx) + k + 1) * n)
-                    allp[sl, 2] = np.mod(allp[sl, 2] + beta, period) if grid.period else allp[sl, 2] * 0
-            else:
-                allp = np.concatenate([w[side] for w in want])
-            keys = _key(allp)
-            uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-            pk = packed if tag == "S" else packed_m
-            E, feas = finger_energy_table(types, np.array(d0.d), np.array(d0.phi), gvals, fm.grid.weights,
-                                          fm.admissible, fm.open_idx, *pk, float(shape.L), constants.r_link,
-                                          -1.0, np.ascontiguousarray(allp[first]), nodes,
-                                          int(res.boundary_iterations), len(nodes) > BISECT_ALL_ABOVE)
-            tables[tag] = (E, feas, inv.ravel())
-        n = len(world)
-        for k, i in enumerate(idx):
-            if beta is not None:
-                E, feas, inv = tables["S"]
-                li = inv[k * n:(k + 1) * n]
-                ri = inv[(len(idx) + k) * n:(len(idx) + k + 1) * n]
-                EL, fL, ER, fR = E[li], feas[li], E[ri], feas[ri]
-            else:
-                E, feas, inv = tables["S"]
-                li = inv[k * n:(k + 1) * n]
-                Em, feasm, invm = tables["M"]
-                ri = invm[k * n:(k + 1) * n]
-                EL, fL, ER, fR = E[li], feas[li], Em[ri], feasm[ri]
-            p = fms[i].design.palm
-            clear = palm_clear(*packed, float(shape.L), constants.r_link, p, np.ascontiguousarray(world))
-            fe = (fL & fR & clear).reshape(grid.shape)
-            cm = commands[i]
-            col = np.searchsorted(nodes, cm)
-            shp = grid.shape
-            el = np.where(fe, EL[:, col[:, 0]].T.reshape((-1,) + shp), np.inf)
-            er = np.where(fe, ER[:, col[:, 1]].T.reshape((-1,) + shp), np.inf)
-            out[i] = HandField(grid, el + er, fe, cm, el, er)
+    sets = list(groups.values())
+    nodes = [np.unique(np.concatenate([commands[i].ravel() for i in idx])) for idx in sets]
+
+    def finger_poses(i, right):
+        p = fms[i].design.palm
+        q = world.copy()
+        if right:
+            q[:, 0] = -world[:, 0] + p / 2
+            q[:, 2] = -world[:, 2]
+            if beta is not None:  # the mirrored object at −θ is the object at −θ + β
+                q[:, 2] = np.mod(q[:, 2] + beta, period) if grid.period else 0.0
+        else:
+            q[:, 0] += p / 2
+        return q
+
+    # one kernel call per object side: every set's poses, collisions and boundary points shared
+    sides = {"S": [(i, r) for i in range(len(fms)) for r in ((False, True) if beta is not None else (False,))]}
+    if beta is None:
+        sides["M"] = [(i, True) for i in range(len(fms))]
+    lookup = {}
+    for tag, wants in sides.items():
+        blocks = [finger_poses(i, r) for i, r in wants]
+        keys = _key(np.concatenate(blocks))
+        uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        inv = inv.ravel()
+        allp = np.ascontiguousarray(np.concatenate(blocks)[first])
+        set_of = {i: g for g, idx in enumerate(sets) for i in idx}
+        rowmap = np.full((len(sets), len(allp)), -1, dtype=np.int64)
+        for b, (i, _) in enumerate(wants):
+            rowmap[set_of[i], inv[b * n:(b + 1) * n]] = 0
+        for g in range(len(sets)):
+            hit = rowmap[g] >= 0
+            rowmap[g, hit] = np.arange(hit.sum())
+        R = (rowmap >= 0).sum(axis=1)
+        C = np.array([len(v) for v in nodes])
+        out_off = np.concatenate([[0], np.cumsum(R * C)]).astype(np.int64)
+        cmd_off = np.concatenate([[0], np.cumsum(C)]).astype(np.int64)
+        bisect_all = max(C) > BISECT_ALL_ABOVE
+        E, feas = finger_energy_tables(
+            types, np.array(d0.d), np.array(d0.phi), gvals, fms[0].grid.weights,
+            np.stack([fms[idx[0]].admissible for idx in sets]),
+            np.array([fms[idx[0]].open_idx for idx in sets], dtype=np.int64),
+            *(packed if tag == "S" else packed_m), float(shape.L), constants.r_link, -1.0, allp, rowmap,
+            np.concatenate(nodes).astype(np.int64), cmd_off, out_off, int(res.boundary_iterations), bisect_all)
+        feas_off = np.concatenate([[0], np.cumsum(R)])
+        for b, (i, r) in enumerate(wants):
+            g = set_of[i]
+            rows = rowmap[g, inv[b * n:(b + 1) * n]]
+            Eg = E[out_off[g]:out_off[g + 1]].reshape(R[g], C[g])
+            lookup[(i, r)] = (Eg[rows], feas[feas_off[g]:feas_off[g + 1]][rows], nodes[g])
+    out: list = []
+    for i, fm in enumerate(fms):
+        EL, fL, nl = lookup[(i, False)]
+        ER, fR, nr = lookup[(i, True)]
+        clear = palm_clear(*packed, float(shape.L), constants.r_link, fm.design.palm, np.ascontiguousarray(world))
+        fe = (fL & fR & clear).reshape(grid.shape)
+        cm = commands[i]
+        shp = grid.shape
+        el = np.where(fe, EL[:, np.searchsorted(nl, cm[:, 0])].T.reshape((-1,) + shp), np.inf)
+        er = np.where(fe, ER[:, np.searchsorted(nr, cm[:, 1])].T.reshape((-1,) + shp), np.inf)
+        out.append(HandField(grid, el + er, fe, cm, el, er))
     return out
