@@ -25,7 +25,7 @@ from numba import njit
 
 from .geometry import pt_seg_dist, shape_segment_distance
 
-__all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources", "palm_clear"]
+__all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources", "open_clear", "palm_clear"]
 
 R_JOINT = 0
 P_JOINT = 1
@@ -281,12 +281,15 @@ def _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edg
 
 
 @njit(cache=True)
-def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact):
-    """Penetration (exact=False: 1.0/0.0) or signed clearance (exact=True, metres) of links ≥ a."""
+def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
+    """Penetration (exact=False: < 0 when penetrating) or signed clearance (exact=True,
+    metres) of the links ≥ a that are ``active``."""
     _fk(types, d, phi, th, seg)
     k = types.shape[0]
     best = np.inf
     for lk in range(a, k):
+        if not active[lk]:
+            continue
         ax = seg[lk, 0]
         ay = seg[lk, 1]
         bx = seg[lk, 2]
@@ -310,13 +313,49 @@ def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, 
 
 
 @njit(cache=True)
+def _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, width,
+            active):
+    """Signed clearance of the active links ≥ a at ``th``, dropping from ``active`` every
+    link that cannot reach contact while joint a moves ``width`` (in units of its step):
+    a link's clearance changes by at most ``lip[l]`` per unit, so one clearer than
+    lip·width stays clear (the crossing is decided by the others)."""
+    _fk(types, d, phi, th, seg)
+    k = types.shape[0]
+    best = np.inf
+    for lk in range(a, k):
+        if not active[lk]:
+            continue
+        reach = lip[lk] * width * (1.0 + 1e-9) + 1e-15
+        ax = seg[lk, 0]
+        ay = seg[lk, 1]
+        bx = seg[lk, 2]
+        by = seg[lk, 3]
+        if pt_seg_dist(x, y, ax, ay, bx, by) - bound > reach:
+            active[lk] = False
+            continue
+        ox0 = c * (ax - x) + s * (ay - y)
+        oy0 = -s * (ax - x) + c * (ay - y)
+        ox1 = c * (bx - x) + s * (by - y)
+        oy1 = -s * (bx - x) + c * (by - y)
+        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, 0.0) - r_link
+        if g > reach:
+            active[lk] = False
+            continue
+        if g < best:
+            best = g
+    return best
+
+
+@njit(cache=True)
 def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-            bound, r_link, iters, th, seg):
+            bound, r_link, iters, th, seg, active, lip):
     """Last free value of joint a on the edge from node i toward its colliding neighbour.
 
     The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
     steps isolate it, then Illinois (safeguarded regula falsi) on the signed clearance
-    converges superlinearly; the value returned is always on the free side.
+    converges superlinearly; the value returned is always on the free side. Links that a
+    Lipschitz bound shows cannot touch within the isolated bracket are left out of the
+    Illinois steps (they cannot move the crossing).
     """
     k = types.shape[0]
     n = gvals.shape[1]
@@ -325,21 +364,42 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
     ia = (i // stride[a]) % n
     base = gvals[a, ia]
     step = gvals[a, ia + dirn] - base
+    for lk in range(k):
+        active[lk] = True
     lo = 0.0
     hi = 1.0
     tol = 0.5 ** iters
     for _ in range(min(iters, 5)):
         mid = 0.5 * (lo + hi)
         th[a] = base + mid * step
-        if _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False) < 0.0:
+        if _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False,
+                   active) < 0.0:
             hi = mid
         else:
             lo = mid
     if hi - lo > tol:
+        # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
+        # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
+        th[a] = base
+        _fk(types, d, phi, th, seg)
+        for lk in range(a, k):
+            if types[a] == R_JOINT:
+                r0 = math.hypot(seg[lk, 0] - seg[a, 0], seg[lk, 1] - seg[a, 1])
+                r1 = math.hypot(seg[lk, 2] - seg[a, 0], seg[lk, 3] - seg[a, 1])
+                lip[lk] = abs(step) * max(r0, r1)
+            else:
+                lip[lk] = abs(step)
         th[a] = base + lo * step
-        glo = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+        glo = _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip,
+                      hi - lo, active)
+        if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
+            for lk in range(k):
+                active[lk] = True
+            glo = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
+                          True, active)
         th[a] = base + hi * step
-        ghi = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+        ghi = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True,
+                      active)
         side = 0
         for _ in range(60):
             if hi - lo <= tol:
@@ -350,7 +410,8 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
                 if not (lo < t < hi):
                     t = 0.5 * (lo + hi)
             th[a] = base + t * step
-            g = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True)
+            g = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True,
+                        active)
             if g < 0.0:
                 hi = t
                 ghi = g
@@ -370,12 +431,12 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
 
 @njit(cache=True)
 def _boundary_value(cu, cs, stamp, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
-                    cap, verts, offs, bound, r_link, iters, th, seg):
+                    cap, verts, offs, bound, r_link, iters, th, seg, active, lip):
     """The edge's boundary point, computed once per pose whichever admissible sets ask."""
     slot = 0 if dirn > 0 else 1
     if cs[slot, a, i] != stamp:
         cu[slot, a, i] = _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
-                                 cap, verts, offs, bound, r_link, iters, th, seg)
+                                 cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
         cs[slot, a, i] = stamp
     return cu[slot, a, i]
 
@@ -436,6 +497,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     v = np.empty(N)
     th = np.empty(k)
     seg = np.empty((k, 4))
+    active = np.empty(k, dtype=np.bool_)
+    lip = np.empty(k)
     Ctot = cmd_nodes.shape[0]
     cmdv = np.empty((Ctot, k))
     for cc in range(Ctot):
@@ -511,7 +574,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                     i = edges[e, 0]
                     a = edges[e, 1]
                     b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y,
-                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg)
+                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
                     if edges[e, 2] > 0:
                         bup[a, i] = b
                     else:
@@ -545,7 +608,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 if not relevant:
                     continue
                 b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s,
-                                    circ, ell, cap, verts, offs, bound, r_link, iters, th, seg)
+                                    circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
                 for cc in range(C):
                     u = w[a] * abs(b - cmdv[c0 + cc, a])
                     for q in range(k):
@@ -627,6 +690,8 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
     th = np.empty(k)
     seg = np.empty((k, 4))
+    active = np.empty(k, dtype=np.bool_)
+    lip = np.empty(k)
     n = gvals.shape[1]
     c = math.cos(pose[2])
     s = math.sin(pose[2])
@@ -653,9 +718,31 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
         a = edges[e, 1]
         out[r] = nodes[i]
         out[r, a] = _bisect(types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], pose[0], pose[1], c, s,
-                            circ, ell, cap, verts, offs, L + r_link, r_link, iters, th, seg)
+                            circ, ell, cap, verts, offs, L + r_link, r_link, iters, th, seg, active, lip)
         r += 1
     return True, out
+
+
+@njit(cache=True)
+def open_clear(types, d, phi, th_open, circ, ell, cap, verts, offs, L, r_link, poses):
+    """Whether the object at each finger-frame pose (P, 3) keeps off the finger in its
+    open configuration ``th_open`` (k,) — the finger's own feasibility test."""
+    k = types.shape[0]
+    seg = np.empty((k, 4))
+    _fk(types, d, phi, th_open, seg)
+    P = poses.shape[0]
+    out = np.empty(P, dtype=np.bool_)
+    for p in range(P):
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        ok = True
+        for lk in range(k):
+            if _seg_penetrates(seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3], poses[p, 0], poses[p, 1], c, s,
+                               circ, ell, cap, verts, offs, L + r_link, r_link):
+                ok = False
+                break
+        out[p] = ok
+    return out
 
 
 @njit(cache=True)

@@ -206,18 +206,40 @@ def _point_in_polygon(px, py, verts, start, end):
 
 @njit(cache=True)
 def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
-    """Distance from segment AB to a filled simple polygon; 0 when they meet."""
-    if _point_in_polygon(ax, ay, verts, start, end):
-        return 0.0
+    """Distance from segment AB to a filled simple polygon; 0 when they meet.
+
+    One pass over the edges: the crossing test, A's point-in-polygon parity, and the
+    squared distances A–edge, B–edge, vertex–AB (each vertex once).
+    """
+    inside = False
     m = np.inf
     j = end - 1
     for i in range(start, end):
-        v = _seg_seg_dist2(ax, ay, bx, by, verts[j, 0], verts[j, 1], verts[i, 0], verts[i, 1])
+        xi = verts[i, 0]
+        yi = verts[i, 1]
+        xj = verts[j, 0]
+        yj = verts[j, 1]
+        if (yi > ay) != (yj > ay):
+            if ax < xi + (ay - yi) * (xj - xi) / (yj - yi):
+                inside = not inside
+        d1 = _cross(xj, yj, xi, yi, ax, ay)
+        d2 = _cross(xj, yj, xi, yi, bx, by)
+        d3 = _cross(ax, ay, bx, by, xj, yj)
+        d4 = _cross(ax, ay, bx, by, xi, yi)
+        if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+            return 0.0
+        v = _pt_seg_dist2(ax, ay, xj, yj, xi, yi)
         if v < m:
             m = v
-            if m == 0.0:
-                return 0.0
+        v = _pt_seg_dist2(bx, by, xj, yj, xi, yi)
+        if v < m:
+            m = v
+        v = _pt_seg_dist2(xi, yi, ax, ay, bx, by)
+        if v < m:
+            m = v
         j = i
+    if inside or m == 0.0:
+        return 0.0
     return math.sqrt(m)
 
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ..hands.serial import Constants
-from .freeset import finger_energy_tables, palm_clear
+from .freeset import finger_energy_tables, open_clear, palm_clear
 from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
 from .hand import FingerModel, HandField
@@ -90,21 +90,33 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
             q[:, 0] += p / 2
         return q
 
-    # one kernel call per object side: every set's poses, collisions and boundary points shared
+    # A world pose is feasible for design i when the object keeps off the palm and off
+    # both open fingers; tables are computed only there (elsewhere E = +inf anyway).
+    nodes_v = [fm.grid.node_values() for fm in fms]
     sides = {"S": [(i, r) for i in range(len(fms)) for r in ((False, True) if beta is not None else (False,))]}
     if beta is None:
         sides["M"] = [(i, True) for i in range(len(fms))]
+    side_of = {w: tag for tag, ws in sides.items() for w in ws}
+    fposes = {w: finger_poses(*w) for w in side_of}
+    feasible = []
+    for i, fm in enumerate(fms):
+        ok = palm_clear(*packed, float(shape.L), constants.r_link, fm.design.palm, np.ascontiguousarray(world))
+        for r in (False, True):
+            pk = packed_m if side_of[(i, r)] == "M" else packed
+            ok &= open_clear(types, np.array(d0.d), np.array(d0.phi), np.ascontiguousarray(nodes_v[i][fm.open_idx]),
+                             *pk, float(shape.L), constants.r_link, np.ascontiguousarray(fposes[(i, r)]))
+        feasible.append(ok)
+    # one kernel call per object side: every set's poses, collisions and boundary points shared
+    set_of = {i: g for g, idx in enumerate(sets) for i in idx}
     lookup = {}
     for tag, wants in sides.items():
-        blocks = [finger_poses(i, r) for i, r in wants]
-        keys = _key(np.concatenate(blocks))
+        keys = _key(np.concatenate([fposes[w] for w in wants]))
         uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
         inv = inv.ravel()
-        allp = np.ascontiguousarray(np.concatenate(blocks)[first])
-        set_of = {i: g for g, idx in enumerate(sets) for i in idx}
+        allp = np.ascontiguousarray(np.concatenate([fposes[w] for w in wants])[first])
         rowmap = np.full((len(sets), len(allp)), -1, dtype=np.int64)
         for b, (i, _) in enumerate(wants):
-            rowmap[set_of[i], inv[b * n:(b + 1) * n]] = 0
+            rowmap[set_of[i], inv[b * n:(b + 1) * n][feasible[i]]] = 0
         for g in range(len(sets)):
             hit = rowmap[g] >= 0
             rowmap[g, hit] = np.arange(hit.sum())
@@ -122,15 +134,17 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
         feas_off = np.concatenate([[0], np.cumsum(R)])
         for b, (i, r) in enumerate(wants):
             g = set_of[i]
-            rows = rowmap[g, inv[b * n:(b + 1) * n]]
+            rows = np.where(feasible[i], rowmap[g, inv[b * n:(b + 1) * n]], 0)
             Eg = E[out_off[g]:out_off[g + 1]].reshape(R[g], C[g])
-            lookup[(i, r)] = (Eg[rows], feas[feas_off[g]:feas_off[g + 1]][rows], nodes[g])
+            if R[g] == 0:
+                lookup[(i, r)] = (np.full((n, C[g]), np.inf), np.zeros(n, bool), nodes[g])
+                continue
+            lookup[(i, r)] = (Eg[rows], feas[feas_off[g]:feas_off[g + 1]][rows] & feasible[i], nodes[g])
     out: list = []
     for i, fm in enumerate(fms):
         EL, fL, nl = lookup[(i, False)]
         ER, fR, nr = lookup[(i, True)]
-        clear = palm_clear(*packed, float(shape.L), constants.r_link, fm.design.palm, np.ascontiguousarray(world))
-        fe = (fL & fR & clear).reshape(grid.shape)
+        fe = (fL & fR).reshape(grid.shape)
         cm = commands[i]
         shp = grid.shape
         el = np.where(fe, EL[:, np.searchsorted(nl, cm[:, 0])].T.reshape((-1,) + shp), np.inf)
