@@ -11,10 +11,15 @@ grid edge from a node of F(q) to a palm-admissible neighbour that penetrates the
 the last free point found by ``iters`` bisection steps on the penetration predicate.
 
 The minimum over F is a weighted-L1 distance transform over the grid (separable passes).
-A boundary point on the edge i → j along axis a can beat that only for commands c beyond
-it (on j's side) with U(i; c) − w_a·min(|c_a − θ_i,a|, h_a) below the current minimum;
-edges that pass this test for no sampled command are never bisected. The result is
-exactly the minimum over F ∪ B (the skipped points cannot be lower), far cheaper.
+Commands are grid nodes, so a boundary point b on the edge i → j along axis a can beat
+node i only for commands c beyond j, where U(b; c) = w_a·|θ_j,a − b| + U(j; c): b is
+exactly a source at node j with that initial value, and F ∪ B is one transform with
+initial values. With few commands, an edge is bisected only when
+U(i; c) − w_a·min(|c_a − θ_i,a|, h_a) is below the current minimum for some sampled
+command; the skipped points cannot be lower.
+
+The palm only removes nodes, so one finger geometry's tables for several palm widths
+(several admissible sets) share the collision tests and boundary points of every pose.
 """
 from __future__ import annotations
 
@@ -66,117 +71,79 @@ def _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bou
 
 
 @njit(cache=True)
-def _line_start(i, stride_a, n):
-    return (i // stride_a) % n == 0
+def _pass(v, b, gvals, w, n, N, stride):
+    """1-D weighted-L1 transform along axis b, in place: v ← min_s v(s) + w_b·|s − ·|.
 
-
-@njit(cache=True)
-def _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, use_b):
-    """1-D L1 transform along axis a from grid sources and (optionally) a's boundary points."""
-    st = stride[a]
-    for i in range(N):
-        if not _line_start(i, st, n):
-            continue
-        last = -np.inf
-        for m in range(n):
-            node = i + m * st
-            g = gvals[a, m]
-            if comp[node]:
-                last = g
-            v[node] = w[a] * (g - last) if last > -np.inf else np.inf
-            if use_b and comp[node] and not math.isnan(bup[a, node]):
-                last = bup[a, node]
-        nxt = np.inf
-        for m in range(n - 1, -1, -1):
-            node = i + m * st
-            g = gvals[a, m]
-            if comp[node]:
-                nxt = g
-            if nxt < np.inf:
-                val = w[a] * (nxt - g)
-                if val < v[node]:
-                    v[node] = val
-            if use_b and comp[node] and not math.isnan(bdn[a, node]):
-                nxt = bdn[a, node]
-
-
-
-@njit(cache=True)
-def _pass_plain(v, b, gvals, w, n, N, stride):
+    Two sweeps per grid line (the grid steps are uniform); lines are enumerated
+    directly so no node index is divided.
+    """
     st = stride[b]
     step = w[b] * (gvals[b, 1] - gvals[b, 0])
-    for i in range(N):
-        if not _line_start(i, st, n):
-            continue
-        for m in range(1, n):
-            node = i + m * st
-            cand = v[node - st] + step
-            if cand < v[node]:
-                v[node] = cand
-        for m in range(n - 2, -1, -1):
-            node = i + m * st
-            cand = v[node + st] + step
-            if cand < v[node]:
-                v[node] = cand
+    block = n * st
+    for outer in range(0, N, block):
+        for inner in range(st):
+            first = outer + inner
+            node = first
+            for m in range(1, n):
+                node += st
+                cand = v[node - st] + step
+                if cand < v[node]:
+                    v[node] = cand
+            for m in range(n - 2, -1, -1):
+                node -= st
+                cand = v[node + st] + step
+                if cand < v[node]:
+                    v[node] = cand
 
 
 @njit(cache=True)
-def _distance_transform(comp, gvals, w, n, k, N, stride, cmd_nodes, out_row, v, bup, bdn):
-    """min over the component of U(·; c) for each command node (separable L1 passes)."""
-    _pass_boundary(v, comp, bup, bdn, 0, gvals, w, n, N, stride, False)
-    for b in range(1, k):
-        _pass_plain(v, b, gvals, w, n, N, stride)
+def _transform(v, gvals, w, n, k, N, stride, cmd_nodes, out_row):
+    """min over the sources in ``v`` (initial values, +inf elsewhere) of value + U(·; c),
+    for each command node; ``v`` is overwritten."""
+    for b in range(k):
+        _pass(v, b, gvals, w, n, N, stride)
     for c in range(cmd_nodes.shape[0]):
         out_row[c] = v[cmd_nodes[c]]
 
 
 @njit(cache=True)
-def _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cmd_nodes, out_row, v, best):
-    """min over the component and all boundary points, for every command node: per axis a,
-    a 1-D pass along a that sees a's boundary points, plain passes along the others."""
+def _sources(comp, N, v):
     for i in range(N):
-        best[i] = np.inf
-    any_b = False
-    for a in range(k):
-        if has_b[a]:
-            any_b = True
-    for a in range(k):
-        if any_b and not has_b[a]:
-            continue
-        if not any_b and a > 0:
-            break
-        _pass_boundary(v, comp, bup, bdn, a, gvals, w, n, N, stride, has_b[a])
-        for b in range(k):
-            if b != a:
-                _pass_plain(v, b, gvals, w, n, N, stride)
-        for i in range(N):
-            if v[i] < best[i]:
-                best[i] = v[i]
-    for c in range(cmd_nodes.shape[0]):
-        out_row[c] = best[cmd_nodes[c]]
-
+        v[i] = 0.0 if comp[i] else np.inf
 
 
 @njit(cache=True)
-def _component(free, open_idx, n, k, N, stride, comp, queue):
+def _neighbours(n, k, N, stride):
+    """(N, 2k) neighbour table: node ± one step along each axis, −1 off the grid."""
+    nb = np.full((N, 2 * k), -1, dtype=np.int64)
+    for i in range(N):
+        for a in range(k):
+            ia = (i // stride[a]) % n
+            if ia > 0:
+                nb[i, 2 * a] = i - stride[a]
+            if ia < n - 1:
+                nb[i, 2 * a + 1] = i + stride[a]
+    return nb
+
+
+@njit(cache=True)
+def _component(free, open_idx, nb, N, comp, queue):
     for i in range(N):
         comp[i] = False
     comp[open_idx] = True
     queue[0] = open_idx
     head = 0
     tail = 1
+    K2 = nb.shape[1]
     while head < tail:
         i = queue[head]
         head += 1
-        for a in range(k):
-            ia = (i // stride[a]) % n
-            for dirn in (-1, 1):
-                if 0 <= ia + dirn < n:
-                    j = i + dirn * stride[a]
-                    if free[j] and not comp[j]:
-                        comp[j] = True
-                        queue[tail] = j
-                        tail += 1
+        for e in range(K2):
+            j = nb[i, e]
+            if j >= 0 and free[j] and not comp[j]:
+                comp[j] = True
+                queue[tail] = j
+                tail += 1
 
 
 @njit(cache=True)
@@ -249,7 +216,7 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
 
 
 @njit(cache=True)
-def _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edges, want_edges):
+def _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, want_edges):
     """Free component of θ_open for one admissible set, and its boundary edges.
 
     Returns ``(ok, m)``: ok False when θ_open itself is blocked; ``m`` boundary edges
@@ -260,23 +227,21 @@ def _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edg
         free[i] = adm[i] and not col[i]
     if not free[open_idx]:
         return False, 0
-    _component(free, open_idx, n, k, N, stride, comp, queue)
+    _component(free, open_idx, nb, N, comp, queue)
     m = 0
     if not want_edges:
         return True, 0
+    K2 = nb.shape[1]
     for i in range(N):
         if not comp[i]:
             continue
-        for a in range(k):
-            ia = (i // stride[a]) % n
-            for dirn in (-1, 1):
-                if 0 <= ia + dirn < n:
-                    j = i + dirn * stride[a]
-                    if adm[j] and col[j]:
-                        edges[m, 0] = i
-                        edges[m, 1] = a
-                        edges[m, 2] = dirn
-                        m += 1
+        for e in range(K2):
+            j = nb[i, e]
+            if j >= 0 and adm[j] and col[j]:
+                edges[m, 0] = i
+                edges[m, 1] = e // 2
+                edges[m, 2] = 1 if e % 2 else -1
+                m += 1
     return True, m
 
 
@@ -509,12 +474,9 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     bound = L + r_link
     untouched = np.empty(Ctot)
     have_untouched = np.zeros(G, dtype=np.bool_)
-    bup = np.full((k, N), np.nan)
-    bdn = np.full((k, N), np.nan)
+    nb = _neighbours(n, k, N, stride)
     cu = np.empty((2, k, N))
     cs = np.full((2, k, N), -1, dtype=np.int64)
-    has_b = np.zeros(k, dtype=np.bool_)
-    best = np.empty(N)
     for p in range(P):
         wanted = False
         all_far_ready = True
@@ -552,7 +514,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 for cc in range(C):
                     E[base + cc] = untouched[c0 + cc]
                 continue
-            ok, m = _component_edges(adms[g], opens[g], col, n, k, N, stride, free, comp, queue, edges, not far)
+            ok, m = _component_edges(adms[g], opens[g], col, nb, N, free, comp, queue, edges, not far)
             if not ok:
                 for cc in range(C):
                     E[base + cc] = np.inf
@@ -560,32 +522,28 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
             feasible[fr] = True
             row = E[base:base + C]
             cn = cmd_nodes[c0:c0 + C]
-            _distance_transform(comp, gvals, w, n, k, N, stride, cn, row, v, bup, bdn)
+            _sources(comp, N, v)
+            if bisect_all and m > 0:
+                # A boundary point b on the edge i → j (axis a) matters only to commands
+                # beyond j along a (commands are grid nodes), for which
+                # U(b; c) = w_a·|θ_j,a − b| + U(j; c): it is a source at j with that value.
+                for e in range(m):
+                    i = edges[e, 0]
+                    a = edges[e, 1]
+                    j = i + edges[e, 2] * stride[a]
+                    b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y,
+                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
+                    val = w[a] * abs(nodes[j, a] - b)
+                    if val < v[j]:
+                        v[j] = val
+                _transform(v, gvals, w, n, k, N, stride, cn, row)
+                continue
+            _transform(v, gvals, w, n, k, N, stride, cn, row)
             if far:
                 untouched[c0:c0 + C] = row
                 have_untouched[g] = True
                 continue
             if bisect_all:
-                if m == 0:
-                    continue
-                for a in range(k):
-                    has_b[a] = False
-                for e in range(m):
-                    i = edges[e, 0]
-                    a = edges[e, 1]
-                    b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y,
-                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
-                    if edges[e, 2] > 0:
-                        bup[a, i] = b
-                    else:
-                        bdn[a, i] = b
-                    has_b[a] = True
-                _distance_transform_b(comp, bup, bdn, has_b, gvals, w, n, k, N, stride, cn, row, v, best)
-                for e in range(m):  # leave the arrays all-NaN for the next set
-                    if edges[e, 2] > 0:
-                        bup[edges[e, 1], edges[e, 0]] = np.nan
-                    else:
-                        bdn[edges[e, 1], edges[e, 0]] = np.nan
                 continue
             for e in range(m):
                 i = edges[e, 0]
@@ -646,8 +604,8 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     iters : int
         Bisection steps per boundary edge.
     bisect_all : bool
-        Locate every boundary point and take the minimum with boundary-aware transform
-        passes (cost independent of the number of commands; for large command sets),
+        Locate every boundary point and take the minimum in one transform with the
+        points as sources (cost independent of the number of commands; for large sets),
         instead of bisecting only the edges that can matter to the sampled commands.
         Both give the minimum over F ∪ B.
 
@@ -700,7 +658,8 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
         return False, np.empty((0, k))
     _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, pose[0], pose[1], c, s, N, stride,
              segs, reach, total_reach, status, col)
-    ok, m = _component_edges(adm, open_idx, col, n, k, N, stride, free, comp, queue, edges, True)
+    ok, m = _component_edges(adm, open_idx, col, _neighbours(gvals.shape[1], k, N, stride), N, free, comp,
+                             queue, edges, True)
     if not ok:
         return False, np.empty((0, k))
     n_comp = 0
