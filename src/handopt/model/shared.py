@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..hands.serial import Constants
 from .freeset import finger_energy_tables, open_clear, palm_clear
@@ -134,20 +135,53 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
         feas_off = np.concatenate([[0], np.cumsum(R)])
         for b, (i, r) in enumerate(wants):
             g = set_of[i]
+            if R[g] == 0:
+                lookup[(i, r)] = (None, None, np.zeros(n, bool), nodes[g])
+                continue
             rows = np.where(feasible[i], rowmap[g, inv[b * n:(b + 1) * n]], 0)
             Eg = E[out_off[g]:out_off[g + 1]].reshape(R[g], C[g])
-            if R[g] == 0:
-                lookup[(i, r)] = (np.full((n, C[g]), np.inf), np.zeros(n, bool), nodes[g])
-                continue
-            lookup[(i, r)] = (Eg[rows], feas[feas_off[g]:feas_off[g + 1]][rows] & feasible[i], nodes[g])
+            lookup[(i, r)] = (Eg, rows, feas[feas_off[g]:feas_off[g + 1]][rows] & feasible[i], nodes[g])
     out: list = []
+    shp = grid.shape
+    empty = np.full((1, 1), np.inf)
     for i, fm in enumerate(fms):
-        EL, fL, nl = lookup[(i, False)]
-        ER, fR, nr = lookup[(i, True)]
-        fe = (fL & fR).reshape(grid.shape)
         cm = commands[i]
-        shp = grid.shape
-        el = np.where(fe, EL[:, np.searchsorted(nl, cm[:, 0])].T.reshape((-1,) + shp), np.inf)
-        er = np.where(fe, ER[:, np.searchsorted(nr, cm[:, 1])].T.reshape((-1,) + shp), np.inf)
-        out.append(HandField(grid, el + er, fe, cm, el, er))
+        fe = lookup[(i, False)][2] & lookup[(i, True)][2]
+        args = []
+        for side, r in ((0, False), (1, True)):
+            Eg, rows, _, nd = lookup[(i, r)]
+            if Eg is None:  # no feasible pose at all: fe is all False
+                args += [empty, np.zeros(n, np.int64), np.zeros(len(cm), np.int64)]
+            else:
+                args += [Eg, rows.astype(np.int64), np.searchsorted(nd, cm[:, side]).astype(np.int64)]
+        el, er, E = _assemble(*args, fe)
+        out.append(HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm, el.reshape((-1,) + shp),
+                             er.reshape((-1,) + shp)))
     return out
+
+
+@njit(cache=True)
+def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe):
+    """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
+    the pose is infeasible (row by row: the tables are (poses, nodes), row-major)."""
+    C = colsL.shape[0]
+    P = fe.shape[0]
+    el = np.empty((C, P))
+    er = np.empty((C, P))
+    E = np.empty((C, P))
+    for p in range(P):
+        if not fe[p]:
+            for c in range(C):
+                el[c, p] = np.inf
+                er[c, p] = np.inf
+                E[c, p] = np.inf
+            continue
+        rl = rowsL[p]
+        rr = rowsR[p]
+        for c in range(C):
+            a = EgL[rl, colsL[c]]
+            b = EgR[rr, colsR[c]]
+            el[c, p] = a
+            er[c, p] = b
+            E[c, p] = a + b
+    return el, er, E
