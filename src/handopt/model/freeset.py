@@ -317,10 +317,10 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
     """Last free value of joint a on the edge from node i toward its colliding neighbour.
 
     The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
-    steps isolate it, then Illinois (safeguarded regula falsi) on the signed clearance
+    steps isolate it, then regula falsi with the Anderson–Björck step on the signed clearance
     converges superlinearly; the value returned is always on the free side. Links that a
     Lipschitz bound shows cannot touch within the isolated bracket are left out of the
-    Illinois steps (they cannot move the crossing).
+    regula falsi steps (they cannot move the crossing).
     """
     k = types.shape[0]
     n = gvals.shape[1]
@@ -378,16 +378,18 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
             g = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True,
                         active)
             if g < 0.0:
+                if side == -1:  # Anderson–Björck: shrink the kept end's value
+                    mm = 1.0 - g / ghi
+                    glo *= mm if mm > 0.0 else 0.5
                 hi = t
                 ghi = g
-                if side == -1:
-                    glo *= 0.5
                 side = -1
             else:
+                if side == 1:
+                    mm = 1.0 - g / glo
+                    ghi *= mm if mm > 0.0 else 0.5
                 lo = t
                 glo = g
-                if side == 1:
-                    ghi *= 0.5
                 side = 1
                 if g < 1e-13:
                     break  # on the free side within 1e-13 m of contact
