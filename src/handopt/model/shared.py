@@ -21,7 +21,7 @@ from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
 from .hand import FingerModel, HandField
 
-__all__ = ["mirror_angle", "shared_hand_fields", "BISECT_ALL_ABOVE"]
+__all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
 
 #: With more distinct command nodes than this, locating every boundary point and using
 #: boundary-aware transform passes is cheaper than testing each edge against each command.
@@ -52,15 +52,26 @@ def _key(poses: np.ndarray) -> np.ndarray:
 
 def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
                        constants: Constants, res: Resolution) -> list[HandField]:
-    """Hand fields of designs with one finger geometry and different palms.
+    """Hand fields of designs with one finger geometry and different palms (a list; see
+    :func:`iter_shared_hand_fields`)."""
+    return list(iter_shared_hand_fields(fms, shape, grid, commands, constants, res))
+
+
+def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
+                            constants: Constants, res: Resolution, parts: bool = True):
+    """Hand fields of designs with one finger geometry and different palms, one at a time.
 
     Parameters
     ----------
     fms : finger models (same topology, d, φ; any palms), all valid.
     commands : per design, (C_i, 2) flat node indices (left, right).
 
-    Returns
-    -------
+    parts : bool
+        Keep the fingers' parts ``E_left``/``E_right`` (False: they are None, which
+        saves two thirds of the memory when only E is scored).
+
+    Yields
+    ------
     One :class:`HandField` per design, as :func:`handopt.model.hand.hand_field` gives.
     """
     world = grid.poses()
@@ -141,7 +152,6 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
             rows = np.where(feasible[i], rowmap[g, inv[b * n:(b + 1) * n]], 0)
             Eg = E[out_off[g]:out_off[g + 1]].reshape(R[g], C[g])
             lookup[(i, r)] = (Eg, rows, feas[feas_off[g]:feas_off[g + 1]][rows] & feasible[i], nodes[g])
-    out: list = []
     shp = grid.shape
     empty = np.full((1, 1), np.inf)
     for i, fm in enumerate(fms):
@@ -154,34 +164,36 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
                 args += [empty, np.zeros(n, np.int64), np.zeros(len(cm), np.int64)]
             else:
                 args += [Eg, rows.astype(np.int64), np.searchsorted(nd, cm[:, side]).astype(np.int64)]
-        el, er, E = _assemble(*args, fe)
-        out.append(HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm, el.reshape((-1,) + shp),
-                             er.reshape((-1,) + shp)))
-    return out
+        el, er, E = _assemble(*args, fe, parts)
+        yield HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm,
+                        el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)
 
 
 @njit(cache=True)
-def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe):
+def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
     """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
-    the pose is infeasible (row by row: the tables are (poses, nodes), row-major)."""
+    the pose is infeasible (row by row: the tables are (poses, nodes), row-major);
+    without ``parts`` the left and right arrays are (1, 1) dummies."""
     C = colsL.shape[0]
     P = fe.shape[0]
-    el = np.empty((C, P))
-    er = np.empty((C, P))
+    el = np.empty((C, P) if parts else (1, 1))
+    er = np.empty((C, P) if parts else (1, 1))
     E = np.empty((C, P))
     for p in range(P):
         if not fe[p]:
             for c in range(C):
-                el[c, p] = np.inf
-                er[c, p] = np.inf
                 E[c, p] = np.inf
+                if parts:
+                    el[c, p] = np.inf
+                    er[c, p] = np.inf
             continue
         rl = rowsL[p]
         rr = rowsR[p]
         for c in range(C):
             a = EgL[rl, colsL[c]]
             b = EgR[rr, colsR[c]]
-            el[c, p] = a
-            er[c, p] = b
             E[c, p] = a + b
+            if parts:
+                el[c, p] = a
+                er[c, p] = b
     return el, er, E
