@@ -5,7 +5,7 @@ import numpy as np
 
 from .ball import ball_radius
 
-__all__ = ["METRICS", "pose_scores", "aggregate"]
+__all__ = ["METRICS", "pose_scores", "aggregate", "aggregate_arrays"]
 
 METRICS = (
     "manipulability",
@@ -35,13 +35,19 @@ def pose_scores(W: np.ndarray, caged: np.ndarray, feasible: bool) -> dict:
 
 def aggregate(per_pose: list[dict]) -> dict:
     """Means over test poses (non-feasible poses count as 0)."""
-    n = len(per_pose)
-    if n == 0:
+    if len(per_pose) == 0:
         return {m: 0.0 for m in METRICS}
-    r = np.array([p["radius"] for p in per_pose])
-    rc = np.array([p["radius_caged"] for p in per_pose])
-    cg = np.array([p["cageable"] for p in per_pose])
-    fe = np.array([p["feasible"] for p in per_pose])
+    return aggregate_arrays(np.array([p["radius"] for p in per_pose]),
+                            np.array([p["radius_caged"] for p in per_pose]),
+                            np.array([p["cageable"] for p in per_pose]),
+                            np.array([p["feasible"] for p in per_pose]))
+
+
+def aggregate_arrays(r: np.ndarray, rc: np.ndarray, cg: np.ndarray, fe: np.ndarray) -> dict:
+    """:func:`aggregate` on per-pose arrays (P,): radius and caged radius (float64, N),
+    cageable and feasible (bool). Same arithmetic, so the same bits."""
+    if len(r) == 0:
+        return {m: 0.0 for m in METRICS}
     held = np.where(cg, r, 0.0)
     return {
         "manipulability": float(held.mean()),
