@@ -28,24 +28,29 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
+
+from handopt.metrics.fastscore import _wrenches
 
 ROOT = Path(__file__).resolve().parents[1]
 
 _COMPILE_SNIPPET = """
 import math, time
 t0 = time.perf_counter()
-from handopt.evaluate import evaluate_serial
-from handopt.hands.serial import SerialDesign
+from handopt.evaluate import evaluate_serial, evaluate_serial_group
+from handopt.hands.serial import Constants, SerialDesign
 from handopt.model.grids import Resolution
 from handopt.objects import builtin
 t1 = time.perf_counter()
 res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)
-d = SerialDesign("RRP", 0.08, (0.04, 0.04, 0.03), (0.0, 0.0, 0.0))
-for obj in ("T1", "T7", "T8", "T9"):
-    evaluate_serial(d, builtin(obj), res)
+ds = [SerialDesign("RRP", p, (0.04, 0.04, 0.03), (0.0, 0.0, 0.0)) for p in (0.06, 0.08)]
+def calls():
+    for obj in ("T1", "T7", "T8", "T9"):
+        evaluate_serial(ds[0], builtin(obj), res)
+        evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
+calls()
 t2 = time.perf_counter()
-for obj in ("T1", "T7", "T8", "T9"):
-    evaluate_serial(d, builtin(obj), res)
+calls()
 t3 = time.perf_counter()
 print(t1 - t0, t2 - t1, t3 - t2)
 """
@@ -83,39 +88,63 @@ def sample_pairs(n_pairs: int, seed: int = 0):
     return cfg, pairs, counts
 
 
-def phases(design, key, st, tmpdir) -> dict:
-    """Time one pair phase by phase (the same computation as evaluate_serial)."""
-    from handopt.metrics.caging import escape_barrier
-    from handopt.metrics.manipulability import aggregate, pose_scores
-    from handopt.model.grids import command_seed, pose_grid, sample_commands
-    from handopt.model.hand import finger_model, hand_field
-    from handopt.model.wrench import wrench_field
+@njit
+def _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D):
+    """The wrenches of every command at every test pose, as the scoring pass computes them
+    (into one reused buffer: this only times the wrench phase)."""
+    W = np.empty((E.shape[0], D))
+    ok = np.empty(E.shape[0], np.bool_)
+    n = 0
+    for p in range(ti.shape[0]):
+        if feas[ti[p], tj[p], tt[p]]:
+            _wrenches(E, feas, ti[p], tj[p], tt[p], hx, hy, ht, inv_L, D, W, ok)
+            n += ok.sum()
+    return n
+
+
+def phases(design, key, st, group, tmpdir) -> dict:
+    """Time one pair phase by phase, as the sweep computes it: the finger tables of the
+    pair's finger group (``group``: its palm widths; the group's table time is split evenly
+    over its designs), then this design's field scored by the fast path (caging flood;
+    wrenches at the test poses; hulls and scores = the scoring pass minus its wrench part),
+    then writing its row."""
+    from handopt.evaluate import _commands
+    from handopt.metrics import fastscore as fs
+    from handopt.metrics.manipulability import aggregate_arrays
+    from handopt.model.grids import pose_grid
+    from handopt.model.hand import finger_model
+    from handopt.model.shared import iter_shared_hand_fields
     from handopt.objects import builtin
     from handopt.sweep.sampling import serial_design_from_params
     from handopt.sweep.store import SCHEMA, ResultStore
 
     res, const = st.resolution, st.constants
     shape = builtin(key)
-    sd = serial_design_from_params(design.topology, design.params)
     t = [time.perf_counter()]
-    fm = finger_model(sd, const, res.joint_samples)
+    fms = [finger_model(serial_design_from_params(d.topology, d.params), const, res.joint_samples) for d in group]
     t.append(time.perf_counter())
-    if not fm.valid:
+    me = [d.design_id for d in group].index(design.design_id)
+    if not fms[me].valid:
         return {"valid": False}
+    live = [i for i, fm in enumerate(fms) if fm.valid]
     grid = pose_grid(res, shape.symmetry_order)
-    cmds = sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
-                           command_seed(st.seed, design.design_id))
-    field = hand_field(fm, shape, grid, cmds, const, res)
+    cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
+    fields = list(iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, const, res, parts=False))
+    field = fields[live.index(me)]
     t.append(time.perf_counter())
-    W = wrench_field(field.E, field.feasible, grid.steps, float(shape.L), shape.symmetry_order == 0)
+    share = 1.0 / len(group)
+    E, feas = field.E, field.feasible
+    C, nx, ny, nt = E.shape
+    mask = np.broadcast_to(grid.test[:, :, None], grid.shape)
+    ti, tj, tt = (a.astype(np.int64) for a in np.nonzero(mask))
+    hx, hy, ht = (float(v) for v in grid.steps)
+    D, inv_L = (2 if shape.symmetry_order == 0 else 3), 1.0 / float(shape.L)
+    caged = fs._caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, (ti * ny + tj) * nt + tt, const.eps_cage)
     t.append(time.perf_counter())
-    B = escape_barrier(field.E, field.feasible)
-    with np.errstate(invalid="ignore"):
-        caged = field.feasible[None] & (B - field.E >= const.eps_cage)
+    _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D)
     t.append(time.perf_counter())
-    per = [pose_scores(W[:, i, j, k], caged[:, i, j, k], bool(field.feasible[i, j, k]))
-           for i, j in zip(*np.nonzero(grid.test)) for k in range(len(grid.thetas))]
-    metrics = aggregate(per)
+    r, rc, cg, fe, _ = fs._score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, fs.REL_TOL)
+    metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
     row = design.row()
     row.update(object=key, valid=True, error="", eval_seconds=t[-1] - t[0], **metrics)
@@ -123,9 +152,10 @@ def phases(design, key, st, tmpdir) -> dict:
     store.path.mkdir(exist_ok=True)
     store.write_part([{**{f.name: None for f in SCHEMA}, **row}])
     t.append(time.perf_counter())
-    names = ["finger_model", "energy_tables", "wrenches", "caging", "hulls_scores", "io"]
-    out = {n: t[i + 1] - t[i] for i, n in enumerate(names)}
-    out["total"] = t[-1] - t[0]
+    d = np.diff(t)
+    out = {"finger_model": d[0] * share, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
+           "hulls_scores": d[4] - d[3], "io": d[5]}
+    out["total"] = sum(out.values())
     out["valid"] = True
     return out
 
@@ -192,16 +222,21 @@ def main(argv=None):
               f"with the cache filled: first calls {warm[1]:.2f} s")
     cfg, pairs, counts = sample_pairs(args.pairs)
     st = settings_from_config(cfg)
-    phases(*pairs[0], st, tempfile.mkdtemp())  # warm the numba cache in this process
+    from handopt.sweep.sampling import sample_designs
+    from handopt.sweep.tasks import finger_groups
+
+    by_finger = {d.design_id: g for g in finger_groups(sample_designs(cfg)) for d in g}
+    phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp())  # warm the numba cache
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for d, k in pairs:
-            r = phases(d, k, st, tmp)
+            r = phases(d, k, st, by_finger[d.design_id], tmp)
             r.update(topology=d.topology, object=k)
             rows.append(r)
     valid = [r for r in rows if r["valid"]]
-    names = ["finger_model", "energy_tables", "wrenches", "caging", "hulls_scores", "io", "total"]
-    print(f"\nphases per (design, object), default resolution, 1 worker, {len(valid)} valid of {len(rows)} pairs:")
+    names = ["finger_model", "energy_tables", "caging", "wrenches", "hulls_scores", "io", "total"]
+    print(f"\nphases per (design, object), default resolution, 1 worker, {len(valid)} valid of {len(rows)} pairs "
+          "(finger model and tables: the pair's share of its finger group's):")
     print(f"{'phase':14s} {'mean s':>9s} {'median s':>9s} {'share':>6s}")
     tot = np.mean([r["total"] for r in valid])
     for n in names:
@@ -213,10 +248,6 @@ def main(argv=None):
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * 10 * per_topo[t] for t in counts)
     if not args.skip_throughput:
-        from handopt.sweep.sampling import sample_designs
-        from handopt.sweep.tasks import finger_groups
-
-        by_finger = {d.design_id: g for g in finger_groups(sample_designs(cfg)) for d in g}
         tasks = group_tasks(pairs, by_finger)
         tp1, secs = throughput(tasks, st, 1)
         tp2, _ = throughput(tasks, st, 2)

@@ -9,10 +9,11 @@ import numpy as np
 from .hands.serial import Constants, SerialDesign
 from .metrics.caging import escape_barrier
 from .metrics.ball import ball_radius
+from .metrics.fastscore import field_scores
 from .metrics.manipulability import METRICS, aggregate
 from .model.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
 from .model.hand import FingerModel, HandField, finger_model, hand_field
-from .model.shared import shared_hand_fields
+from .model.shared import iter_shared_hand_fields
 from .model.wrench import wrench_field
 
 __all__ = ["Evaluation", "evaluate_serial", "evaluate_serial_group", "field_for", "METRICS"]
@@ -69,7 +70,19 @@ def _origin_in_box(W: np.ndarray, use: np.ndarray) -> np.ndarray:
     return (lo < 0).all(axis=-1) & (hi > 0).all(axis=-1) & (ok.sum(axis=0) > D)
 
 
+def _field_scores(field: HandField, shape, constants: Constants) -> dict:
+    """The metrics of one field by the fast path (equal to ``_scores(_complete(...))`` to
+    1e-12, see tests/test_fastscore.py), plus ``valid``."""
+    g = field.grid
+    out = field_scores(field.E, field.feasible, g.test, g.steps, float(shape.L), shape.symmetry_order == 0,
+                       constants.eps_cage)
+    out["valid"] = True
+    return out
+
+
 def _scores(ev: Evaluation | None) -> dict:
+    """The metrics from a complete :class:`Evaluation` (wrenches and barriers at every
+    pose): the straightforward path, kept for inspection and as the fast path's check."""
     if ev is None:
         out = {m: 0.0 for m in METRICS}
         out["valid"] = False
@@ -111,7 +124,13 @@ def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
     t0 = time.perf_counter()
     res = res or Resolution()
     constants = constants or Constants()
-    out = _scores(field_for(design, shape, res, constants, seed, design_id))
+    fm = finger_model(design, constants, res.joint_samples)
+    if not fm.valid:
+        out = _scores(None)
+    else:
+        grid = pose_grid(res, shape.symmetry_order)
+        field = hand_field(fm, shape, grid, _commands(fm, res, seed, design_id), constants, res)
+        out = _field_scores(field, shape, constants)
     out["eval_seconds"] = time.perf_counter() - t0
     return out
 
@@ -134,9 +153,9 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     if live:
         grid = pose_grid(res, shape.symmetry_order)
         cmds = [_commands(fms[i], res, seed, design_ids[i]) for i in live]
-        fields = shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res)
+        fields = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False)
         for i, field in zip(live, fields):
-            results[i] = _scores(_complete(fms[i], field, shape, constants))
+            results[i] = _field_scores(field, shape, constants)
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:
         r["eval_seconds"] = share
