@@ -166,7 +166,8 @@ def _group_seconds(group, key, st):
 
     t0 = time.perf_counter()
     evaluate_group_rows(group, [(key, builtin(key))], st)
-    return time.perf_counter() - t0
+    # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them
+    return time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def group_tasks(pairs, designs_by_finger):
@@ -174,13 +175,14 @@ def group_tasks(pairs, designs_by_finger):
     return [(designs_by_finger[d.design_id], k) for d, k in pairs]
 
 
-def throughput(tasks, st, jobs: int) -> tuple[float, list]:
-    """(pairs per second, seconds per task) running the sweep's group tasks on ``jobs`` workers."""
+def throughput(tasks, st, jobs: int) -> tuple[float, list, float]:
+    """(pairs per second, seconds per task, largest worker peak RSS MiB) running the sweep's group tasks on ``jobs`` workers."""
     from joblib import Parallel, delayed
 
     t0 = time.perf_counter()
-    secs = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, st) for g, k in tasks)
-    return sum(len(g) for g, _ in tasks) / (time.perf_counter() - t0), secs
+    out = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, st) for g, k in tasks)
+    wall = time.perf_counter() - t0
+    return sum(len(g) for g, _ in tasks) / wall, [s_ for s_, _ in out], max(r for _, r in out)
 
 
 def reference_ratio(n_cases: int):
@@ -249,8 +251,8 @@ def main(argv=None):
     study_1 = sum(counts[t] * 10 * per_topo[t] for t in counts)
     if not args.skip_throughput:
         tasks = group_tasks(pairs, by_finger)
-        tp1, secs = throughput(tasks, st, 1)
-        tp2, _ = throughput(tasks, st, 2)
+        tp1, secs, rss1 = throughput(tasks, st, 1)
+        tp2, _, rss2 = throughput(tasks, st, 2)
         n = sum(len(g) for g, _ in tasks)
         print(f"\nsweep tasks (each pair's finger group: 5 palm widths sharing finger tables), {n} pairs:")
         print(f"throughput: 1 worker {tp1:.3f} pairs/s, 2 workers {tp2:.3f} pairs/s, speed-up {tp2 / tp1:.2f}x")
@@ -259,10 +261,10 @@ def main(argv=None):
         print("per topology, grouped (mean s per pair):", ", ".join(f"{t} {per_pair[t]:.2f}" for t in counts))
         study_1 = sum(counts[t] * 10 * per_pair[t] for t in counts)
     else:
-        tp1 = tp2 = math.nan
+        tp1 = tp2 = rss1 = rss2 = math.nan
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    child_rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"peak RSS: this process {self_rss:.0f} MiB, largest worker {child_rss:.0f} MiB")
+    print(f"peak RSS: this process {self_rss:.0f} MiB, largest worker {max(rss1, rss2):.0f} MiB "
+          f"(with 2 workers the sweep's peak is about this process's idle size plus two workers)")
     if args.reference_cases:
         fast, ref = reference_ratio(args.reference_cases)
         print(f"\nreference evaluator on {args.reference_cases} small cases: fast {fast:.3f} s, reference {ref:.2f} s, "

@@ -52,6 +52,22 @@ def test_modelw_has_6250_unique_designs_over_14_topologies():
     assert info["total"] == 6250 and len(info["per_topology"]) == 14
 
 
+def test_tasks_cover_every_pair_once_longest_first():
+    from handopt.sweep.runner import plan_tasks
+
+    ds = sample_designs(load_config(ROOT / "configs" / "modelw.yaml"))
+    keys = ["T1", "T9"]
+    done = {(ds[7].design_id, "T1"), (ds[3000].design_id, "T9")}
+    tasks, skipped = plan_tasks(ds, keys, done)
+    pairs = [(d.design_id, k) for group, ks in tasks for d in group for k in ks]
+    assert skipped == 2 and len(pairs) == len(set(pairs)) == 2 * len(ds) - 2
+    assert set(pairs).isdisjoint(done)
+    joints = [len(group[0].topology) for group, _ in tasks]
+    assert joints == sorted(joints, reverse=True) and joints[0] == 3 and joints[-1] == 1
+    assert all(len({(d.topology,) + tuple(v for n, v in sorted(d.params.items()) if n != "palm")
+                    for d in group}) == 1 for group, _ in tasks)  # a task is one finger geometry
+
+
 def test_design_ids_are_stable_and_model_dependent(tmp_path):
     a = [d.design_id for d in sample_designs(load_config(TINY))]
     assert a == [d.design_id for d in sample_designs(load_config(TINY))]

@@ -61,7 +61,9 @@ def plan_tasks(designs: list, keys: list, done: set) -> tuple[list, int]:
 
     A task is a finger group (designs differing only in palm width), so its finger tables
     are computed once; a group whose designs need different objects (a run cut by
-    ``--limit``, say) is split into one task per design.
+    ``--limit``, say) is split into one task per design. Tasks come longest first (serial
+    fingers by joint count, a stable sort): the short ones fill the workers at the end,
+    and the progress rate seen early is the slow part's. Results do not depend on it.
     """
     tasks, skipped = [], 0
     for group in finger_groups(designs):
@@ -74,6 +76,7 @@ def plan_tasks(designs: list, keys: list, done: set) -> tuple[list, int]:
             tasks.append((tuple(d for d, _ in todo), todo[0][1]))
         else:
             tasks.extend(((d,), t) for d, t in todo)
+    tasks.sort(key=lambda t: -len(t[0][0].topology) if t[0][0].family == "serial" else 0)
     return tasks, skipped
 
 
