@@ -13,7 +13,7 @@ topologies and all 10 objects at the default resolution:
 - a projection of the full study's wall time (6250 designs × 10 objects) for 1 and 2
   workers, weighting each topology by its share of the study.
 
-    python benchmarks/bench.py [--pairs 28] [--reference-cases 3] [--skip-compile]
+    python benchmarks/bench.py [--pairs 28] [--reference-cases 3] [--skip-compile] [--config C]
 """
 from __future__ import annotations
 
@@ -68,12 +68,12 @@ def compile_time() -> tuple[float, float, float]:
     return cold, warm
 
 
-def sample_pairs(n_pairs: int, seed: int = 0):
+def sample_pairs(n_pairs: int, seed: int = 0, config=ROOT / "configs" / "modelw.yaml"):
     """Seeded pairs: topology i mod 14 (random design of it), object i mod 10."""
     from handopt.config import load_config
     from handopt.sweep.sampling import sample_designs
 
-    cfg = load_config(ROOT / "configs" / "modelw.yaml")
+    cfg = load_config(config)
     designs = sample_designs(cfg)
     by_topo = {}
     for d in designs:
@@ -210,6 +210,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pairs", type=int, default=28, help="sample size (pairs), covers 14 topologies x 10 objects")
     ap.add_argument("--reference-cases", type=int, default=3)
+    ap.add_argument("--config", default=str(ROOT / "configs" / "modelw.yaml"),
+                    help="a Model W-like config (all 14 topologies, 10 objects); default configs/modelw.yaml")
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
     args = ap.parse_args(argv)
@@ -222,7 +224,7 @@ def main(argv=None):
         print(f"numba compile (fresh process, empty cache): import {cold[0]:.2f} s, first calls {cold[1]:.2f} s "
               f"(repeat in-process {cold[2]:.3f} s) -> compile ~{cold[1] - cold[2]:.1f} s; "
               f"with the cache filled: first calls {warm[1]:.2f} s")
-    cfg, pairs, counts = sample_pairs(args.pairs)
+    cfg, pairs, counts = sample_pairs(args.pairs, config=args.config)
     st = settings_from_config(cfg)
     from handopt.sweep.sampling import sample_designs
     from handopt.sweep.tasks import finger_groups
@@ -248,7 +250,7 @@ def main(argv=None):
         f"{t} {np.mean([r['total'] for r in valid if r['topology'] == t]):.2f}" for t in counts
         if any(r["topology"] == t for r in valid)))
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
-    study_1 = sum(counts[t] * 10 * per_topo[t] for t in counts)
+    study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
         tasks = group_tasks(pairs, by_finger)
         tp1, secs, rss1 = throughput(tasks, st, 1)
@@ -259,7 +261,7 @@ def main(argv=None):
         per_pair = {t: np.mean([s_ / len(g) for (g, _), s_ in zip(tasks, secs) if g[0].topology == t] or [0.0])
                     for t in counts}
         print("per topology, grouped (mean s per pair):", ", ".join(f"{t} {per_pair[t]:.2f}" for t in counts))
-        study_1 = sum(counts[t] * 10 * per_pair[t] for t in counts)
+        study_1 = sum(counts[t] * len(cfg.objects) * per_pair[t] for t in counts)
     else:
         tp1 = tp2 = rss1 = rss2 = math.nan
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -270,7 +272,8 @@ def main(argv=None):
         print(f"\nreference evaluator on {args.reference_cases} small cases: fast {fast:.3f} s, reference {ref:.2f} s, "
               f"fast/reference speed ratio {ref / fast:.0f}x")
     speed = tp2 / tp1 if tp1 == tp1 else 2.0
-    print(f"\nprojection, full study (6250 designs x 10 objects, topology-weighted): "
+    n_obj = len(cfg.objects)
+    print(f"\nprojection, full study ({sum(counts.values())} designs x {n_obj} objects, topology-weighted): "
           f"1 worker {study_1 / 3600:.2f} h, 2 workers {study_1 / speed / 3600:.2f} h")
 
 

@@ -96,6 +96,20 @@ def test_interrupt_keeps_parts_stops_workers_and_resumes(reference, tmp_path, si
     pd.testing.assert_frame_equal(comparable(read_results(out)), reference)
 
 
+def test_one_signal_delivered_twice_still_stops_cleanly(tmp_path):
+    """`timeout -s INT` (or a kill of the process group) delivers SIGINT to the sweep twice
+    within microseconds: that is one interrupt, not an impatient second one."""
+    out = tmp_path / "twice.parquet"
+    proc = sweep_proc(out, "-j", "1")
+    wait_for(lambda: len(parts(out)) >= 1 or proc.poll() is not None)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "finished results are kept. Resume with: handopt sweep" in err, err
+    assert not (out / "_lock").exists()
+
+
 # --------------------------------------------------------------------------- corrupt parts
 @pytest.mark.parametrize("damage", ["truncate", "empty", "garble"])
 def test_corrupt_part_is_reported_and_recomputed(reference, tmp_path, damage):

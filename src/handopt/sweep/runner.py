@@ -166,6 +166,7 @@ class _Signals:
     def __init__(self, store):
         self.store = store
         self.received = ""
+        self.at = 0.0
         self.saved = {}
 
     def __enter__(self):
@@ -181,10 +182,13 @@ class _Signals:
 
     def _handler(self, signum, frame):
         name = "SIGINT" if signum == signal.SIGINT else "SIGTERM"
-        if self.received:  # impatient: the lock goes, the parts on disk are complete
-            self.store.close()
+        if self.received:
+            if name == self.received and time.monotonic() - self.at < 1.0:
+                return  # one signal sent twice (e.g. `timeout` signals its child and its group)
+            self.store.close()  # impatient: the lock goes, the parts on disk are complete
             os._exit(130 if name == "SIGINT" else 143)
         self.received = name
+        self.at = time.monotonic()
         raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
 
     def __exit__(self, *exc):

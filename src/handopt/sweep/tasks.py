@@ -77,6 +77,19 @@ def _evaluate_one(design: Design, shape, st: ModelSettings) -> dict:
     return out
 
 
+def _reraise_interrupt(exc: BaseException) -> None:
+    """Re-raise an interrupt hidden in ``exc``'s chain. A signal handler that raises while
+    a numba kernel returns surfaces as ``SystemError(... returned a result with an
+    exception set)`` caused by the KeyboardInterrupt: an interrupt, not a failed pair."""
+    seen = set()
+    e = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if not isinstance(e, Exception):
+            raise e
+        e = e.__cause__ or e.__context__
+
+
 def evaluate_rows(design: Design, objects: list, st: ModelSettings) -> list[dict]:
     """One result row per object; an evaluation that raises gives a row with its error."""
     rows = []
@@ -94,6 +107,7 @@ def evaluate_rows(design: Design, objects: list, st: ModelSettings) -> list[dict
             row["valid"] = bool(out.get("valid", True))
             row["error"] = ""
         except Exception as exc:  # recorded, the sweep goes on (exit code 1 at the end)
+            _reraise_interrupt(exc)
             row["valid"] = False
             last = traceback.extract_tb(exc.__traceback__)[-1]
             row["error"] = f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
@@ -136,7 +150,8 @@ def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings)
     for key, shape in objects:
         try:
             outs = _evaluate_group(sds, shape, st, ids)
-        except Exception:
+        except Exception as exc:
+            _reraise_interrupt(exc)
             for d in designs:
                 rows += evaluate_rows(d, [(key, shape)], st)
             continue
