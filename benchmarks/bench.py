@@ -6,12 +6,14 @@ topologies and all 10 objects at the default resolution:
 - the numba compile time, measured separately in a fresh process with an empty cache;
 - mean and median seconds per pair split into phases (finger model, free sets and energy
   tables, wrench fields, caging, hulls and scores, Parquet I/O);
-- throughput in pairs per second with 1 and 2 workers and the speed-up;
+- throughput in pairs per second with 1 and 2 workers and the speed-up, on the sweep's own
+  tasks (two seeded finger groups per topology, each on every object);
 - peak RSS of this process and of its workers;
 - the reference evaluator's time on small cases against the fast one's on identical
   inputs (the fast/reference speed ratio);
 - a projection of the full study's wall time (6250 designs × 10 objects) for 1 and 2
-  workers, weighting each topology by its share of the study.
+  workers: each topology's mean seconds per pair in the throughput sample, weighted by
+  its share of the study, divided by the measured 2-worker speed-up.
 
     python benchmarks/bench.py [--pairs 28] [--reference-cases 3] [--skip-compile] [--config C]
 """
@@ -160,19 +162,31 @@ def phases(design, key, st, group, tmpdir) -> dict:
     return out
 
 
-def _group_seconds(group, key, st):
+def _group_seconds(group, keys, st):
     from handopt.objects import builtin
     from handopt.sweep.tasks import evaluate_group_rows
 
     t0 = time.perf_counter()
-    evaluate_group_rows(group, [(key, builtin(key))], st)
+    evaluate_group_rows(group, [(k, builtin(k)) for k in keys], st)
     # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them
     return time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def group_tasks(pairs, designs_by_finger):
-    """The sweep's tasks for the sample: each pair's whole finger group (its 5 palm widths)."""
-    return [(designs_by_finger[d.design_id], k) for d, k in pairs]
+def sweep_tasks(cfg, per_topology: int, seed: int = 1):
+    """The sweep's own tasks for a seeded sample: ``per_topology`` finger groups (5 palm
+    widths sharing finger tables) of every topology, each on every object, longest first
+    as the sweep dispatches them."""
+    from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.sampling import sample_designs
+    from handopt.sweep.tasks import finger_groups
+
+    by_topo = {}
+    for g in finger_groups(sample_designs(cfg)):
+        by_topo.setdefault(g[0].topology, []).append(g)
+    rng = np.random.default_rng(seed)
+    chosen = [d for gs in by_topo.values() for i in rng.choice(len(gs), per_topology, replace=False) for d in gs[i]]
+    tasks, _ = plan_tasks(chosen, [o.key for o in cfg.objects], set())
+    return tasks
 
 
 def throughput(tasks, st, jobs: int) -> tuple[float, list, float]:
@@ -182,7 +196,7 @@ def throughput(tasks, st, jobs: int) -> tuple[float, list, float]:
     t0 = time.perf_counter()
     out = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, st) for g, k in tasks)
     wall = time.perf_counter() - t0
-    return sum(len(g) for g, _ in tasks) / wall, [s_ for s_, _ in out], max(r for _, r in out)
+    return sum(len(g) * len(k) for g, k in tasks) / wall, [s_ for s_, _ in out], max(r for _, r in out)
 
 
 def reference_ratio(n_cases: int):
@@ -212,6 +226,8 @@ def main(argv=None):
     ap.add_argument("--reference-cases", type=int, default=3)
     ap.add_argument("--config", default=str(ROOT / "configs" / "modelw.yaml"),
                     help="a Model W-like config (all 14 topologies, 10 objects); default configs/modelw.yaml")
+    ap.add_argument("--tasks-per-topology", type=int, default=2,
+                    help="finger groups per topology in the throughput sample (each on every object)")
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
     args = ap.parse_args(argv)
@@ -252,14 +268,15 @@ def main(argv=None):
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
-        tasks = group_tasks(pairs, by_finger)
+        tasks = sweep_tasks(cfg, args.tasks_per_topology)
         tp1, secs, rss1 = throughput(tasks, st, 1)
         tp2, _, rss2 = throughput(tasks, st, 2)
-        n = sum(len(g) for g, _ in tasks)
-        print(f"\nsweep tasks (each pair's finger group: 5 palm widths sharing finger tables), {n} pairs:")
+        n = sum(len(g) * len(k) for g, k in tasks)
+        print(f"\nsweep tasks: {len(tasks)} finger groups ({args.tasks_per_topology} per topology; 5 palm widths "
+              f"sharing finger tables) x every object, {n} pairs:")
         print(f"throughput: 1 worker {tp1:.3f} pairs/s, 2 workers {tp2:.3f} pairs/s, speed-up {tp2 / tp1:.2f}x")
-        per_pair = {t: np.mean([s_ / len(g) for (g, _), s_ in zip(tasks, secs) if g[0].topology == t] or [0.0])
-                    for t in counts}
+        per_pair = {t: np.mean([s_ / (len(g) * len(k)) for (g, k), s_ in zip(tasks, secs) if g[0].topology == t]
+                               or [0.0]) for t in counts}
         print("per topology, grouped (mean s per pair):", ", ".join(f"{t} {per_pair[t]:.2f}" for t in counts))
         study_1 = sum(counts[t] * len(cfg.objects) * per_pair[t] for t in counts)
     else:

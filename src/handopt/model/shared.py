@@ -24,8 +24,10 @@ from .hand import FingerModel, HandField
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
 
 #: With more distinct command nodes than this, locating every boundary point and using
-#: boundary-aware transform passes is cheaper than testing each edge against each command.
-BISECT_ALL_ABOVE = 400
+#: them as sources of the transform is cheaper than testing each edge against each
+#: command (measured on Model W groups at 8 and 12 samples per joint: 90 nodes favour
+#: the tests by 20 %, 250 nodes favour locating every point by 15 %, 640 by 40 %).
+BISECT_ALL_ABOVE = 128
 
 
 def mirror_angle(shape, thetas: np.ndarray, period: float) -> float | None:
