@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import evaluate_serial, evaluate_serial_group, field_for
+from handopt.evaluate import _scores, evaluate_serial_group, field_for
 from handopt.hands.serial import Constants, SerialDesign
 from handopt.model.grids import Resolution, pose_grid, sample_commands
 from handopt.model.hand import finger_model
@@ -50,7 +50,7 @@ def test_group_metrics_equal_single_metrics():
     ids = [f"id{p}" for p in PALMS]
     group = evaluate_serial_group(designs, shape, RES, C, 5, ids)
     for d, i, g in zip(designs, ids, group):
-        single = evaluate_serial(d, shape, RES, C, 5, i)
+        single = _scores(field_for(d, shape, RES, C, 5, i))  # the per-design path (hand_field)
         for m in ("manipulability", "manipulability_free", "cageable_fraction", "feasible_fraction", "max_radius"):
             assert g[m] == pytest.approx(single[m], abs=1e-9), m
 

@@ -121,18 +121,11 @@ def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
     res, constants : discretisation and constants (defaults when None).
     seed, design_id : seed the command sample (DESIGN.md §4).
     """
-    t0 = time.perf_counter()
     res = res or Resolution()
     constants = constants or Constants()
-    fm = finger_model(design, constants, res.joint_samples)
-    if not fm.valid:
-        out = _scores(None)
-    else:
-        grid = pose_grid(res, shape.symmetry_order)
-        field = hand_field(fm, shape, grid, _commands(fm, res, seed, design_id), constants, res)
-        out = _field_scores(field, shape, constants)
-    out["eval_seconds"] = time.perf_counter() - t0
-    return out
+    # the sweep's path with a group of one: mirror-finger sharing, tables only at
+    # feasible poses (the per-design hand_field path stays as field_for, for inspection)
+    return evaluate_serial_group([design], shape, res, constants, seed, [design_id])[0]
 
 
 def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, constants: Constants,
