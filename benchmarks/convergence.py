@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _pair(design, key, res, settings):
     from handopt.objects import builtin
-    from handopt.sweep.tasks import ModelSettings, evaluate_rows
+    from handopt.sweep.tasks import evaluate_rows
 
     st = dataclasses.replace(settings, resolution=res)
     t0 = time.perf_counter()

@@ -1,6 +1,5 @@
 """Both families in one sweep: stored together, ranked family by family (DESIGN.md §7–8)."""
 import json
-from pathlib import Path
 
 import numpy as np
 from click.testing import CliRunner

@@ -1,7 +1,5 @@
 """End to end: designs, sweep (parallel, resume, errors), rank, inspect (DESIGN.md §8)."""
 import json
-import os
-import signal
 import subprocess
 import sys
 import time

@@ -82,7 +82,7 @@ def _field_scores(field: HandField, shape, constants: Constants) -> dict:
 
 def _scores(ev: Evaluation | None) -> dict:
     """The metrics from a complete :class:`Evaluation` (wrenches and barriers at every
-    pose): the straightforward path, kept for inspection and as the fast path's check."""
+    pose): the straightforward path, kept as the fast path's cross-check (tests)."""
     if ev is None:
         out = {m: 0.0 for m in METRICS}
         out["valid"] = False

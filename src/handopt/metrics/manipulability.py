@@ -3,9 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ball import ball_radius
-
-__all__ = ["METRICS", "pose_scores", "aggregate", "aggregate_arrays"]
+__all__ = ["METRICS", "aggregate", "aggregate_arrays"]
 
 METRICS = (
     "manipulability",
@@ -15,22 +13,6 @@ METRICS = (
     "feasible_fraction",
     "max_radius",
 )
-
-
-def pose_scores(W: np.ndarray, caged: np.ndarray, feasible: bool) -> dict:
-    """Scores at one test pose.
-
-    Parameters
-    ----------
-    W : (C, D) wrenches of all commands (NaN rows: no wrench).
-    caged : (C,) bool, caged under each command.
-    """
-    if not feasible:
-        return {"feasible": False, "cageable": False, "radius": 0.0, "radius_caged": 0.0}
-    cageable = bool(caged.any())
-    r = ball_radius(W)
-    rc = ball_radius(W[caged]) if cageable else 0.0
-    return {"feasible": True, "cageable": cageable, "radius": r, "radius_caged": rc}
 
 
 def aggregate(per_pose: list[dict]) -> dict:

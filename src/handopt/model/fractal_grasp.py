@@ -212,7 +212,7 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
 @lru_cache(maxsize=None)
 def _tables(n):
     t = tree(n)
-    nj, nt = 2 ** n - 1, 2 ** (n - 1)
+    nt = 2 ** (n - 1)
     chain = np.array([np.flatnonzero(t.anc[k]) for k in range(nt)], dtype=np.int64).reshape(nt, n)
     return np.ascontiguousarray(t.parent.astype(np.int64)), np.ascontiguousarray(t.side.astype(np.float64)), chain
 

@@ -652,7 +652,6 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     seg = np.empty((k, 4))
     active = np.empty(k, dtype=np.bool_)
     lip = np.empty(k)
-    n = gvals.shape[1]
     c = math.cos(pose[2])
     s = math.sin(pose[2])
     if palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, pose[0], pose[1], c, s, circ, ell, cap, verts,
