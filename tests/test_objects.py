@@ -518,3 +518,29 @@ def test_ellipse_distance_machine_precision():
     got = np.abs(s.sdf(P))
     ref = np.array([_eberly_bisection(x, y, 0.035, 0.020) for x, y in P])
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
+
+
+# ------------------------------------------- the collision kernels' decide-only mode
+@pytest.mark.parametrize("oid", ["T7", "T8", "T9", "T10", "tilted", "flat"])
+def test_decide_mode_agrees_with_exact_comparison(oid):
+    """The kernels' penetration tests may stop at a bound (ellipses: the scaled-ellipse
+    sandwich; polygons: the first boundary distance below r); the decision must be the one
+    the exact distance gives, including thresholds a hair either side of the distance."""
+    from handopt.model.geometry import pack_shape, shape_segment_distance
+    named = dict((n, s) for n, s in ELLIPSES if s is not None)
+    s = named[oid] if oid in named else builtin(oid)
+    packed = pack_shape(s)
+    P0, P1 = sample_segments(s, 600, seed=13)
+    r = rng(3)
+    n_near = 0
+    for p0, p1 in zip(P0, P1):
+        d = shape_segment_distance(*packed, p0[0], p0[1], p1[0], p1[1], 0.0, False)
+        cands = [r.uniform(0, 0.02), d, np.nextafter(d, 1.0), np.nextafter(d, 0.0), d * (1 + 1e-7),
+                 d * (1 - 1e-7), d * 1.3, d * 0.7]
+        for thr in cands:
+            if thr < 0:
+                continue
+            got = shape_segment_distance(*packed, p0[0], p0[1], p1[0], p1[1], thr, True)
+            assert (got < thr) == (d < thr), (p0, p1, thr, d, got)
+            n_near += abs(thr - d) < 1e-6 * max(d, 1e-3)
+    assert n_near > 1000

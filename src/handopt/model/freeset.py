@@ -67,7 +67,7 @@ def _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bou
     oy0 = -s * (ax - x) + c * (ay - y)
     ox1 = c * (bx - x) + s * (by - y)
     oy1 = -s * (bx - x) + c * (by - y)
-    return shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, r) < r
+    return shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, r, True) < r
 
 
 @njit(cache=True)
@@ -269,7 +269,7 @@ def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, 
         ox1 = c * (bx - x) + s * (by - y)
         oy1 = -s * (bx - x) + c * (by - y)
         g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1,
-                                   0.0 if exact else r_link) - r_link
+                                   0.0 if exact else r_link, not exact) - r_link
         if g < best:
             best = g
         if not exact and best < 0.0:
@@ -302,7 +302,7 @@ def _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, 
         oy0 = -s * (ax - x) + c * (ay - y)
         ox1 = c * (bx - x) + s * (by - y)
         oy1 = -s * (bx - x) + c * (by - y)
-        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, 0.0) - r_link
+        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, 0.0, False) - r_link
         if g > reach:
             active[lk] = False
             continue

@@ -96,23 +96,38 @@ def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):
 
 @njit(cache=True)
 def _ellipse_root(r0, z0, z1, g):
+    """Root s of F(s) = (n0/(s+r0))² + (z1/(s+1))² − 1 in Eberly's bracket.
+
+    F is convex and decreasing on the bracket, so Newton started at the left end (where
+    F ≥ 0) climbs monotonically to the root; a step leaving the bracket, or a stall, falls
+    back to bisection. Converges to the last bit in a handful of steps, where plain
+    bisection needs about sixty.
+    """
     n0 = r0 * z0
-    s0 = z1 - 1.0
-    s1 = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
-    s = 0.0
+    lo = z1 - 1.0
+    hi = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
+    s = lo
+    if s + 1.0 <= 0.0:  # z1 below rounding: the pole at s = −1 is not a valid start
+        s = 0.5 * (lo + hi)
     for _ in range(200):
-        s = 0.5 * (s0 + s1)
-        if s == s0 or s == s1:
-            break
         ratio0 = n0 / (s + r0)
         ratio1 = z1 / (s + 1.0)
-        gg = ratio0 * ratio0 + ratio1 * ratio1 - 1.0
-        if gg > 0.0:
-            s0 = s
-        elif gg < 0.0:
-            s1 = s
+        f = ratio0 * ratio0 + ratio1 * ratio1 - 1.0
+        if f > 0.0:
+            lo = s
+        elif f < 0.0:
+            hi = s
         else:
+            return s
+        df = -2.0 * (ratio0 * ratio0 / (s + r0) + ratio1 * ratio1 / (s + 1.0))
+        t = s - f / df if df < 0.0 else 0.5 * (lo + hi)
+        if not (lo < t < hi):
+            t = 0.5 * (lo + hi)
+            if t == lo or t == hi:
+                break
+        if t == s:
             break
+        s = t
     return s
 
 
@@ -153,8 +168,13 @@ def point_ellipse_dist(px, py, a, b):
 
 
 @njit(cache=True)
-def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang):
-    """Distance from segment AB to a (filled) ellipse; 0 when they meet."""
+def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
+    """Distance from segment AB to a (filled) ellipse; 0 when they meet.
+
+    With ``decide_at`` = r ≥ 0 only the comparison with r is wanted: the result may then
+    be a bound on the distance on the same side of r (cheap when the segment is clearly
+    nearer or farther than r).
+    """
     c = math.cos(ang)
     s = math.sin(ang)
     # into the ellipse frame
@@ -163,8 +183,19 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang):
     x1 = c * (bx - cx) + s * (by - cy)
     y1 = -s * (bx - cx) + c * (by - cy)
     # affine image of the ellipse is the unit disc: meeting is preserved exactly
-    if pt_seg_dist(0.0, 0.0, x0 / a, y0 / b, x1 / a, y1 / b) <= 1.0:
+    rho = pt_seg_dist(0.0, 0.0, x0 / a, y0 / b, x1 / a, y1 / b)
+    if rho <= 1.0:
         return 0.0
+    if decide_at >= 0.0:
+        # The segment's nearest point in the affine frame lies on the ellipse scaled by
+        # rho, and E ⊕ (rho−1)·min(a,b)·disc ⊆ rho·E: the distance lies in
+        # [(rho−1)·min(a,b), (rho−1)·max(a,b)]. Margins keep float error out of the decision.
+        lo = (rho - 1.0) * min(a, b)
+        if lo > decide_at * (1.0 + 1e-9) + 1e-18:
+            return lo
+        hi = (rho - 1.0) * max(a, b)
+        if hi < decide_at * (1.0 - 1e-9) - 1e-18:
+            return hi
     m = point_ellipse_dist(x0, y0, a, b)
     v = point_ellipse_dist(x1, y1, a, b)
     if v < m:
@@ -205,12 +236,15 @@ def _point_in_polygon(px, py, verts, start, end):
 
 
 @njit(cache=True)
-def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
+def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
     """Distance from segment AB to a filled simple polygon; 0 when they meet.
 
     One pass over the edges: the crossing test, A's point-in-polygon parity, and the
-    squared distances A–edge, B–edge, vertex–AB (each vertex once).
+    squared distances A–edge, B–edge, vertex–AB (each vertex once). With ``decide_at``
+    = r ≥ 0 only the comparison with r is wanted: the pass stops at the first boundary
+    distance below r (the filled polygon is at least as near).
     """
+    stop2 = decide_at * decide_at * (1.0 - 1e-12) if decide_at >= 0.0 else -1.0  # sqrt stays below r
     inside = False
     m = np.inf
     j = end - 1
@@ -237,6 +271,8 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
         v = _pt_seg_dist2(xi, yi, ax, ay, bx, by)
         if v < m:
             m = v
+        if m < stop2:
+            return math.sqrt(m)
         j = i
     if inside or m == 0.0:
         return 0.0
@@ -244,11 +280,13 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end):
 
 
 @njit(cache=True)
-def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx, by, stop_below):
+def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx, by, stop_below,
+                           decide=False):
     """Distance from segment AB (object frame) to the union; may stop early.
 
     Returns as soon as a primitive closer than ``stop_below`` is found (the exact
-    minimum is only needed above that threshold).
+    minimum is only needed above that threshold). With ``decide`` only the comparison
+    with ``stop_below`` is wanted, and the value may be a bound on the same side of it.
     """
     m = np.inf
     for i in range(circles.shape[0]):
@@ -268,13 +306,14 @@ def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx,
             if m < stop_below:
                 return m
     for i in range(offs.shape[0] - 1):
-        v = seg_polygon_dist(ax, ay, bx, by, verts, offs[i], offs[i + 1])
+        v = seg_polygon_dist(ax, ay, bx, by, verts, offs[i], offs[i + 1], stop_below if decide else -1.0)
         if v < m:
             m = v
             if m < stop_below:
                 return m
     for i in range(ellipses.shape[0]):
-        v = seg_ellipse_dist(ax, ay, bx, by, ellipses[i, 0], ellipses[i, 1], ellipses[i, 2], ellipses[i, 3], ellipses[i, 4])
+        v = seg_ellipse_dist(ax, ay, bx, by, ellipses[i, 0], ellipses[i, 1], ellipses[i, 2], ellipses[i, 3], ellipses[i, 4],
+                             stop_below if decide else -1.0)
         if v < m:
             m = v
             if m < stop_below:
