@@ -246,11 +246,39 @@ def _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, want_e
 
 
 @njit(cache=True)
-def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
+def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
+    """Links ≥ a, ``seg`` (k, 4), when joint a moves by ``u`` (rad or m) from the node whose
+    links are ``seg0``: the joints after a are fixed, so the links ≥ a move rigidly, rotated
+    by u about joint a's axis (R) or shifted by u along link a's unit direction (ux, uy) (P).
+    One sine and cosine per step instead of the whole chain's."""
+    if rot:
+        cu = math.cos(u)
+        su = math.sin(u)
+        px = seg0[a, 0]
+        py = seg0[a, 1]
+        for lk in range(a, k):
+            for e in range(0, 4, 2):
+                dx = seg0[lk, e] - px
+                dy = seg0[lk, e + 1] - py
+                seg[lk, e] = px + cu * dx - su * dy
+                seg[lk, e + 1] = py + su * dx + cu * dy
+    else:
+        sx = u * ux
+        sy = u * uy
+        seg[a, 0] = seg0[a, 0]
+        seg[a, 1] = seg0[a, 1]
+        seg[a, 2] = seg0[a, 2] + sx
+        seg[a, 3] = seg0[a, 3] + sy
+        for lk in range(a + 1, k):
+            for e in range(0, 4, 2):
+                seg[lk, e] = seg0[lk, e] + sx
+                seg[lk, e + 1] = seg0[lk, e + 1] + sy
+
+
+@njit(cache=True)
+def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
     """Penetration (exact=False: < 0 when penetrating) or signed clearance (exact=True,
-    metres) of the links ≥ a that are ``active``."""
-    _fk(types, d, phi, th, seg)
-    k = types.shape[0]
+    metres) of the links ≥ a of ``seg`` that are ``active``."""
     best = np.inf
     for lk in range(a, k):
         if not active[lk]:
@@ -278,14 +306,11 @@ def _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, 
 
 
 @njit(cache=True)
-def _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, width,
-            active):
-    """Signed clearance of the active links ≥ a at ``th``, dropping from ``active`` every
+def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, width, active):
+    """Signed clearance of the active links ≥ a of ``seg``, dropping from ``active`` every
     link that cannot reach contact while joint a moves ``width`` (in units of its step):
     a link's clearance changes by at most ``lip[l]`` per unit, so one clearer than
     lip·width stays clear (the crossing is decided by the others)."""
-    _fk(types, d, phi, th, seg)
-    k = types.shape[0]
     best = np.inf
     for lk in range(a, k):
         if not active[lk]:
@@ -312,8 +337,8 @@ def _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, 
 
 
 @njit(cache=True)
-def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-            bound, r_link, iters, th, seg, active, lip):
+def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+            bound, r_link, iters, seg, active, lip):
     """Last free value of joint a on the edge from node i toward its colliding neighbour.
 
     The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
@@ -324,11 +349,17 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
     """
     k = types.shape[0]
     n = gvals.shape[1]
-    for q in range(k):
-        th[q] = nodes[i, q]
+    seg0 = segs[i]
     ia = (i // stride[a]) % n
     base = gvals[a, ia]
     step = gvals[a, ia + dirn] - base
+    rot = types[a] == R_JOINT
+    ux = 0.0
+    uy = 0.0
+    if not rot:
+        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
+        ux = (seg0[a, 2] - seg0[a, 0]) / ln
+        uy = (seg0[a, 3] - seg0[a, 1]) / ln
     for lk in range(k):
         active[lk] = True
     lo = 0.0
@@ -336,35 +367,29 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
     tol = 0.5 ** iters
     for _ in range(min(iters, 5)):
         mid = 0.5 * (lo + hi)
-        th[a] = base + mid * step
-        if _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False,
-                   active) < 0.0:
+        _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
+        if _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active) < 0.0:
             hi = mid
         else:
             lo = mid
     if hi - lo > tol:
         # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
         # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
-        th[a] = base
-        _fk(types, d, phi, th, seg)
         for lk in range(a, k):
-            if types[a] == R_JOINT:
-                r0 = math.hypot(seg[lk, 0] - seg[a, 0], seg[lk, 1] - seg[a, 1])
-                r1 = math.hypot(seg[lk, 2] - seg[a, 0], seg[lk, 3] - seg[a, 1])
+            if rot:
+                r0 = math.hypot(seg0[lk, 0] - seg0[a, 0], seg0[lk, 1] - seg0[a, 1])
+                r1 = math.hypot(seg0[lk, 2] - seg0[a, 0], seg0[lk, 3] - seg0[a, 1])
                 lip[lk] = abs(step) * max(r0, r1)
             else:
                 lip[lk] = abs(step)
-        th[a] = base + lo * step
-        glo = _screen(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip,
-                      hi - lo, active)
+        _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
+        glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
         if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
             for lk in range(k):
                 active[lk] = True
-            glo = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
-                          True, active)
-        th[a] = base + hi * step
-        ghi = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True,
-                      active)
+            glo = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+        _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
+        ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
         side = 0
         for _ in range(60):
             if hi - lo <= tol:
@@ -374,9 +399,8 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
                 t = (lo * ghi - hi * glo) / (ghi - glo)
                 if not (lo < t < hi):
                     t = 0.5 * (lo + hi)
-            th[a] = base + t * step
-            g = _moving(types, d, phi, th, seg, a, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True,
-                        active)
+            _edge_links(seg0, a, k, rot, ux, uy, t * step, seg)
+            g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
             if g < 0.0:
                 if side == -1:  # Anderson–Björck: shrink the kept end's value
                     mm = 1.0 - g / ghi
@@ -397,13 +421,13 @@ def _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, e
 
 
 @njit(cache=True)
-def _boundary_value(cu, cs, stamp, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
-                    cap, verts, offs, bound, r_link, iters, th, seg, active, lip):
+def _boundary_value(cu, cs, stamp, types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
+                    cap, verts, offs, bound, r_link, iters, seg, active, lip):
     """The edge's boundary point, computed once per pose whichever admissible sets ask."""
     slot = 0 if dirn > 0 else 1
     if cs[slot, a, i] != stamp:
-        cu[slot, a, i] = _bisect(types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s, circ, ell,
-                                 cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
+        cu[slot, a, i] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
+                                 cap, verts, offs, bound, r_link, iters, seg, active, lip)
         cs[slot, a, i] = stamp
     return cu[slot, a, i]
 
@@ -462,7 +486,6 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     queue = np.empty(N, dtype=np.int64)
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
     v = np.empty(N)
-    th = np.empty(k)
     seg = np.empty((k, 4))
     active = np.empty(k, dtype=np.bool_)
     lip = np.empty(k)
@@ -533,8 +556,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                     i = edges[e, 0]
                     a = edges[e, 1]
                     j = i + edges[e, 2] * stride[a]
-                    b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], x, y,
-                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
+                    b = _boundary_value(cu, cs, p, types, gvals, segs, stride, i, a, edges[e, 2], x, y,
+                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, seg, active, lip)
                     val = w[a] * abs(nodes[j, a] - b)
                     if val < v[j]:
                         v[j] = val
@@ -567,8 +590,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                         break
                 if not relevant:
                     continue
-                b = _boundary_value(cu, cs, p, types, d, phi, gvals, nodes, stride, i, a, dirn, x, y, c, s,
-                                    circ, ell, cap, verts, offs, bound, r_link, iters, th, seg, active, lip)
+                b = _boundary_value(cu, cs, p, types, gvals, segs, stride, i, a, dirn, x, y, c, s,
+                                    circ, ell, cap, verts, offs, bound, r_link, iters, seg, active, lip)
                 for cc in range(C):
                     u = w[a] * abs(b - cmdv[c0 + cc, a])
                     for q in range(k):
@@ -648,7 +671,6 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     comp = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
-    th = np.empty(k)
     seg = np.empty((k, 4))
     active = np.empty(k, dtype=np.bool_)
     lip = np.empty(k)
@@ -677,8 +699,8 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
         i = edges[e, 0]
         a = edges[e, 1]
         out[r] = nodes[i]
-        out[r, a] = _bisect(types, d, phi, gvals, nodes, stride, i, a, edges[e, 2], pose[0], pose[1], c, s,
-                            circ, ell, cap, verts, offs, L + r_link, r_link, iters, th, seg, active, lip)
+        out[r, a] = _bisect(types, gvals, segs, stride, i, a, edges[e, 2], pose[0], pose[1], c, s,
+                            circ, ell, cap, verts, offs, L + r_link, r_link, iters, seg, active, lip)
         r += 1
     return True, out
 
