@@ -77,6 +77,48 @@ def test_bisect_all_mode_gives_the_same_table(obj):
     assert (np.ptp(E1[f1], axis=0) > 0).any()
 
 
+@pytest.mark.parametrize("obj", ["T9", "T7"])
+def test_sets_computed_together_equal_each_set_alone(obj):
+    """finger_energy_tables runs several admissible sets through one masked search (in
+    chunks of LANES); each set's table must be the single-set table, bit for bit."""
+    from handopt.model.freeset import LANES, finger_energy_table, finger_energy_tables
+    from handopt.model.geometry import pack_shape
+
+    k = 3
+    designs = [SerialDesign("RRR", p, (0.045, 0.04, 0.035), (0.6, -0.9, 0.3)) for p in (0.02, 0.05, 0.08, 0.12)]
+    fms = [finger_model(d, C, 6) for d in designs]
+    assert len({fm.admissible.tobytes() for fm in fms}) >= 3  # the palm really removes nodes
+    order = [i % len(fms) for i in range(LANES + 3)]  # more sets than one chunk holds
+    shape = builtin(obj)
+    poses = pose_grid(RES, shape.symmetry_order).poses()
+    poses[:, 0] += 0.04
+    rng = np.random.default_rng(2)
+    cmds = [rng.choice(fms[0].grid.n_nodes, 40, replace=False) for _ in order]
+    rowmap = np.where(rng.random((len(order), len(poses))) < 0.8, 0, -1)
+    for g in range(len(order)):
+        hit = rowmap[g] >= 0
+        rowmap[g, hit] = np.arange(hit.sum())
+    R = (rowmap >= 0).sum(axis=1)
+    out_off = np.concatenate([[0], np.cumsum(R * 40)]).astype(np.int64)
+    common = (np.zeros(k, np.int64), np.array(designs[0].d), np.array(designs[0].phi), np.stack(fms[0].grid.values),
+              fms[0].grid.weights)
+    E, feas = finger_energy_tables(*common, np.stack([fms[i].admissible for i in order]),
+                                   np.array([fms[i].open_idx for i in order], dtype=np.int64), *pack_shape(shape),
+                                   float(shape.L), C.r_link, -1.0, poses, rowmap,
+                                   np.concatenate(cmds).astype(np.int64), np.arange(len(order) + 1) * 40, out_off,
+                                   30, True)
+    feas_off = np.concatenate([[0], np.cumsum(R)])
+    touched = 0
+    for g, i in enumerate(order):
+        hit = rowmap[g] >= 0
+        E1, f1 = finger_energy_table(*common, fms[i].admissible, fms[i].open_idx, *pack_shape(shape), float(shape.L),
+                                     C.r_link, -1.0, poses[hit], cmds[g].astype(np.int64), 30, True)
+        assert np.array_equal(feas[feas_off[g]:feas_off[g + 1]], f1)
+        assert np.array_equal(E[out_off[g]:out_off[g + 1]].reshape(R[g], 40), E1)
+        touched += (np.ptp(E1[f1], axis=0) > 0).any()
+    assert touched == len(order)
+
+
 def test_group_rows_equal_design_rows(tmp_path):
     from handopt.config import load_config
     from handopt.sweep.sampling import sample_designs
@@ -97,3 +139,17 @@ def test_group_rows_equal_design_rows(tmp_path):
             for m in ("manipulability", "manipulability_free", "manipulability_caged", "cageable_fraction",
                       "feasible_fraction", "max_radius"):
                 assert a[m] == pytest.approx(b[m], abs=1e-9), m
+
+
+def test_grid_anchored_on_a_node_is_the_unanchored_grid():
+    """inspect anchors the grid at the asked pose; on a node that must give the sweep's
+    grid exactly (a one-ulp shift moves every boundary point within its tolerance)."""
+    res = Resolution()
+    base = pose_grid(res, 1)
+    for q in [(-0.04, 0.1, 0.0), (0.07, 0.13, math.radians(45)), (-0.11, 0.03, math.radians(285)), (0.12, 0.22, 0.0)]:
+        g = pose_grid(res, 1, anchor=q)  # as typed by a user: decimal metres, not the grid's own floats
+        assert np.array_equal(g.xs, base.xs) and np.array_equal(g.ys, base.ys)
+        assert np.array_equal(g.thetas, base.thetas)
+    off = pose_grid(res, 1, anchor=(0.003, 0.0715, 0.1))
+    assert np.min(np.abs(off.xs - 0.003)) < 1e-15 and np.min(np.abs(off.ys - 0.0715)) < 1e-15
+    assert not np.array_equal(off.xs, base.xs) and np.min(np.abs(off.thetas - 0.1)) < 1e-15

@@ -432,13 +432,105 @@ def _boundary_value(cu, cs, stamp, types, gvals, segs, stride, i, a, dirn, x, y,
     return cu[slot, a, i]
 
 
+LANES = 62  # admissible sets handled together: one bit each in an int64 mask
+
+
+@njit(cache=True)
+def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, queue, inq,
+               cu, cs, types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
+               iters, seg, active, lip, w, nodes, n, k, cmd_nodes, cmd_off, out_off, feas_off, E, feasible):
+    """Rows of pose p for sets g0 … g1−1 together (the all-boundary-points path).
+
+    One breadth-first search carries every set's component as a bit mask (a node joins
+    set g's component from a neighbour in it when it is free and admissible in g), the
+    boundary points are placed in every set whose component reaches the edge, then each
+    set's sources ``V[g]`` (LANES, N) are transformed. Per set this is exactly the
+    single-set computation, so the tables are the same.
+    """
+    nl = g1 - g0
+    for i in range(N):
+        cmask[i] = 0
+        inq[i] = False
+    head = 0
+    count = 0
+    for g in range(g0, g1):
+        o = opens[g]
+        if rowmap[g, p] < 0 or col[o]:
+            continue
+        cmask[o] |= np.int64(1) << (g - g0)
+        if not inq[o]:
+            inq[o] = True
+            queue[(head + count) % N] = o
+            count += 1
+    K2 = nb.shape[1]
+    while count > 0:
+        i = queue[head]
+        head = (head + 1) % N
+        count -= 1
+        inq[i] = False
+        mi = cmask[i]
+        for e in range(K2):
+            j = nb[i, e]
+            if j < 0 or col[j]:
+                continue
+            new = mi & admbits[j] & ~cmask[j]
+            if new != 0:
+                cmask[j] |= new
+                if not inq[j]:
+                    inq[j] = True
+                    queue[(head + count) % N] = j
+                    count += 1
+    for i in range(N):
+        mi = cmask[i]
+        for g in range(nl):
+            V[g, i] = 0.0 if (mi >> g) & 1 else np.inf
+    if not far:  # boundary points as sources at j, as in the single-set path
+        for i in range(N):
+            mi = cmask[i]
+            if mi == 0:
+                continue
+            for e in range(K2):
+                j = nb[i, e]
+                if j < 0 or not col[j]:
+                    continue
+                bits = mi & admbits[j]
+                if bits == 0:
+                    continue
+                a = e // 2
+                b = _boundary_value(cu, cs, p, types, gvals, segs, stride, i, a, 1 if e % 2 else -1, x, y,
+                                    c, s, circ, ell, cap, verts, offs, bound, r_link, iters, seg, active, lip)
+                val = w[a] * abs(nodes[j, a] - b)
+                for g in range(nl):
+                    if (bits >> g) & 1 and val < V[g, j]:
+                        V[g, j] = val
+    for g in range(nl):
+        for b in range(k):
+            _pass(V[g], b, gvals, w, n, N, stride)
+    for g in range(g0, g1):
+        r = rowmap[g, p]
+        if r < 0:
+            continue
+        c0 = cmd_off[g]
+        C = cmd_off[g + 1] - c0
+        base = out_off[g] + r * C
+        if not (cmask[opens[g]] >> (g - g0)) & 1:  # θ_open is blocked
+            for cc in range(C):
+                E[base + cc] = np.inf
+            continue
+        feasible[feas_off[g] + r] = True
+        for cc in range(C):
+            E[base + cc] = V[g - g0, cmd_nodes[c0 + cc]]
+
+
 @njit(cache=True)
 def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
                          palm, poses, rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
     """Energy tables of one finger geometry for several palm-admissible sets at once.
 
     The palm only removes nodes, so collisions and boundary points are computed once per
-    pose for every set; the free component and the transform are per set.
+    pose for every set. With ``bisect_all`` and several sets, one masked search finds
+    every set's free component and boundary edges (:func:`_lane_rows`); the transform
+    is per set.
 
     Parameters
     ----------
@@ -502,6 +594,15 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     nb = _neighbours(n, k, N, stride)
     cu = np.empty((2, k, N))
     cs = np.full((2, k, N), -1, dtype=np.int64)
+    nch = (G + LANES - 1) // LANES
+    admbits = np.zeros((nch, N), dtype=np.int64)
+    for g in range(G):
+        for i in range(N):
+            if adms[g, i]:
+                admbits[g // LANES, i] |= np.int64(1) << (g % LANES)
+    V = np.empty((min(G, LANES), N))
+    cmask = np.zeros(N, dtype=np.int64)
+    inq = np.zeros(N, dtype=np.bool_)
     for p in range(P):
         wanted = False
         all_far_ready = True
@@ -522,6 +623,22 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
         if not blocked and not (far and all_far_ready):
             far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
                            segs, reach, total_reach, status, col)
+            if bisect_all and G > 1:  # (one set: the plain path below is a little leaner)
+                for g0 in range(0, G, LANES):
+                    g1 = min(G, g0 + LANES)
+                    _lane_rows(p, g0, g1, rowmap, opens, admbits[g0 // LANES], col, far, nb, N, V, cmask, queue,
+                               inq, cu, cs, types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs,
+                               bound, r_link, iters, seg, active, lip, w, nodes, n, k, cmd_nodes, cmd_off,
+                               out_off, feas_off, E, feasible)
+                    if far:
+                        for g in range(g0, g1):
+                            r = rowmap[g, p]
+                            if r >= 0 and not have_untouched[g] and feasible[feas_off[g] + r]:
+                                C = cmd_off[g + 1] - cmd_off[g]
+                                base = out_off[g] + r * C
+                                untouched[cmd_off[g]:cmd_off[g + 1]] = E[base:base + C]
+                                have_untouched[g] = True
+                continue
         for g in range(G):
             r = rowmap[g, p]
             if r < 0:

@@ -77,6 +77,10 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     if anchor is not None:
         sx = (anchor[0] - res.pose_box_x[0]) - h * round((anchor[0] - res.pose_box_x[0]) / h)
         sy = (anchor[1] - res.pose_box_y[0]) - h * round((anchor[1] - res.pose_box_y[0]) / h)
+        # an anchor on the lattice up to rounding gives the unshifted grid, bit for bit, so a
+        # pose inspected there and the same node of a sweep or map are the same numbers
+        sx = 0.0 if abs(sx) <= 1e-9 * h else sx
+        sy = 0.0 if abs(sy) <= 1e-9 * h else sy
     xs = _axis(*res.pose_box_x, h, sx)
     ys = _axis(*res.pose_box_y, h, sy)
     if symmetry_order == 0:
@@ -88,6 +92,7 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
         ht = period / nt
         if anchor is not None:
             st = anchor[2] - ht * round(anchor[2] / ht)
+            st = 0.0 if abs(st) <= 1e-9 * ht else st
         thetas = st + ht * np.arange(nt)
     tol = 1e-9
     tx = (xs >= res.test_box_x[0] - tol) & (xs <= res.test_box_x[1] + tol)
