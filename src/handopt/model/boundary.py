@@ -1,0 +1,206 @@
+"""Sub-cell boundary points of a finger's free set along the joint-grid edges.
+
+On a grid edge from a free node toward a neighbour that penetrates the object, only the
+edge's joint moves, so the links after it move rigidly; the boundary point is the last free
+value of that joint, found by a few bisection steps on the penetration predicate, then
+safeguarded regula falsi (Anderson–Björck) on the signed clearance, to 2**-iters of the
+cell (DESIGN.md §4; README "Model notes"). Used by :mod:`handopt.model.freeset`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .geometry import pt_seg_dist, shape_segment_distance
+
+R_JOINT = 0
+P_JOINT = 1
+
+
+@njit(cache=True)
+def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
+    """Links ≥ a, ``seg`` (k, 4), when joint a moves by ``u`` (rad or m) from the node whose
+    links are ``seg0``: the joints after a are fixed, so the links ≥ a move rigidly, rotated
+    by u about joint a's axis (R) or shifted by u along link a's unit direction (ux, uy) (P).
+    One sine and cosine per step instead of the whole chain's."""
+    if rot:
+        cu = math.cos(u)
+        su = math.sin(u)
+        px = seg0[a, 0]
+        py = seg0[a, 1]
+        for lk in range(a, k):
+            for e in range(0, 4, 2):
+                dx = seg0[lk, e] - px
+                dy = seg0[lk, e + 1] - py
+                seg[lk, e] = px + cu * dx - su * dy
+                seg[lk, e + 1] = py + su * dx + cu * dy
+    else:
+        sx = u * ux
+        sy = u * uy
+        seg[a, 0] = seg0[a, 0]
+        seg[a, 1] = seg0[a, 1]
+        seg[a, 2] = seg0[a, 2] + sx
+        seg[a, 3] = seg0[a, 3] + sy
+        for lk in range(a + 1, k):
+            for e in range(0, 4, 2):
+                seg[lk, e] = seg0[lk, e] + sx
+                seg[lk, e + 1] = seg0[lk, e + 1] + sy
+
+
+@njit(cache=True)
+def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
+    """Penetration (exact=False: < 0 when penetrating) or signed clearance (exact=True,
+    metres) of the links ≥ a of ``seg`` that are ``active``."""
+    best = np.inf
+    for lk in range(a, k):
+        if not active[lk]:
+            continue
+        ax = seg[lk, 0]
+        ay = seg[lk, 1]
+        bx = seg[lk, 2]
+        by = seg[lk, 3]
+        far = pt_seg_dist(x, y, ax, ay, bx, by) - bound
+        if far >= 0.0 and (not exact or far >= best):
+            if far < best:
+                best = far  # a lower bound of this link's clearance; exact enough far away
+            continue
+        ox0 = c * (ax - x) + s * (ay - y)
+        oy0 = -s * (ax - x) + c * (ay - y)
+        ox1 = c * (bx - x) + s * (by - y)
+        oy1 = -s * (bx - x) + c * (by - y)
+        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1,
+                                   0.0 if exact else r_link, not exact) - r_link
+        if g < best:
+            best = g
+        if not exact and best < 0.0:
+            return -1.0
+    return best
+
+
+@njit(cache=True)
+def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, width, active):
+    """Signed clearance of the active links ≥ a of ``seg``, dropping from ``active`` every
+    link that cannot reach contact while joint a moves ``width`` (in units of its step):
+    a link's clearance changes by at most ``lip[l]`` per unit, so one clearer than
+    lip·width stays clear (the crossing is decided by the others)."""
+    best = np.inf
+    for lk in range(a, k):
+        if not active[lk]:
+            continue
+        reach = lip[lk] * width * (1.0 + 1e-9) + 1e-15
+        ax = seg[lk, 0]
+        ay = seg[lk, 1]
+        bx = seg[lk, 2]
+        by = seg[lk, 3]
+        if pt_seg_dist(x, y, ax, ay, bx, by) - bound > reach:
+            active[lk] = False
+            continue
+        ox0 = c * (ax - x) + s * (ay - y)
+        oy0 = -s * (ax - x) + c * (ay - y)
+        ox1 = c * (bx - x) + s * (by - y)
+        oy1 = -s * (bx - x) + c * (by - y)
+        g = shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, 0.0, False) - r_link
+        if g > reach:
+            active[lk] = False
+            continue
+        if g < best:
+            best = g
+    return best
+
+
+@njit(cache=True)
+def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+            bound, r_link, iters, seg, active, lip):
+    """Last free value of joint a on the edge from node i toward its colliding neighbour.
+
+    The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
+    steps isolate it, then regula falsi with the Anderson–Björck step on the signed clearance
+    converges superlinearly; the value returned is always on the free side. Links that a
+    Lipschitz bound shows cannot touch within the isolated bracket are left out of the
+    regula falsi steps (they cannot move the crossing).
+    """
+    k = types.shape[0]
+    n = gvals.shape[1]
+    seg0 = segs[i]
+    ia = (i // stride[a]) % n
+    base = gvals[a, ia]
+    step = gvals[a, ia + dirn] - base
+    rot = types[a] == R_JOINT
+    ux = 0.0
+    uy = 0.0
+    if not rot:
+        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
+        ux = (seg0[a, 2] - seg0[a, 0]) / ln
+        uy = (seg0[a, 3] - seg0[a, 1]) / ln
+    for lk in range(k):
+        active[lk] = True
+    lo = 0.0
+    hi = 1.0
+    tol = 0.5 ** iters
+    for _ in range(min(iters, 5)):
+        mid = 0.5 * (lo + hi)
+        _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
+        if _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active) < 0.0:
+            hi = mid
+        else:
+            lo = mid
+    if hi - lo > tol:
+        # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
+        # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
+        for lk in range(a, k):
+            if rot:
+                r0 = math.hypot(seg0[lk, 0] - seg0[a, 0], seg0[lk, 1] - seg0[a, 1])
+                r1 = math.hypot(seg0[lk, 2] - seg0[a, 0], seg0[lk, 3] - seg0[a, 1])
+                lip[lk] = abs(step) * max(r0, r1)
+            else:
+                lip[lk] = abs(step)
+        _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
+        glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
+        if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
+            for lk in range(k):
+                active[lk] = True
+            glo = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+        _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
+        ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+        side = 0
+        for _ in range(60):
+            if hi - lo <= tol:
+                break
+            t = 0.5 * (lo + hi)
+            if glo > 0.0 and ghi < 0.0:
+                t = (lo * ghi - hi * glo) / (ghi - glo)
+                if not (lo < t < hi):
+                    t = 0.5 * (lo + hi)
+            _edge_links(seg0, a, k, rot, ux, uy, t * step, seg)
+            g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+            if g < 0.0:
+                if side == -1:  # Anderson–Björck: shrink the kept end's value
+                    mm = 1.0 - g / ghi
+                    glo *= mm if mm > 0.0 else 0.5
+                hi = t
+                ghi = g
+                side = -1
+            else:
+                if side == 1:
+                    mm = 1.0 - g / glo
+                    ghi *= mm if mm > 0.0 else 0.5
+                lo = t
+                glo = g
+                side = 1
+                if g < 1e-13:
+                    break  # on the free side within 1e-13 m of contact
+    return base + lo * step
+
+
+@njit(cache=True)
+def _boundary_value(cu, cs, stamp, types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
+                    cap, verts, offs, bound, r_link, iters, seg, active, lip):
+    """The edge's boundary point, computed once per pose whichever admissible sets ask."""
+    slot = 0 if dirn > 0 else 1
+    if cs[slot, a, i] != stamp:
+        cu[slot, a, i] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
+                                 cap, verts, offs, bound, r_link, iters, seg, active, lip)
+        cs[slot, a, i] = stamp
+    return cu[slot, a, i]
