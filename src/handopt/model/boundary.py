@@ -139,14 +139,9 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
     lo = 0.0
     hi = 1.0
     tol = 0.5 ** iters
-    for _ in range(min(iters, 5)):
-        mid = 0.5 * (lo + hi)
-        _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
-        if _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active) < 0.0:
-            hi = mid
-        else:
-            lo = mid
-    if hi - lo > tol:
+    nsteps = min(iters, 5)
+    refine = 0.5 ** nsteps > tol
+    if refine:
         # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
         # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
         for lk in range(a, k):
@@ -156,14 +151,46 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
                 lip[lk] = abs(step) * max(r0, r1)
             else:
                 lip[lk] = abs(step)
-        _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
-        glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
+    have_lo = False
+    have_hi = False
+    glo = 0.0
+    ghi = 0.0
+    for st in range(nsteps):
+        mid = 0.5 * (lo + hi)
+        _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
+        if refine and st == nsteps - 1:
+            # The last step takes the exact clearance (same sign as the predicate) with the
+            # screening the free end gets below, so one end of the bracket comes for free.
+            # Penetrating: the screened-out links are clear, the minimum is the same with
+            # all links, and the free end is screened afresh as usual.
+            g = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip,
+                        0.5 * (hi - lo), active)
+            if g < 0.0:
+                hi = mid
+                ghi = g
+                have_hi = True
+                for lk in range(k):
+                    active[lk] = True
+            else:
+                lo = mid
+                glo = g
+                have_lo = True
+        elif _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active) < 0.0:
+            hi = mid
+        else:
+            lo = mid
+    if refine:
+        if not have_lo:
+            _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
+            glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
         if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
             for lk in range(k):
                 active[lk] = True
+            _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
             glo = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
-        _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
-        ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+        if not have_hi:
+            _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
+            ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
         side = 0
         for _ in range(60):
             if hi - lo <= tol:
