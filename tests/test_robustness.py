@@ -217,7 +217,7 @@ def test_memory_estimate_is_sane():
     r = cfg.resolution
     nx = round((r.pose_box.x[1] - r.pose_box.x[0]) / r.pose_step) + 1
     ny = round((r.pose_box.y[1] - r.pose_box.y[0]) / r.pose_step) + 1
-    cells = (r.commands + 2) * nx * ny * 8  # 45 deg -> 8 orientations for an asymmetric object
+    cells = (r.commands + 2) * nx * ny * 12  # 30 deg -> 12 orientations for an asymmetric object
     est = estimate_memory(cfg)
     # ~8-12 float64 arrays over (commands + 2) x poses, on top of an idle worker's ~256 MiB
     assert 256 * 2**20 + 8 * 8 * cells <= est <= 256 * 2**20 + 8 * 16 * cells + 2**20
@@ -257,7 +257,7 @@ def test_resolution_over_the_memory_limit_is_refused_before_any_work(tmp_path, m
 def test_hostile_resolution_is_refused_with_the_default_limit(tmp_path):
     huge = tmp_path / "huge.yaml"
     huge.write_text(TINY.read_text().replace("pose_step: 20 mm", "pose_step: 1 mm")
-                    .replace("angle_step: 45 deg", "angle_step: 0.000001 deg").replace("commands: 12", "commands: 65536"))
+                    .replace("angle_step: 30 deg", "angle_step: 0.000001 deg").replace("commands: 12", "commands: 65536"))
     cfg = load_config(huge)
     with pytest.raises(MemoryLimitError, match="per worker"):
         check_memory(cfg, DEFAULT_MAX_MEMORY)

@@ -1,11 +1,12 @@
-# A few seconds of sweep for the end-to-end tests.
+# A few seconds of sweep for the end-to-end tests. 30 deg gives the square three
+# orientations per period (with two, its θ central difference vanishes and it scores 0).
 name: tiny
 seed: 7
 objects: [T1, T3]
 resolution:
   joint_samples: 4
   pose_step: 20 mm
-  angle_step: 45 deg
+  angle_step: 30 deg
   commands: 12
   boundary_iterations: 16
 families:

@@ -6,7 +6,7 @@ objects: [T1, T3]
 resolution:
   joint_samples: 4
   pose_step: 20 mm
-  angle_step: 45 deg
+  angle_step: 30 deg
   commands: 12
   boundary_iterations: 16
 families:

@@ -102,6 +102,10 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
                 q[:, 2] = np.mod(q[:, 2] + beta, period) if grid.period else 0.0
         else:
             q[:, 0] += p / 2
+        # x + p/2 to the picometre: palms that share a table (and a design alone) then
+        # evaluate the very same floats, not ones an ulp apart, which would move boundary
+        # points within their tolerance (2**-iters of a cell).
+        q[:, 0] = np.round(q[:, 0] / 1e-12) * 1e-12
         return q
 
     # A world pose is feasible for design i when the object keeps off the palm and off

@@ -127,6 +127,32 @@ def _serial_grid(cfg, objects=None) -> tuple[float, float]:
     return float(r.commands + 2), float(nx) * float(ny) * nt
 
 
+def orientation_warnings(cfg, objects: dict) -> list[str]:
+    """Warnings for objects whose θ grid is degenerate for the serial family.
+
+    The grid has ``round(period / angle_step)`` orientations per symmetry period
+    (DESIGN.md §4). With one or two, the central difference in θ reaches the same
+    orientation on both sides, so every torque is 0, W(q) is flat and every ball radius is
+    0: the object scores 0 whatever the hand. Circles have no θ axis and are fine.
+    """
+    if cfg.families.serial is None:
+        return []
+    step = cfg.resolution.angle_step
+    hit = []  # (key, symmetry order, orientations)
+    for key, shape in objects.items():
+        k = getattr(shape, "symmetry_order", 1)
+        nt = max(1, int(round(2 * math.pi / k / step))) if k else 3
+        if nt <= 2:
+            hit.append((key, k, nt))
+    if not hit:
+        return []
+    names = ", ".join(f"{key} ({k}-fold: {nt})" for key, k, nt in hit)
+    need = math.degrees(2 * math.pi / max(k for _, k, _ in hit) / 3)
+    return [f"handopt: warning: angle_step {math.degrees(step):g} deg gives too few orientations per "
+            f"symmetry period for {names}; there the θ central difference vanishes, every torque is 0 "
+            f"and the object scores 0 for every hand. angle_step {need:g} deg or less gives three."]
+
+
 def estimate_memory(cfg, objects=None) -> int:
     """Peak bytes one worker needs for the largest (design, object) evaluation.
 
@@ -231,6 +257,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
         designs = designs[:limit]
     objects = resolve_objects(cfg)
     check_memory(cfg, max_memory, objects)
+    for msg in orientation_warnings(cfg, objects):
+        log(msg)
     st = settings_from_config(cfg)
     own_client = False
     if backend == "dask" and client is None:
