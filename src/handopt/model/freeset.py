@@ -151,7 +151,7 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
     One breadth-first search carries every set's component as a bit mask (a node joins
     set g's component from a neighbour in it when it is free and admissible in g), the
     boundary points are placed in every set whose component reaches the edge, then each
-    set's sources ``V[g]`` (LANES, N) are transformed. Per set this is exactly the
+    set's sources ``V[g]`` (one row per set, at most LANES) are transformed. Per set this is exactly the
     single-set computation, so the tables are the same.
     """
     nl = g1 - g0

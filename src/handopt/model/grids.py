@@ -66,6 +66,12 @@ def _axis(lo, hi, step, shift=0.0):
     return lo + shift + step * np.arange(n)
 
 
+def orientation_count(period: float, angle_step: float) -> int:
+    """Orientations of the pose grid over one symmetry ``period`` (rad): the equal steps
+    nearest ``angle_step`` (DESIGN.md §4), at least one."""
+    return max(1, int(round(period / angle_step)))
+
+
 def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     """The pose grid for an object of the given rotational symmetry order.
 
@@ -88,7 +94,7 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
         thetas = np.array([anchor[2] if anchor is not None else 0.0])
     else:
         period = 2 * math.pi / symmetry_order
-        nt = max(1, int(round(period / res.angle_step)))
+        nt = orientation_count(period, res.angle_step)
         ht = period / nt
         if anchor is not None:
             st = anchor[2] - ht * round(anchor[2] / ht)

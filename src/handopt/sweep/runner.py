@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
+from ..model.grids import orientation_count
 from .sampling import sample_designs
 from .store import ResultStore
 from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
@@ -122,8 +123,8 @@ def _serial_grid(cfg, objects=None) -> tuple[float, float]:
     nt = 1.0
     for k in orders:  # a circle has one orientation; order k covers 2π/k
         if k:
-            nt = max(nt, float(round(2 * math.pi / k / r.angle_step)) if math.isfinite(2 * math.pi / k / r.angle_step)
-                     else math.inf)
+            nt = max(nt, float(orientation_count(2 * math.pi / k, r.angle_step))
+                     if math.isfinite(2 * math.pi / k / r.angle_step) else math.inf)
     return float(r.commands + 2), float(nx) * float(ny) * nt
 
 
@@ -141,7 +142,7 @@ def orientation_warnings(cfg, objects: dict) -> list[str]:
     hit = []  # (key, symmetry order, orientations)
     for key, shape in objects.items():
         k = getattr(shape, "symmetry_order", 1)
-        nt = max(1, int(round(2 * math.pi / k / step))) if k else 3
+        nt = orientation_count(2 * math.pi / k, step) if k else 3
         if nt <= 2:
             hit.append((key, k, nt))
     if not hit:
