@@ -153,3 +153,46 @@ def test_grid_anchored_on_a_node_is_the_unanchored_grid():
     off = pose_grid(res, 1, anchor=(0.003, 0.0715, 0.1))
     assert np.min(np.abs(off.xs - 0.003)) < 1e-15 and np.min(np.abs(off.ys - 0.0715)) < 1e-15
     assert not np.array_equal(off.xs, base.xs) and np.min(np.abs(off.thetas - 0.1)) < 1e-15
+
+
+def test_live_prefixes_mark_exactly_the_subtrees_with_a_reachable_node():
+    # collision tests are skipped under a prefix that is not live, so a prefix wrongly
+    # marked dead would drop real collisions from every table
+    from handopt.model.freeset import _live_prefixes, _reachable
+    from handopt.model.gridgraph import _neighbours
+
+    rng = np.random.default_rng(3)
+    n, k = 4, 3
+    N = n**k
+    stride = np.array([n * n, n, 1], dtype=np.int64)
+    nb = _neighbours(n, k, N, stride)
+    idx = np.array(np.unravel_index(np.arange(N), (n,) * k)).T  # (N, k) joint indices
+    adms = rng.random((2, N)) < 0.7
+    adms[:, idx[:, 0] == 2] = False  # a wall: joint-1 index 3 is an island
+    adms[:, idx[:, 0] == 3] = True
+    opens = np.array([np.nonzero(adms[0])[0][0], np.nonzero(adms[1])[0][0]], dtype=np.int64)
+    reach = _reachable(adms, opens, nb, N)
+    want_reach = np.zeros(N, dtype=bool)
+    for g in range(2):  # flood fill by repeated relaxation
+        comp = np.zeros(N, dtype=bool)
+        comp[opens[g]] = True
+        for _ in range(N):
+            grow = comp.copy()
+            for i in np.nonzero(comp)[0]:
+                for j in nb[i]:
+                    if j >= 0 and adms[g, j]:
+                        grow[j] = True
+            if np.array_equal(grow, comp):
+                break
+            comp = grow
+        want_reach |= comp
+    assert np.array_equal(reach, want_reach)
+    assert adms.any(axis=0).sum() > reach.sum() > 2  # an admissible island is left out
+    live = _live_prefixes(reach, k, n, N, stride)
+    for lev in range(k):
+        width = n ** (lev + 1)
+        want = np.zeros(width, dtype=bool)
+        for i in np.nonzero(reach)[0]:
+            want[np.ravel_multi_index(tuple(idx[i, :lev + 1]), (n,) * (lev + 1))] = True
+        assert np.array_equal(live[lev, :width], want), lev
+        assert not live[lev, width:].any()

@@ -31,7 +31,7 @@ from numba import njit
 
 from .boundary import P_JOINT, R_JOINT, _boundary_value, _bisect
 from .geometry import pt_seg_dist, shape_segment_distance
-from .gridgraph import _component_edges, _neighbours, _pass, _sources, _transform
+from .gridgraph import _component, _component_edges, _neighbours, _pass, _sources, _transform
 
 __all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources", "open_clear", "palm_clear"]
 
@@ -99,12 +99,14 @@ def _prepare(types, d, phi, gvals):
 
 @njit(cache=True)
 def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
-             segs, reach, total_reach, status, col):
+             segs, reach, total_reach, live, status, col):
     """Which grid nodes penetrate the object at one pose (palm-independent); ``col`` (N,).
 
     Returns True when the object is out of every link's reach (then ``col`` is all False).
     A link's subtree is skipped once an ancestor link penetrates or the object is beyond
-    the subtree's reach.
+    the subtree's reach. Subtrees without a ``live`` prefix (:func:`_live_prefixes` of
+    :func:`_reachable`) are not tested and read as not penetrating: such a node is in no
+    component and ends no boundary edge at any pose, so its flag is never read.
     """
     k = types.shape[0]
     n = gvals.shape[1]
@@ -123,6 +125,9 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
                 if ps == 2 or ps == 3:
                     status[lev, pre] = ps
                     continue
+            if not live[lev, pre]:
+                status[lev, pre] = 3
+                continue
             node = pre * sub
             ax = segs[node, lev, 0]
             ay = segs[node, lev, 1]
@@ -137,6 +142,33 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
     for i in range(N):
         col[i] = status[k - 1, i] == 2
     return False
+
+
+@njit(cache=True)
+def _live_prefixes(live_nodes, k, n, N, stride):
+    """(k, N) bool: entry (lev, pre) tells whether a node whose first lev+1 joint indices
+    are those of prefix ``pre`` is in ``live_nodes`` (N,) bool."""
+    live = np.zeros((k, N), dtype=np.bool_)
+    for i in range(N):
+        if live_nodes[i]:
+            for lev in range(k):
+                live[lev, i // stride[lev]] = True
+    return live
+
+
+@njit(cache=True)
+def _reachable(adms, opens, nb, N):
+    """(N,) bool: nodes in some set's component of θ_open with no object. Only these can
+    join a component or end a boundary edge at any pose (the object only removes nodes)."""
+    out = np.zeros(N, dtype=np.bool_)
+    comp = np.zeros(N, dtype=np.bool_)
+    queue = np.empty(N, dtype=np.int64)
+    for g in range(adms.shape[0]):
+        _component(adms[g], opens[g], nb, N, comp, queue)
+        for i in range(N):
+            if comp[i]:
+                out[i] = True
+    return out
 
 
 LANES = 62  # admissible sets handled together: one bit each in an int64 mask
@@ -278,7 +310,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
         feas_off[g + 1] = feas_off[g] + rows[g]
     E = np.empty(out_off[G])
     feasible = np.zeros(feas_off[G], dtype=np.bool_)
-    status = np.zeros((k, N), dtype=np.int8)  # 1 free, 2 penetrating, 3 subtree out of reach
+    status = np.zeros((k, N), dtype=np.int8)  # 1 free, 2 penetrating, 3 subtree out of reach or never admissible
     col = np.zeros(N, dtype=np.bool_)
     free = np.zeros(N, dtype=np.bool_)
     comp = np.zeros(N, dtype=np.bool_)
@@ -299,6 +331,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     untouched = np.empty(Ctot)
     have_untouched = np.zeros(G, dtype=np.bool_)
     nb = _neighbours(n, k, N, stride)
+    live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
     cu = np.empty((2, k, N))
     cs = np.full((2, k, N), -1, dtype=np.int64)
     nch = (G + LANES - 1) // LANES
@@ -329,8 +362,16 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
         far = math.hypot(x, y) >= total_reach + bound
         if not blocked and not (far and all_far_ready):
             far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
-                           segs, reach, total_reach, status, col)
-            if bisect_all and G > 1:  # (one set: the plain path below is a little leaner)
+                           segs, reach, total_reach, live, status, col)
+            if not far:
+                # within reach yet touching no reachable node (about 1 pose in 10): the
+                # rows are the untouched ones, exactly, since no source changes
+                far = True
+                for i in range(N):
+                    if col[i]:
+                        far = False
+                        break
+            if bisect_all and G > 1 and not (far and all_far_ready):  # (one set: the plain path is leaner)
                 for g0 in range(0, G, LANES):
                     g1 = min(G, g0 + LANES)
                     _lane_rows(p, g0, g1, rowmap, opens, admbits[g0 // LANES], col, far, nb, N, V, cmask, queue,
@@ -503,10 +544,12 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     if palm >= 0.0 and _seg_penetrates(0.0, 0.0, palm, 0.0, pose[0], pose[1], c, s, circ, ell, cap, verts,
                                        offs, L + r_link, r_link):
         return False, np.empty((0, k))
+    nb = _neighbours(gvals.shape[1], k, N, stride)
+    live = _live_prefixes(_reachable(adm.reshape(1, N), np.array([open_idx], dtype=np.int64), nb, N), k,
+                          gvals.shape[1], N, stride)
     _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, pose[0], pose[1], c, s, N, stride,
-             segs, reach, total_reach, status, col)
-    ok, m = _component_edges(adm, open_idx, col, _neighbours(gvals.shape[1], k, N, stride), N, free, comp,
-                             queue, edges, True)
+             segs, reach, total_reach, live, status, col)
+    ok, m = _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, True)
     if not ok:
         return False, np.empty((0, k))
     n_comp = 0
