@@ -282,8 +282,11 @@ def main(argv=None):
     else:
         tp1 = tp2 = rss1 = rss2 = math.nan
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak RSS: this process {self_rss:.0f} MiB, largest worker {max(rss1, rss2):.0f} MiB "
-          f"(with 2 workers the sweep's peak is about this process's idle size plus two workers)")
+    # the 1-worker run is in-process (joblib runs n_jobs=1 inline), so only the 2-worker
+    # run's figure is a separate worker's
+    print(f"peak RSS: this process {self_rss:.0f} MiB (phases sample and the 1-worker run), largest of the "
+          f"2-worker run's workers {rss2:.0f} MiB (a sweep with -j 2 peaks near the parent's idle size plus "
+          f"two such workers)")
     if args.reference_cases:
         fast, ref = reference_ratio(args.reference_cases)
         print(f"\nreference evaluator on {args.reference_cases} small cases: fast {fast:.3f} s, reference {ref:.2f} s, "
