@@ -162,6 +162,19 @@ def phases(design, key, st, group, tmpdir) -> dict:
     return out
 
 
+def _peak_mib() -> float:
+    """This process's own peak RSS (MiB). Linux's ru_maxrss survives fork and exec, so a
+    loky worker would report its parent's peak; VmHWM belongs to the current image."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def _group_seconds(group, keys, st):
     from handopt.objects import builtin
     from handopt.sweep.tasks import evaluate_group_rows
@@ -169,7 +182,7 @@ def _group_seconds(group, keys, st):
     t0 = time.perf_counter()
     evaluate_group_rows(group, [(k, builtin(k)) for k in keys], st)
     # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them
-    return time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return time.perf_counter() - t0, _peak_mib()
 
 
 def sweep_tasks(cfg, per_topology: int, seed: int = 1):
@@ -281,7 +294,7 @@ def main(argv=None):
         study_1 = sum(counts[t] * len(cfg.objects) * per_pair[t] for t in counts)
     else:
         tp1 = tp2 = rss1 = rss2 = math.nan
-    self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    self_rss = _peak_mib()
     # the 1-worker run is in-process (joblib runs n_jobs=1 inline), so only the 2-worker
     # run's figure is a separate worker's
     print(f"peak RSS: this process {self_rss:.0f} MiB (phases sample and the 1-worker run), largest of the "
