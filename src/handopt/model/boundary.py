@@ -51,8 +51,9 @@ def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
 
 @njit(cache=True)
 def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
-    """Penetration (exact=False: < 0 when penetrating) or signed clearance (exact=True,
-    metres) of the links ≥ a of ``seg`` that are ``active``."""
+    """Signed clearance (metres) of the links ≥ a of ``seg`` that are ``active``: exact with
+    ``exact``, else only a bound on the same side of 0 (below the clearance when ≥ 0,
+    above it when < 0; either way a Lipschitz implication from it is sound)."""
     best = np.inf
     for lk in range(a, k):
         if not active[lk]:
@@ -75,7 +76,7 @@ def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, e
         if g < best:
             best = g
         if not exact and best < 0.0:
-            return -1.0
+            return best  # this link's distance bound is above its distance
     return best
 
 
@@ -141,24 +142,41 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
     tol = 0.5 ** iters
     nsteps = min(iters, 5)
     refine = 0.5 ** nsteps > tol
-    if refine:
-        # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
-        # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
-        for lk in range(a, k):
-            if rot:
-                r0 = math.hypot(seg0[lk, 0] - seg0[a, 0], seg0[lk, 1] - seg0[a, 1])
-                r1 = math.hypot(seg0[lk, 2] - seg0[a, 0], seg0[lk, 3] - seg0[a, 1])
-                lip[lk] = abs(step) * max(r0, r1)
-            else:
-                lip[lk] = abs(step)
+    # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
+    # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
+    lmax = 0.0
+    for lk in range(a, k):
+        if rot:
+            r0 = math.hypot(seg0[lk, 0] - seg0[a, 0], seg0[lk, 1] - seg0[a, 1])
+            r1 = math.hypot(seg0[lk, 2] - seg0[a, 0], seg0[lk, 3] - seg0[a, 1])
+            lip[lk] = abs(step) * max(r0, r1)
+        else:
+            lip[lk] = abs(step)
+        if lip[lk] > lmax:
+            lmax = lip[lk]
+    lmax *= 1.0 + 1e-9
+    # A predicate step's bound g at t decides every later midpoint m with |g| > lmax·|m − t|
+    # (plus a float margin) the same way, so that step is not evaluated. Free points lie
+    # below the bracket and penetrating ones above it, so the best such point on each side
+    # is one number: max of g + lmax·t over free points, min over penetrating ones.
+    free_best = -np.inf
+    pen_best = np.inf
     have_lo = False
     have_hi = False
     glo = 0.0
     ghi = 0.0
     for st in range(nsteps):
         mid = 0.5 * (lo + hi)
+        last = refine and st == nsteps - 1
+        if not last:
+            if free_best - lmax * mid > 1e-15:
+                lo = mid
+                continue
+            if pen_best - lmax * mid < -1e-15:
+                hi = mid
+                continue
         _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
-        if refine and st == nsteps - 1:
+        if last:
             # The last step takes the exact clearance (same sign as the predicate) with the
             # screening the free end gets below, so one end of the bracket comes for free.
             # Penetrating: the screened-out links are clear, the minimum is the same with
@@ -175,10 +193,16 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
                 lo = mid
                 glo = g
                 have_lo = True
-        elif _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active) < 0.0:
-            hi = mid
         else:
-            lo = mid
+            g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active)
+            if g < 0.0:
+                hi = mid
+                if g + lmax * mid < pen_best:
+                    pen_best = g + lmax * mid
+            else:
+                lo = mid
+                if g + lmax * mid > free_best:
+                    free_best = g + lmax * mid
     if refine:
         if not have_lo:
             _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
