@@ -108,8 +108,8 @@ def main(argv=None):
     print(f"# default: {base}\n# other:   {other}")
     out = {}
     for name, res in (("default", base), ("other", other)):
-        key = hashlib.sha256(repr((res, [d.design_id for d in pick], args.objects)).encode()).hexdigest()[:16]
-        cached = Path(args.cache) / f"{key}.json" if args.cache else None
+        ckey = hashlib.sha256(repr((res, [d.design_id for d in pick], args.objects)).encode()).hexdigest()[:16]
+        cached = Path(args.cache) / f"{ckey}.json" if args.cache else None
         if cached is not None and cached.exists():
             saved = json.loads(cached.read_text())
             rows, wall = [tuple(r) for r in saved["rows"]], saved["wall"]
