@@ -2,9 +2,11 @@
 
 On a grid edge from a free node toward a neighbour that penetrates the object, only the
 edge's joint moves, so the links after it move rigidly; the boundary point is the last free
-value of that joint, found by a few bisection steps on the penetration predicate, then
-safeguarded regula falsi (Anderson–Björck) on the signed clearance, to 2**-iters of the
-cell (DESIGN.md §4; README "Model notes"). Used by :mod:`handopt.model.freeset`.
+value of that joint, found by a few bisection steps on the penetration predicate (a step
+whose outcome a Lipschitz bound from an earlier one already fixes is not evaluated, so the
+bracket is that of plain bisection), then safeguarded regula falsi (Anderson–Björck) on
+the signed clearance, to 2**-iters of the cell (DESIGN.md §4; README "Model notes").
+Used by :mod:`handopt.model.freeset`.
 """
 from __future__ import annotations
 
