@@ -29,8 +29,9 @@ def handopt(*args, env=None):
 
 
 def local_cluster():
+    # ":0": a free port (None means the default 8787, taken when two clusters overlap)
     return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                    dashboard_address=None)
+                                    dashboard_address=":0")
 
 
 @pytest.fixture(scope="module")
