@@ -171,6 +171,14 @@ def _reachable(adms, opens, nb, N):
     return out
 
 
+@njit(cache=True, inline="always")
+def _row_span(g, r, cmd_off, out_off):
+    """(first command, command count, flat offset) of row r of set g's table in the output."""
+    c0 = cmd_off[g]
+    C = cmd_off[g + 1] - c0
+    return c0, C, out_off[g] + r * C
+
+
 LANES = 62  # admissible sets handled together: one bit each in an int64 mask
 
 
@@ -249,9 +257,7 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
         r = rowmap[g, p]
         if r < 0:
             continue
-        c0 = cmd_off[g]
-        C = cmd_off[g + 1] - c0
-        base = out_off[g] + r * C
+        c0, C, base = _row_span(g, r, cmd_off, out_off)
         if not (cmask[opens[g]] >> (g - g0)) & 1:  # θ_open is blocked
             for cc in range(C):
                 E[base + cc] = np.inf
@@ -382,18 +388,15 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                         for g in range(g0, g1):
                             r = rowmap[g, p]
                             if r >= 0 and not have_untouched[g] and feasible[feas_off[g] + r]:
-                                C = cmd_off[g + 1] - cmd_off[g]
-                                base = out_off[g] + r * C
-                                untouched[cmd_off[g]:cmd_off[g + 1]] = E[base:base + C]
+                                c0, C, base = _row_span(g, r, cmd_off, out_off)
+                                untouched[c0:c0 + C] = E[base:base + C]
                                 have_untouched[g] = True
                 continue
         for g in range(G):
             r = rowmap[g, p]
             if r < 0:
                 continue
-            c0 = cmd_off[g]
-            C = cmd_off[g + 1] - c0
-            base = out_off[g] + r * C
+            c0, C, base = _row_span(g, r, cmd_off, out_off)
             fr = feas_off[g] + r
             if blocked:
                 for cc in range(C):
