@@ -1,15 +1,18 @@
-"""The boundary-point search against plain bisection on the penetration predicate.
+"""The boundary-point search against plain bisection on the penetration predicate, and the
+per-node sources against refining every edge.
 
 The kernel decides some bisection steps from earlier steps' clearance bounds (Lipschitz
 implication) instead of evaluating them; the bracket it reaches must be exactly the one
-plain bisection reaches, evaluating every step.
+plain bisection reaches, evaluating every step. It also leaves unrefined the edges into a
+node whose brackets show they cannot give that node's lowest source; the sources must be
+exactly those of refining every edge.
 """
 import math
 
 import numpy as np
 import pytest
 
-from handopt.model.boundary import R_JOINT, _bisect, _edge_links, _moving
+from handopt.model.boundary import R_JOINT, _bisect, _edge_links, _edge_step, _isolate, _moving, _sources_at
 from handopt.model.freeset import _collide, _prepare
 from handopt.model.geometry import pack_shape
 from handopt.model.gridgraph import _component_edges, _neighbours
@@ -91,3 +94,80 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
                 assert got == want, (topology, obj, x, y, th, i, a, dirn, steps)
             checked += 1
     assert checked > 200
+
+
+@pytest.mark.parametrize("topology,obj", [("RRR", "T9"), ("RPR", "T4"), ("PRR", "T7"), ("RR", "T1")])
+def test_node_sources_equal_refining_every_edge(topology, obj):
+    """Two admissible sets (bits of one mask, as in the sweep's lanes): every penetrating
+    node's lowest boundary source per set, against the minimum over all its edges each
+    refined by :func:`_bisect`, exactly; and some edges must be dominated, so the skip is
+    exercised."""
+    rng = np.random.default_rng(7 * len(topology) + int(obj[1:]))
+    n = 7
+    types, d, phi, gvals = _finger(topology, rng, n)
+    k = len(types)
+    w = np.array([2.0 if t else 0.1 for t in types])
+    shape = builtin(obj)
+    packed = pack_shape(shape)
+    L = float(shape.L)
+    bound = L + R_LINK
+    iters = 30
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    nb = _neighbours(n, k, N, stride)
+    live = np.ones((k, N), dtype=np.bool_)
+    status = np.zeros((k, N), dtype=np.int8)
+    col = np.zeros(N, dtype=np.bool_)
+    free = np.zeros(N, dtype=np.bool_)
+    queue = np.empty(N, dtype=np.int64)
+    edges = np.empty((2 * k * N, 3), dtype=np.int64)
+    seg, active, lip = np.empty((k, 4)), np.empty(k, dtype=np.bool_), np.empty(k)
+    wact, wlip = np.empty((2 * k, k), dtype=np.bool_), np.empty((2 * k, k))
+    wf, wb = np.empty((2 * k, 7)), np.empty(2 * k, dtype=np.int64)
+    adms = np.ones((2, N), dtype=np.bool_)
+    adms[1] = rng.random(N) < 0.85
+    admbits = adms[0].astype(np.int64) | (adms[1].astype(np.int64) << 1)
+    nodes_checked = dominated = 0
+    for _ in range(200):
+        x, y = rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.12)
+        th = rng.uniform(0, 2 * math.pi)
+        c, s = math.cos(th), math.sin(th)
+        if _collide(types, d, phi, gvals, *packed, L, R_LINK, x, y, c, s, N, stride, segs, reach, total_reach,
+                    live, status, col):
+            continue
+        starts = np.flatnonzero(~col & adms[1])
+        if len(starts) == 0:
+            continue
+        comps = np.zeros((2, N), dtype=np.bool_)
+        want = np.full((2, N), np.inf)
+        for g in range(2):
+            comp = np.zeros(N, dtype=np.bool_)
+            ok, m = _component_edges(adms[g], int(starts[0]), col, nb, N, free, comp, queue, edges, True)
+            comps[g] = comp
+            for e in range(m):
+                i, a, dirn = (int(v) for v in edges[e])
+                j = i + dirn * stride[a]
+                b = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, *packed, bound, R_LINK, iters,
+                            seg, active, lip)
+                want[g, j] = min(want[g, j], w[a] * abs(nodes[j, a] - b))
+        cmask = comps[0].astype(np.int64) | (comps[1].astype(np.int64) << 1)
+        V = np.where(comps, 0.0, np.inf)
+        for j in np.flatnonzero(col & (admbits != 0)):
+            _sources_at(int(j), cmask, admbits[j], V, 2, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
+                        *packed, bound, R_LINK, iters, seg, wact, wlip, wf, wb)
+            brackets = []
+            for e in range(2 * k):
+                i = nb[j, e]
+                if i >= 0 and cmask[i] & admbits[j]:
+                    a, dirn = e // 2, (-1 if e % 2 else 1)
+                    lo, hi = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, *packed, bound, R_LINK,
+                                      iters, seg, active, lip)[:2]
+                    base, step = _edge_step(gvals, stride, n, i, a, dirn)
+                    brackets.append((w[a] * abs(nodes[j, a] - (base + hi * step)),
+                                     w[a] * abs(nodes[j, a] - (base + lo * step))))
+            if len(brackets) > 1:
+                best_ub = min(ub for _, ub in brackets)
+                dominated += sum(lb > best_ub for lb, _ in brackets)
+            nodes_checked += 1
+        np.testing.assert_array_equal(V, np.where(comps, 0.0, want))
+    assert nodes_checked > 300
+    assert dominated > 20

@@ -113,39 +113,18 @@ def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, l
     return best
 
 
-@njit(cache=True)
-def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-            bound, r_link, iters, seg, active, lip):
-    """Last free value of joint a on the edge from node i toward its colliding neighbour.
-
-    The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
-    steps isolate it, then regula falsi with the Anderson–Björck step on the signed clearance
-    converges superlinearly; the value returned is always on the free side. Links that a
-    Lipschitz bound shows cannot touch within the isolated bracket are left out of the
-    regula falsi steps (they cannot move the crossing).
-    """
-    k = types.shape[0]
-    n = gvals.shape[1]
-    seg0 = segs[i]
-    ia = (i // stride[a]) % n
-    base = gvals[a, ia]
-    step = gvals[a, ia + dirn] - base
-    rot = types[a] == R_JOINT
+@njit(cache=True, inline="always")
+def _edge_setup(seg0, a, k, rot, step, lip):
+    """(ux, uy, lmax) of the edge along joint a: link a's unit direction (P joints), and
+    ``lip[l]``, how far a point of moving link l moves per unit of the edge parameter:
+    |step|·ρ for R joints (ρ its distance from joint a's axis, invariant under the
+    rotation), |step| for P; lmax bounds them all, with a float margin."""
     ux = 0.0
     uy = 0.0
     if not rot:
         ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
         ux = (seg0[a, 2] - seg0[a, 0]) / ln
         uy = (seg0[a, 3] - seg0[a, 1]) / ln
-    for lk in range(k):
-        active[lk] = True
-    lo = 0.0
-    hi = 1.0
-    tol = 0.5 ** iters
-    nsteps = min(iters, 5)
-    refine = 0.5 ** nsteps > tol
-    # per unit of the edge parameter a point of a moving link moves at most |step|·ρ
-    # (R: ρ its distance from joint a's axis, invariant under the rotation) or |step| (P)
     lmax = 0.0
     for lk in range(a, k):
         if rot:
@@ -156,17 +135,46 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
             lip[lk] = abs(step)
         if lip[lk] > lmax:
             lmax = lip[lk]
-    lmax *= 1.0 + 1e-9
+    return ux, uy, lmax * (1.0 + 1e-9)
+
+
+@njit(cache=True, inline="always")
+def _edge_step(gvals, stride, n, i, a, dirn):
+    """(joint a's value at node i, signed grid step toward the neighbour)."""
+    ia = (i // stride[a]) % n
+    base = gvals[a, ia]
+    return base, gvals[a, ia + dirn] - base
+
+
+@njit(cache=True, inline="always")
+def _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+             bound, r_link, iters, seg, active, lip):
+    """The bisection steps of :func:`_bisect`: returns (lo, hi, glo, ghi, ux, uy), the
+    bracket of the crossing in units of the edge (lo free, hi penetrating), the clearances
+    at its ends (NaN where not computed) and :func:`_edge_setup`'s direction, and leaves in
+    ``active`` and ``lip`` (k,) what :func:`_refine` continues with. The boundary point lies
+    in [base + lo·step, base + hi·step] whatever the refinement does."""
+    k = types.shape[0]
+    n = gvals.shape[1]
+    seg0 = segs[i]
+    base, step = _edge_step(gvals, stride, n, i, a, dirn)
+    rot = types[a] == R_JOINT
+    ux, uy, lmax = _edge_setup(seg0, a, k, rot, step, lip)
+    for lk in range(k):
+        active[lk] = True
+    lo = 0.0
+    hi = 1.0
+    tol = 0.5 ** iters
+    nsteps = min(iters, 5)
+    refine = 0.5 ** nsteps > tol
     # A predicate step's bound g at t decides every later midpoint m with |g| > lmax·|m − t|
     # (plus a float margin) the same way, so that step is not evaluated. Free points lie
     # below the bracket and penetrating ones above it, so the best such point on each side
     # is one number: max of g + lmax·t over free points, min over penetrating ones.
     free_best = -np.inf
     pen_best = np.inf
-    have_lo = False
-    have_hi = False
-    glo = 0.0
-    ghi = 0.0
+    glo = np.nan
+    ghi = np.nan
     for st in range(nsteps):
         mid = 0.5 * (lo + hi)
         last = refine and st == nsteps - 1
@@ -188,13 +196,11 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
             if g < 0.0:
                 hi = mid
                 ghi = g
-                have_hi = True
                 for lk in range(k):
                     active[lk] = True
             else:
                 lo = mid
                 glo = g
-                have_lo = True
         else:
             g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, False, active)
             if g < 0.0:
@@ -205,46 +211,157 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
                 lo = mid
                 if g + lmax * mid > free_best:
                     free_best = g + lmax * mid
-    if refine:
-        if not have_lo:
-            _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
-            glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
-        if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
-            for lk in range(k):
-                active[lk] = True
-            _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
-            glo = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
-        if not have_hi:
-            _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
-            ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
-        side = 0
-        for _ in range(60):
-            if hi - lo <= tol:
-                break
-            t = 0.5 * (lo + hi)
-            if glo > 0.0 and ghi < 0.0:
-                t = (lo * ghi - hi * glo) / (ghi - glo)
-                if not (lo < t < hi):
-                    t = 0.5 * (lo + hi)
-            _edge_links(seg0, a, k, rot, ux, uy, t * step, seg)
-            g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
-            if g < 0.0:
-                if side == -1:  # Anderson–Björck: shrink the kept end's value
-                    mm = 1.0 - g / ghi
-                    glo *= mm if mm > 0.0 else 0.5
-                hi = t
-                ghi = g
-                side = -1
-            else:
-                if side == 1:
-                    mm = 1.0 - g / glo
-                    ghi *= mm if mm > 0.0 else 0.5
-                lo = t
-                glo = g
-                side = 1
-                if g < 1e-13:
-                    break  # on the free side within 1e-13 m of contact
+    return lo, hi, glo, ghi, ux, uy
+
+
+@njit(cache=True, inline="always")
+def _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+            bound, r_link, iters, seg, active, lip, lo, hi, glo, ghi, ux, uy):
+    """The regula falsi steps of :func:`_bisect` from what :func:`_isolate` returned and
+    left in ``active`` and ``lip``; returns the boundary point (the joint's value, free
+    side)."""
+    k = types.shape[0]
+    n = gvals.shape[1]
+    seg0 = segs[i]
+    base, step = _edge_step(gvals, stride, n, i, a, dirn)
+    tol = 0.5 ** iters
+    if not 0.5 ** min(iters, 5) > tol:
+        return base + lo * step
+    rot = types[a] == R_JOINT
+    if math.isnan(glo):
+        _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
+        glo = _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, hi - lo, active)
+    if glo == np.inf:  # cannot happen (the link penetrating at hi stays); be safe
+        for lk in range(k):
+            active[lk] = True
+        _edge_links(seg0, a, k, rot, ux, uy, lo * step, seg)
+        glo = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+    if math.isnan(ghi):
+        _edge_links(seg0, a, k, rot, ux, uy, hi * step, seg)
+        ghi = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+    side = 0
+    for _ in range(60):
+        if hi - lo <= tol:
+            break
+        t = 0.5 * (lo + hi)
+        if glo > 0.0 and ghi < 0.0:
+            t = (lo * ghi - hi * glo) / (ghi - glo)
+            if not (lo < t < hi):
+                t = 0.5 * (lo + hi)
+        _edge_links(seg0, a, k, rot, ux, uy, t * step, seg)
+        g = _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, True, active)
+        if g < 0.0:
+            if side == -1:  # Anderson–Björck: shrink the kept end's value
+                mm = 1.0 - g / ghi
+                glo *= mm if mm > 0.0 else 0.5
+            hi = t
+            ghi = g
+            side = -1
+        else:
+            if side == 1:
+                mm = 1.0 - g / glo
+                ghi *= mm if mm > 0.0 else 0.5
+            lo = t
+            glo = g
+            side = 1
+            if g < 1e-13:
+                break  # on the free side within 1e-13 m of contact
     return base + lo * step
+
+
+@njit(cache=True)
+def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+            bound, r_link, iters, seg, active, lip):
+    """Last free value of joint a on the edge from node i toward its colliding neighbour.
+
+    The crossing of the penetration predicate, to 2**-iters of the cell: a few bisection
+    steps isolate it (:func:`_isolate`), then regula falsi with the Anderson–Björck step on
+    the signed clearance converges superlinearly (:func:`_refine`); the value returned is
+    always on the free side. Links that a Lipschitz bound shows cannot touch within the
+    isolated bracket are left out of the regula falsi steps (they cannot move the crossing).
+    """
+    lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
+                                        verts, offs, bound, r_link, iters, seg, active, lip)
+    return _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                   bound, r_link, iters, seg, active, lip, lo, hi, glo, ghi, ux, uy)
+
+
+@njit(cache=True)
+def _sources_at(j, cmask, adm_j, V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
+                cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb):
+    """Lower ``V[g, j]`` (g < nl) to the best boundary point on an edge into the penetrating
+    node j from a node i of set g's component (bit g of ``cmask[i] & adm_j``).
+
+    A boundary point b on the edge i → j along axis a is a source at j of value
+    w_a·|θ_j,a − b|, and all of them propagate alike from j, so only the lowest counts.
+    With several edges into j, each is first isolated (:func:`_isolate`); its bracket
+    bounds its value, and an edge whose lower bound exceeds, in every set that has it,
+    the upper bound of another is not refined: it cannot be the lowest. ``V`` is the same
+    as with every edge refined, bit for bit (the bracket contains the refined point, and
+    the values are monotone in it). ``wact``, ``wlip`` (2k, k) and ``wf`` (2k, 7),
+    ``wb`` (2k,) are workspace.
+    """
+    K2 = nb.shape[1]
+    n = gvals.shape[1]
+    ne = 0
+    for e in range(K2):
+        i = nb[j, e]
+        if i < 0:
+            continue
+        bits = cmask[i] & adm_j
+        if bits != 0:
+            wb[ne] = bits
+            wf[ne, 0] = e
+            ne += 1
+    for q in range(ne):
+        e = int(wf[q, 0])
+        i = nb[j, e]
+        a = e // 2
+        dirn = -1 if e % 2 else 1  # nb[j, 2a + 1] is j + stride, so that edge runs down
+        bits = wb[q]
+        if ne == 1:
+            b = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                        bound, r_link, iters, seg, wact[q], wlip[q])
+            val = w[a] * abs(nodes[j, a] - b)
+            for g in range(nl):
+                if (bits >> g) & 1 and val < V[g, j]:
+                    V[g, j] = val
+            return
+        lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
+                                            verts, offs, bound, r_link, iters, seg, wact[q], wlip[q])
+        base, step = _edge_step(gvals, stride, n, i, a, dirn)
+        wf[q, 1] = lo
+        wf[q, 2] = hi
+        wf[q, 3] = glo
+        wf[q, 4] = ghi
+        wf[q, 5] = ux
+        wf[q, 6] = uy
+        ub = w[a] * abs(nodes[j, a] - (base + lo * step))
+        for g in range(nl):
+            if (bits >> g) & 1 and ub < V[g, j]:
+                V[g, j] = ub
+    for q in range(ne):
+        e = int(wf[q, 0])
+        i = nb[j, e]
+        a = e // 2
+        dirn = -1 if e % 2 else 1
+        bits = wb[q]
+        base, step = _edge_step(gvals, stride, n, i, a, dirn)
+        lb = w[a] * abs(nodes[j, a] - (base + wf[q, 2] * step))
+        need = False
+        for g in range(nl):
+            if (bits >> g) & 1 and lb <= V[g, j] + 1e-15:
+                need = True
+                break
+        if not need:
+            continue
+        b = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs, bound,
+                    r_link, iters, seg, wact[q], wlip[q], wf[q, 1], wf[q, 2], wf[q, 3], wf[q, 4], wf[q, 5],
+                    wf[q, 6])
+        val = w[a] * abs(nodes[j, a] - b)
+        for g in range(nl):
+            if (bits >> g) & 1 and val < V[g, j]:
+                V[g, j] = val
 
 
 @njit(cache=True)

@@ -11,7 +11,8 @@ grid edge from a node of F(q) to a palm-admissible neighbour that penetrates the
 the last free point found by ``iters`` bisection steps on the penetration predicate.
 
 The minimum over F is a weighted-L1 distance transform over the grid (separable passes,
-:mod:`handopt.model.gridgraph`); the boundary points come from :mod:`handopt.model.boundary`.
+:mod:`handopt.model.gridgraph`); the boundary points come from :mod:`handopt.model.boundary`,
+which refines only the edges into a node that can give that node's lowest source.
 Commands are grid nodes, so a boundary point b on the edge i → j along axis a can beat
 node i only for commands c beyond j, where U(b; c) = w_a·|θ_j,a − b| + U(j; c): b is
 exactly a source at node j with that initial value, and F ∪ B is one transform with
@@ -29,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .boundary import P_JOINT, R_JOINT, _boundary_value, _bisect
+from .boundary import P_JOINT, R_JOINT, _bisect, _boundary_value, _sources_at
 from .geometry import pt_seg_dist, shape_segment_distance
 from .gridgraph import _component, _component_edges, _neighbours, _pass, _sources, _transform
 
@@ -184,8 +185,8 @@ LANES = 62  # admissible sets handled together: one bit each in an int64 mask
 
 @njit(cache=True)
 def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, queue, inq,
-               cu, cs, types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
-               iters, seg, active, lip, w, nodes, n, k, cmd_nodes, cmd_off, out_off, feas_off, E, feasible):
+               types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
+               iters, seg, wact, wlip, wf, wb, w, nodes, n, k, cmd_nodes, cmd_off, out_off, feas_off, E, feasible):
     """Rows of pose p for sets g0 … g1−1 together (the all-boundary-points path).
 
     One breadth-first search carries every set's component as a bit mask (a node joins
@@ -232,24 +233,10 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
         for g in range(nl):
             V[g, i] = 0.0 if (mi >> g) & 1 else np.inf
     if not far:  # boundary points as sources at j, as in the single-set path
-        for i in range(N):
-            mi = cmask[i]
-            if mi == 0:
-                continue
-            for e in range(K2):
-                j = nb[i, e]
-                if j < 0 or not col[j]:
-                    continue
-                bits = mi & admbits[j]
-                if bits == 0:
-                    continue
-                a = e // 2
-                b = _boundary_value(cu, cs, p, types, gvals, segs, stride, i, a, 1 if e % 2 else -1, x, y,
-                                    c, s, circ, ell, cap, verts, offs, bound, r_link, iters, seg, active, lip)
-                val = w[a] * abs(nodes[j, a] - b)
-                for g in range(nl):
-                    if (bits >> g) & 1 and val < V[g, j]:
-                        V[g, j] = val
+        for j in range(N):
+            if col[j] and admbits[j] != 0:
+                _sources_at(j, cmask, admbits[j], V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
+                            circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
     for g in range(nl):
         for b in range(k):
             _pass(V[g], b, gvals, w, n, N, stride)
@@ -322,8 +309,14 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     comp = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
-    v = np.empty(N)
+    v1 = np.empty((1, N))
+    v = v1[0]
+    cbit = np.zeros(N, dtype=np.int64)
     seg = np.empty((k, 4))
+    wact = np.empty((2 * k, k), dtype=np.bool_)
+    wlip = np.empty((2 * k, k))
+    wf = np.empty((2 * k, 7))
+    wb = np.empty(2 * k, dtype=np.int64)
     active = np.empty(k, dtype=np.bool_)
     lip = np.empty(k)
     Ctot = cmd_nodes.shape[0]
@@ -381,8 +374,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 for g0 in range(0, G, LANES):
                     g1 = min(G, g0 + LANES)
                     _lane_rows(p, g0, g1, rowmap, opens, admbits[g0 // LANES], col, far, nb, N, V, cmask, queue,
-                               inq, cu, cs, types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs,
-                               bound, r_link, iters, seg, active, lip, w, nodes, n, k, cmd_nodes, cmd_off,
+                               inq, types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs,
+                               bound, r_link, iters, seg, wact, wlip, wf, wb, w, nodes, n, k, cmd_nodes, cmd_off,
                                out_off, feas_off, E, feasible)
                     if far:
                         for g in range(g0, g1):
@@ -407,7 +400,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 for cc in range(C):
                     E[base + cc] = untouched[c0 + cc]
                 continue
-            ok, m = _component_edges(adms[g], opens[g], col, nb, N, free, comp, queue, edges, not far)
+            ok, m = _component_edges(adms[g], opens[g], col, nb, N, free, comp, queue, edges,
+                                     not far and not bisect_all)
             if not ok:
                 for cc in range(C):
                     E[base + cc] = np.inf
@@ -416,19 +410,16 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
             row = E[base:base + C]
             cn = cmd_nodes[c0:c0 + C]
             _sources(comp, N, v)
-            if bisect_all and m > 0:
+            if bisect_all and not far:
                 # A boundary point b on the edge i → j (axis a) matters only to commands
                 # beyond j along a (commands are grid nodes), for which
                 # U(b; c) = w_a·|θ_j,a − b| + U(j; c): it is a source at j with that value.
-                for e in range(m):
-                    i = edges[e, 0]
-                    a = edges[e, 1]
-                    j = i + edges[e, 2] * stride[a]
-                    b = _boundary_value(cu, cs, p, types, gvals, segs, stride, i, a, edges[e, 2], x, y,
-                                        c, s, circ, ell, cap, verts, offs, bound, r_link, iters, seg, active, lip)
-                    val = w[a] * abs(nodes[j, a] - b)
-                    if val < v[j]:
-                        v[j] = val
+                for i in range(N):
+                    cbit[i] = 1 if comp[i] else 0
+                for j in range(N):
+                    if col[j] and adms[g, j]:
+                        _sources_at(j, cbit, 1, v1, 1, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
+                                    circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
                 _transform(v, gvals, w, n, k, N, stride, cn, row)
                 continue
             _transform(v, gvals, w, n, k, N, stride, cn, row)
