@@ -234,7 +234,15 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
             V[g, i] = 0.0 if (mi >> g) & 1 else np.inf
     if not far:  # boundary points as sources at j, as in the single-set path
         for j in range(N):
-            if col[j] and admbits[j] != 0:
+            if not col[j] or admbits[j] == 0:
+                continue
+            touched = False
+            for e in range(K2):
+                i = nb[j, e]
+                if i >= 0 and cmask[i] & admbits[j] != 0:
+                    touched = True
+                    break
+            if touched:
                 _sources_at(j, cmask, admbits[j], V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
                             circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
     for g in range(nl):

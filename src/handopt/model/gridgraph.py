@@ -15,26 +15,36 @@ from numba import njit
 def _pass(v, b, gvals, w, n, N, stride):
     """1-D weighted-L1 transform along axis b, in place: v ← min_s v(s) + w_b·|s − ·|.
 
-    Two sweeps per grid line (the grid steps are uniform); lines are enumerated
-    directly so no node index is divided.
+    Two sweeps per grid line (the grid steps are uniform). The lines are independent, so
+    each sweep step runs across many lines at once: contiguous rows of st lines (st > 1)
+    vectorise, and for the last axis (st = 1) the interleaved lines at least hide the
+    latency of each line's chain. Every node gets the same operations in the same order
+    as one line at a time, so the result is the same bit for bit.
     """
     st = stride[b]
     step = w[b] * (gvals[b, 1] - gvals[b, 0])
+    if st == 1:
+        for m in range(1, n):
+            for node in range(m, N, n):
+                cand = v[node - 1] + step
+                v[node] = cand if cand < v[node] else v[node]
+        for m in range(n - 2, -1, -1):
+            for node in range(m, N, n):
+                cand = v[node + 1] + step
+                v[node] = cand if cand < v[node] else v[node]
+        return
     block = n * st
     for outer in range(0, N, block):
-        for inner in range(st):
-            first = outer + inner
-            node = first
-            for m in range(1, n):
-                node += st
+        for m in range(1, n):
+            row = outer + m * st
+            for node in range(row, row + st):
                 cand = v[node - st] + step
-                if cand < v[node]:
-                    v[node] = cand
-            for m in range(n - 2, -1, -1):
-                node -= st
+                v[node] = cand if cand < v[node] else v[node]
+        for m in range(n - 2, -1, -1):
+            row = outer + m * st
+            for node in range(row, row + st):
                 cand = v[node + st] + step
-                if cand < v[node]:
-                    v[node] = cand
+                v[node] = cand if cand < v[node] else v[node]
 
 
 @njit(cache=True)
