@@ -164,9 +164,8 @@ def _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
         active[lk] = True
     lo = 0.0
     hi = 1.0
-    tol = 0.5 ** iters
     nsteps = min(iters, 5)
-    refine = 0.5 ** nsteps > tol
+    refine = nsteps < iters
     # A predicate step's bound g at t decides every later midpoint m with |g| > lmax·|m − t|
     # (plus a float margin) the same way, so that step is not evaluated. Free points lie
     # below the bracket and penetrating ones above it, so the best such point on each side
@@ -224,8 +223,8 @@ def _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
     n = gvals.shape[1]
     seg0 = segs[i]
     base, step = _edge_step(gvals, stride, n, i, a, dirn)
-    tol = 0.5 ** iters
-    if not 0.5 ** min(iters, 5) > tol:
+    tol = math.ldexp(1.0, -iters)  # exactly 0.5**iters, without a pow
+    if iters <= 5:
         return base + lo * step
     rot = types[a] == R_JOINT
     if math.isnan(glo):
