@@ -180,6 +180,20 @@ def _row_span(g, r, cmd_off, out_off):
     return c0, C, out_off[g] + r * C
 
 
+@njit(cache=True, inline="always")
+def _touched(j, cmask, adm_j, nb):
+    """Does some set's component (bits of ``cmask``, ``adm_j`` those admitting j) reach a
+    neighbour of node j? Most penetrating nodes are inside the object's region, and the
+    test is much cheaper than the call that would find no edge."""
+    if adm_j == 0:
+        return False
+    for e in range(nb.shape[1]):
+        i = nb[j, e]
+        if i >= 0 and cmask[i] & adm_j != 0:
+            return True
+    return False
+
+
 LANES = 62  # admissible sets handled together: one bit each in an int64 mask
 
 
@@ -234,15 +248,7 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
             V[g, i] = 0.0 if (mi >> g) & 1 else np.inf
     if not far:  # boundary points as sources at j, as in the single-set path
         for j in range(N):
-            if not col[j] or admbits[j] == 0:
-                continue
-            touched = False
-            for e in range(K2):
-                i = nb[j, e]
-                if i >= 0 and cmask[i] & admbits[j] != 0:
-                    touched = True
-                    break
-            if touched:
+            if col[j] and _touched(j, cmask, admbits[j], nb):
                 _sources_at(j, cmask, admbits[j], V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
                             circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
     for g in range(nl):
@@ -425,7 +431,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 for i in range(N):
                     cbit[i] = 1 if comp[i] else 0
                 for j in range(N):
-                    if col[j] and adms[g, j]:
+                    if col[j] and adms[g, j] and _touched(j, cbit, 1, nb):
                         _sources_at(j, cbit, 1, v1, 1, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
                                     circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
                 _transform(v, gvals, w, n, k, N, stride, cn, row)
