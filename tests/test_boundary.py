@@ -53,6 +53,21 @@ def _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed,
     return gvals[a, ia] + lo * step
 
 
+def _near_poses(rng, tries, types, d, phi, gvals, packed, L, N, stride, segs, reach, total_reach, col):
+    """Random object poses (x, y, cos θ, sin θ) within the finger's reach, out of ``tries``;
+    ``col`` holds each yielded pose's penetrating nodes."""
+    k = len(types)
+    live = np.ones((k, N), dtype=np.bool_)
+    status = np.zeros((k, N), dtype=np.int8)
+    for _ in range(tries):
+        x, y = rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.12)
+        th = rng.uniform(0, 2 * math.pi)
+        c, s = math.cos(th), math.sin(th)
+        if not _collide(types, d, phi, gvals, *packed, L, R_LINK, x, y, c, s, N, stride, segs, reach,
+                        total_reach, live, status, col):
+            yield x, y, c, s
+
+
 @pytest.mark.parametrize("topology,obj", [("RRR", "T9"), ("PRP", "T3"), ("RPR", "T7"), ("RRP", "T8"), ("RR", "T1")])
 def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
     rng = np.random.default_rng(len(topology) * 10 + int(obj[1:]))
@@ -65,8 +80,6 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
     bound = L + R_LINK
     N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
     nb = _neighbours(n, k, N, stride)
-    live = np.ones((k, N), dtype=np.bool_)
-    status = np.zeros((k, N), dtype=np.int8)
     col = np.zeros(N, dtype=np.bool_)
     free, comp = np.zeros(N, dtype=np.bool_), np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
@@ -74,13 +87,8 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
     seg, active, lip = np.empty((k, 4)), np.empty(k, dtype=np.bool_), np.empty(k)
     adm = np.ones(N, dtype=np.bool_)
     checked = 0
-    for _ in range(300):
-        x, y = rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.12)
-        th = rng.uniform(0, 2 * math.pi)
-        c, s = math.cos(th), math.sin(th)
-        if _collide(types, d, phi, gvals, *packed, L, R_LINK, x, y, c, s, N, stride, segs, reach, total_reach,
-                    live, status, col):
-            continue
+    for x, y, c, s in _near_poses(rng, 300, types, d, phi, gvals, packed, L, N, stride, segs, reach, total_reach,
+                                  col):
         start = int(np.flatnonzero(~col)[0]) if (~col).any() else -1
         if start < 0:
             continue
@@ -114,8 +122,6 @@ def test_node_sources_equal_refining_every_edge(topology, obj):
     iters = 30
     N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
     nb = _neighbours(n, k, N, stride)
-    live = np.ones((k, N), dtype=np.bool_)
-    status = np.zeros((k, N), dtype=np.int8)
     col = np.zeros(N, dtype=np.bool_)
     free = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
@@ -127,13 +133,8 @@ def test_node_sources_equal_refining_every_edge(topology, obj):
     adms[1] = rng.random(N) < 0.85
     admbits = adms[0].astype(np.int64) | (adms[1].astype(np.int64) << 1)
     nodes_checked = dominated = 0
-    for _ in range(200):
-        x, y = rng.uniform(-0.08, 0.08), rng.uniform(0.0, 0.12)
-        th = rng.uniform(0, 2 * math.pi)
-        c, s = math.cos(th), math.sin(th)
-        if _collide(types, d, phi, gvals, *packed, L, R_LINK, x, y, c, s, N, stride, segs, reach, total_reach,
-                    live, status, col):
-            continue
+    for x, y, c, s in _near_poses(rng, 200, types, d, phi, gvals, packed, L, N, stride, segs, reach, total_reach,
+                                  col):
         starts = np.flatnonzero(~col & adms[1])
         if len(starts) == 0:
             continue
