@@ -128,7 +128,7 @@ def test_node_sources_equal_refining_every_edge(topology, obj):
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
     seg, active, lip = np.empty((k, 4)), np.empty(k, dtype=np.bool_), np.empty(k)
     wact, wlip = np.empty((2 * k, k), dtype=np.bool_), np.empty((2 * k, k))
-    wf, wb = np.empty((2 * k, 7)), np.empty(2 * k, dtype=np.int64)
+    wf, wb = np.empty((2 * k, 6)), np.empty((2 * k, 2), dtype=np.int64)
     adms = np.ones((2, N), dtype=np.bool_)
     adms[1] = rng.random(N) < 0.85
     admbits = adms[0].astype(np.int64) | (adms[1].astype(np.int64) << 1)

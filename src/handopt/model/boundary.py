@@ -287,6 +287,21 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
                    bound, r_link, iters, seg, active, lip, lo, hi, glo, ghi, ux, uy)
 
 
+@njit(cache=True, inline="always")
+def _edge_into(nb, j, e):
+    """(i, a, dirn): the edge into node j from its neighbour ``nb[j, e]``, along axis a in
+    direction dirn (``nb[j, 2a + 1]`` is j + stride, so that edge runs down)."""
+    return nb[j, e], e // 2, -1 if e % 2 else 1
+
+
+@njit(cache=True, inline="always")
+def _lower(V, nl, bits, j, val):
+    """V[g, j] ← min(V[g, j], val) for the sets g < nl whose bit is set in ``bits``."""
+    for g in range(nl):
+        if (bits >> g) & 1 and val < V[g, j]:
+            V[g, j] = val
+
+
 @njit(cache=True)
 def _sources_at(j, cmask, adm_j, V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
                 cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb):
@@ -299,70 +314,53 @@ def _sources_at(j, cmask, adm_j, V, nl, types, gvals, segs, stride, nb, nodes, w
     bounds its value, and an edge whose lower bound exceeds, in every set that has it,
     the upper bound of another is not refined: it cannot be the lowest. ``V`` is the same
     as with every edge refined, bit for bit (the bracket contains the refined point, and
-    the values are monotone in it). ``wact``, ``wlip`` (2k, k) and ``wf`` (2k, 7),
-    ``wb`` (2k,) are workspace.
+    the values are monotone in it). ``wact``, ``wlip`` (2k, k), ``wf`` (2k, 6) and ``wb``
+    (2k, 2) int64 (an edge's set bits and neighbour slot e) are workspace.
     """
-    K2 = nb.shape[1]
     n = gvals.shape[1]
     ne = 0
-    for e in range(K2):
+    for e in range(nb.shape[1]):
         i = nb[j, e]
         if i < 0:
             continue
         bits = cmask[i] & adm_j
         if bits != 0:
-            wb[ne] = bits
-            wf[ne, 0] = e
+            wb[ne, 0] = bits
+            wb[ne, 1] = e
             ne += 1
+    if ne == 1:
+        i, a, dirn = _edge_into(nb, j, wb[0, 1])
+        b = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                    bound, r_link, iters, seg, wact[0], wlip[0])
+        _lower(V, nl, wb[0, 0], j, w[a] * abs(nodes[j, a] - b))
+        return
     for q in range(ne):
-        e = int(wf[q, 0])
-        i = nb[j, e]
-        a = e // 2
-        dirn = -1 if e % 2 else 1  # nb[j, 2a + 1] is j + stride, so that edge runs down
-        bits = wb[q]
-        if ne == 1:
-            b = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                        bound, r_link, iters, seg, wact[q], wlip[q])
-            val = w[a] * abs(nodes[j, a] - b)
-            for g in range(nl):
-                if (bits >> g) & 1 and val < V[g, j]:
-                    V[g, j] = val
-            return
+        i, a, dirn = _edge_into(nb, j, wb[q, 1])
         lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
                                             verts, offs, bound, r_link, iters, seg, wact[q], wlip[q])
+        wf[q, 0] = lo
+        wf[q, 1] = hi
+        wf[q, 2] = glo
+        wf[q, 3] = ghi
+        wf[q, 4] = ux
+        wf[q, 5] = uy
         base, step = _edge_step(gvals, stride, n, i, a, dirn)
-        wf[q, 1] = lo
-        wf[q, 2] = hi
-        wf[q, 3] = glo
-        wf[q, 4] = ghi
-        wf[q, 5] = ux
-        wf[q, 6] = uy
-        ub = w[a] * abs(nodes[j, a] - (base + lo * step))
-        for g in range(nl):
-            if (bits >> g) & 1 and ub < V[g, j]:
-                V[g, j] = ub
+        _lower(V, nl, wb[q, 0], j, w[a] * abs(nodes[j, a] - (base + lo * step)))
     for q in range(ne):
-        e = int(wf[q, 0])
-        i = nb[j, e]
-        a = e // 2
-        dirn = -1 if e % 2 else 1
-        bits = wb[q]
+        i, a, dirn = _edge_into(nb, j, wb[q, 1])
+        bits = wb[q, 0]
         base, step = _edge_step(gvals, stride, n, i, a, dirn)
-        lb = w[a] * abs(nodes[j, a] - (base + wf[q, 2] * step))
+        lb = w[a] * abs(nodes[j, a] - (base + wf[q, 1] * step))
         need = False
         for g in range(nl):
             if (bits >> g) & 1 and lb <= V[g, j] + 1e-15:
                 need = True
                 break
-        if not need:
-            continue
-        b = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs, bound,
-                    r_link, iters, seg, wact[q], wlip[q], wf[q, 1], wf[q, 2], wf[q, 3], wf[q, 4], wf[q, 5],
-                    wf[q, 6])
-        val = w[a] * abs(nodes[j, a] - b)
-        for g in range(nl):
-            if (bits >> g) & 1 and val < V[g, j]:
-                V[g, j] = val
+        if need:
+            b = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs, bound,
+                        r_link, iters, seg, wact[q], wlip[q], wf[q, 0], wf[q, 1], wf[q, 2], wf[q, 3], wf[q, 4],
+                        wf[q, 5])
+            _lower(V, nl, bits, j, w[a] * abs(nodes[j, a] - b))
 
 
 @njit(cache=True)

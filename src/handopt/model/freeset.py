@@ -329,8 +329,8 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     seg = np.empty((k, 4))
     wact = np.empty((2 * k, k), dtype=np.bool_)
     wlip = np.empty((2 * k, k))
-    wf = np.empty((2 * k, 7))
-    wb = np.empty(2 * k, dtype=np.int64)
+    wf = np.empty((2 * k, 6))
+    wb = np.empty((2 * k, 2), dtype=np.int64)
     active = np.empty(k, dtype=np.bool_)
     lip = np.empty(k)
     Ctot = cmd_nodes.shape[0]
