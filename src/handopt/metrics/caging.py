@@ -245,7 +245,7 @@ def _flood(e, nbr, border, B, seen, queue, hk, hv):
     return nrest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _push(hk, hv, n, key, val):
     i = n
     while i > 0:
@@ -260,7 +260,7 @@ def _push(hk, hv, n, key, val):
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pop(hk, hv, n):
     n -= 1
     key = hk[n]

@@ -139,6 +139,34 @@ def _flat(X, m, D, scale, rel_tol):
 
 
 @njit(cache=True)
+def _nonzero_rows(X, m, D, Y):
+    """Copy the rows of X[:m] that are not exactly 0 into Y; returns their count.
+
+    A counter returned from a call, not a loop counter starting at the literal 0: numba
+    would compile the callee once more for ``Literal[int](0)`` while it types the loop."""
+    k = 0
+    for i in range(m):
+        if X[i, 0] != 0.0 or X[i, 1] != 0.0 or (D == 3 and X[i, 2] != 0.0):
+            for a in range(D):
+                Y[k, a] = X[i, a]
+            k += 1
+    return k
+
+
+@njit(cache=True)
+def _gather(W, ok, caged, p, which, D, X):
+    """Copy into X the valid wrenches W[c] (``ok[c]``), only the caged ones at test pose p
+    when ``which`` is 1; returns their count (see :func:`_nonzero_rows` for why a call)."""
+    m = 0
+    for c in range(W.shape[0]):
+        if ok[c] and (which == 0 or caged[c, p]):
+            for a in range(D):
+                X[m, a] = W[c, a]
+            m += 1
+    return m
+
+
+@njit(cache=True)
 def _radius(X, m, D, rel_tol, Y, work):
     """ball_radius of X[:m] (no NaN rows) → (fallback, r): fallback True means "ask
     ball_radius", r is final otherwise. Y is a work buffer like X."""
@@ -159,12 +187,7 @@ def _radius(X, m, D, rel_tol, Y, work):
     # exact zero wrenches (commands that do not touch the object: often a third of them)
     # are the origin itself: never a vertex when the origin is strictly inside, and when
     # it is not, the radius is 0 with or without them. The hull skips them.
-    k = 0
-    for i in range(m):
-        if X[i, 0] != 0.0 or X[i, 1] != 0.0 or (D == 3 and X[i, 2] != 0.0):
-            for a in range(D):
-                Y[k, a] = X[i, a]
-            k += 1
+    k = _nonzero_rows(X, m, D, Y)
     if k < D + 1:
         return False, 0.0  # the origin is a vertex of conv W
     tol = HULL_TOL * scale
@@ -246,14 +269,12 @@ def _score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
         fe[p] = True
         _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok)
         for which in range(2):  # all commands, then the caged ones
-            m = 0
-            for c in range(C):
-                if which == 1 and caged[c, p]:
-                    cg[p] = True
-                if ok[c] and (which == 0 or caged[c, p]):
-                    for a in range(D):
-                        X[m, a] = W[c, a]
-                    m += 1
+            m = _gather(W, ok, caged, p, which, D, X)
+            if which == 1:
+                for c in range(C):
+                    if caged[c, p]:
+                        cg[p] = True
+                        break
             if which == 1 and not cg[p]:
                 break
             back, v = _radius(X, m, D, rel_tol, Y, work)

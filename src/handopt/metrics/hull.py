@@ -28,7 +28,10 @@ from numba import njit
 EPS = 2.220446049250313e-16
 
 
-@njit(cache=True)
+# One explicit signature each: their index arguments are often loop variables that start
+# at a literal 0, and numba would otherwise compile them again for Literal[int](0).
+@njit("boolean(float64[:, ::1], int64, int64, float64[::1], float64[::1], float64[::1], float64[::1])",
+      cache=True)
 def _edge(X, v, w, ux, uy, ed, ee):
     """Outward unit normal, offset and offset error bound of the CCW edge v → w (D = 2):
     the normal of a rounded edge is accurate to ~4ε, times |midpoint|, plus rounding."""
@@ -143,7 +146,8 @@ def _radius2(X, m, tol):
     return True, r, lo, hi
 
 
-@njit(cache=True)
+@njit("boolean(float64[:, ::1], int64, int64, int64, float64[:, ::1], float64[::1], float64[::1], int64)",
+      cache=True)  # one signature: see _edge
 def _plane(X, a, b, c, fn, fd, fe, f):
     """Unit outward normal fn[f] and offset fd[f] of triangle (a, b, c) (CCW seen from
     outside), from its two shortest edges (the best-conditioned cross product), and

@@ -326,6 +326,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     v1 = np.empty((1, N))
     v = v1[0]
     cbit = np.zeros(N, dtype=np.int64)
+    one = v1.shape[0]  # 1, typed int64: a literal 1 would compile _sources_at a second time
     seg = np.empty((k, 4))
     wact = np.empty((2 * k, k), dtype=np.bool_)
     wlip = np.empty((2 * k, k))
@@ -432,7 +433,7 @@ def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                     cbit[i] = 1 if comp[i] else 0
                 for j in range(N):
                     if col[j] and adms[g, j] and _touched(j, cbit, 1, nb):
-                        _sources_at(j, cbit, 1, v1, 1, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
+                        _sources_at(j, cbit, one, v1, one, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
                                     circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
                 _transform(v, gvals, w, n, k, N, stride, cn, row)
                 continue

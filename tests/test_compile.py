@@ -1,0 +1,54 @@
+"""Kernels compile once per argument type, not once more per literal constant.
+
+numba types a loop counter that starts at 0 as ``Literal[int](0)`` until inference
+widens it, and a call typed meanwhile compiles its callee for that literal as well; a
+literal argument at a call site does the same for good. Such copies cost about 9 s of a
+41 s first-run compile before they were removed. Literal booleans are kept on purpose:
+they select the exact or the bounding mode of a clearance kernel.
+
+The check needs an empty numba cache (kernels loaded from the cache never compile their
+callees), so it runs in a fresh process and takes as long as a first run's compile.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+_SNIPPET = r"""
+import importlib, json, math, pkgutil
+from numba.core import types
+from numba.core.registry import CPUDispatcher
+import handopt
+from handopt.evaluate import evaluate_serial, evaluate_serial_group
+from handopt.hands.serial import Constants, SerialDesign
+from handopt.model.grids import Resolution
+from handopt.objects import builtin
+
+res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)
+ds = [SerialDesign("RPR", p, (0.04, 0.03, 0.03), (0.1, 0.0, -0.2)) for p in (0.06, 0.08)]
+for obj in ("T1", "T7", "T9"):  # 2-D and 3-D wrench spaces, one- and two-set tables
+    evaluate_serial(ds[0], builtin(obj), res)
+    evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
+seen, literal = 0, {}
+for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
+    mod = importlib.import_module(info.name)
+    for name, obj in vars(mod).items():
+        if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name:
+            seen += len(obj.signatures)
+            bad = [str(s) for s in obj.signatures if any(isinstance(t, types.IntegerLiteral) for t in s)]
+            if bad:
+                literal[info.name + "." + name] = bad
+print(json.dumps({"seen": seen, "literal": literal}))
+"""
+
+
+@pytest.mark.slow
+def test_no_kernel_is_compiled_for_a_literal_integer(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", _SNIPPET], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    got = json.loads(out.strip().splitlines()[-1])
+    assert got["seen"] > 40  # the kernels and their callees did compile in that process
+    assert got["literal"] == {}
