@@ -1,4 +1,5 @@
-"""Kernels compile once per argument type, not once more per literal constant.
+"""How the kernels compile: once per argument type, and the hot ones without numba's
+reference counting.
 
 numba types a loop counter that starts at 0 as ``Literal[int](0)`` until inference
 widens it, and a call typed meanwhile compiles its callee for that literal as well; a
@@ -8,6 +9,9 @@ they select the exact or the bounding mode of a clearance kernel.
 
 The check needs an empty numba cache (kernels loaded from the cache never compile their
 callees), so it runs in a fresh process and takes as long as a first run's compile.
+
+Kernels compiled without the runtime (:mod:`handopt.jit`) must not return arrays: the
+caller would release a reference it was never given.
 """
 import json
 import os
@@ -31,7 +35,7 @@ ds = [SerialDesign("RPR", p, (0.04, 0.03, 0.03), (0.1, 0.0, -0.2)) for p in (0.0
 for obj in ("T1", "T7", "T9"):  # 2-D and 3-D wrench spaces, one- and two-set tables
     evaluate_serial(ds[0], builtin(obj), res)
     evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
-seen, literal = 0, {}
+seen, literal, nrt_off, returns_array = 0, {}, set(), []
 for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
     mod = importlib.import_module(info.name)
     for name, obj in vars(mod).items():
@@ -40,15 +44,28 @@ for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
             bad = [str(s) for s in obj.signatures if any(isinstance(t, types.IntegerLiteral) for t in s)]
             if bad:
                 literal[info.name + "." + name] = bad
-print(json.dumps({"seen": seen, "literal": literal}))
+            for sig, cres in obj.overloads.items():
+                if not cres.target_context.enable_nrt:
+                    nrt_off.add(name)
+                    rt = cres.signature.return_type
+                    if isinstance(rt, types.Array) or any(isinstance(t, types.Array)
+                                                          for t in getattr(rt, "types", ())):
+                        returns_array.append(name)
+print(json.dumps({"seen": seen, "literal": literal, "nrt_off": sorted(nrt_off),
+                  "returns_array": returns_array}))
 """
 
 
 @pytest.mark.slow
-def test_no_kernel_is_compiled_for_a_literal_integer(tmp_path):
+def test_kernels_compile_once_and_the_hot_ones_without_refcounts(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     out = subprocess.run([sys.executable, "-c", _SNIPPET], env=env, capture_output=True, text=True,
                          check=True).stdout
     got = json.loads(out.strip().splitlines()[-1])
     assert got["seen"] > 40  # the kernels and their callees did compile in that process
     assert got["literal"] == {}
+    # the clearance, bisection, transform and hull kernels (where the counts cost most)
+    hot = {"shape_segment_distance", "seg_polygon_dist", "_moving", "_screen", "_sources_at", "_bisect",
+           "_lane_rows", "_collide", "_pass", "_transform", "_component_edges", "_radius3", "_plane", "_wrenches"}
+    assert hot <= set(got["nrt_off"])
+    assert got["returns_array"] == []

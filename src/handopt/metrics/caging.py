@@ -13,10 +13,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
+
 __all__ = ["escape_barrier", "cage_depth"]
 
 
-@njit(cache=True)
+@nrt_free
 def _find(parent, i):
     root = i
     while parent[root] != root:
@@ -167,7 +169,7 @@ def _border(feas, nx, ny, nt):
     return np.array(out, dtype=np.int64)
 
 
-@njit(cache=True)
+@nrt_free
 def _flood(e, nbr, border, B, seen, queue, hk, hv):
     """Barrier of one command: B (P,) filled in place (+inf where unreached).
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
 from .ball import ball_radius
 from .caging import _border, _flood, _neighbours
 from .hull import EPS, _radius2, _radius3, hull_work
@@ -33,7 +34,7 @@ HULL_TOL = 32.0 * EPS  # × the largest coordinate: "inside the hull" tolerance 
 ACCURACY = 5e-13  # N: certified radii must be this tight (half the 1e-12 contract), else qhull
 
 
-@njit(cache=True)
+@nrt_free
 def _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok):
     """Wrenches of every command at pose (i, j, t) into W (C, D) (N); ok[c] False where
     model/wrench.py would give a NaN row. Same rule and arithmetic as its ``_diff``."""
@@ -138,7 +139,7 @@ def _flat(X, m, D, scale, rel_tol):
     return 2
 
 
-@njit(cache=True)
+@nrt_free
 def _nonzero_rows(X, m, D, Y):
     """Copy the rows of X[:m] that are not exactly 0 into Y; returns their count.
 
@@ -153,7 +154,7 @@ def _nonzero_rows(X, m, D, Y):
     return k
 
 
-@njit(cache=True)
+@nrt_free
 def _gather(W, ok, caged, p, which, D, X):
     """Copy into X the valid wrenches W[c] (``ok[c]``), only the caged ones at test pose p
     when ``which`` is 1; returns their count (see :func:`_nonzero_rows` for why a call)."""

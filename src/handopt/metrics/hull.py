@@ -25,13 +25,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
+
 EPS = 2.220446049250313e-16
 
 
 # One explicit signature each: their index arguments are often loop variables that start
 # at a literal 0, and numba would otherwise compile them again for Literal[int](0).
-@njit("boolean(float64[:, ::1], int64, int64, float64[::1], float64[::1], float64[::1], float64[::1])",
-      cache=True)
+@nrt_free("boolean(float64[:, ::1], int64, int64, float64[::1], float64[::1], float64[::1], float64[::1])")
 def _edge(X, v, w, ux, uy, ed, ee):
     """Outward unit normal, offset and offset error bound of the CCW edge v → w (D = 2):
     the normal of a rounded edge is accurate to ~4ε, times |midpoint|, plus rounding."""
@@ -146,8 +147,7 @@ def _radius2(X, m, tol):
     return True, r, lo, hi
 
 
-@njit("boolean(float64[:, ::1], int64, int64, int64, float64[:, ::1], float64[::1], float64[::1], int64)",
-      cache=True)  # one signature: see _edge
+@nrt_free("boolean(float64[:, ::1], int64, int64, int64, float64[:, ::1], float64[::1], float64[::1], int64)")
 def _plane(X, a, b, c, fn, fd, fe, f):
     """Unit outward normal fn[f] and offset fd[f] of triangle (a, b, c) (CCW seen from
     outside), from its two shortest edges (the best-conditioned cross product), and
@@ -179,7 +179,7 @@ def _plane(X, a, b, c, fn, fd, fe, f):
     return True
 
 
-@njit(cache=True)
+@nrt_free
 def _offset_error(X, fv, fe, f):
     """Bound on |fd[f] − offset of the exact plane through facet f's three points|: the
     normal's direction error ≤ ~6ε/sin (cross product of rounded edges, normalisation),
@@ -204,7 +204,7 @@ def hull_work(mmax):
             np.empty(mmax, np.int64), np.zeros(mmax, np.bool_), np.empty((8, FM), np.int64))
 
 
-@njit(cache=True)
+@nrt_free
 def _radius3(X, m, tol, work):
     """Nearest facet plane of conv(X[:m]) (D = 3), by an expanding polytope.
 

@@ -17,13 +17,14 @@ import math
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
 from .geometry import pt_seg_dist, shape_segment_distance
 
 R_JOINT = 0
 P_JOINT = 1
 
 
-@njit(cache=True)
+@nrt_free
 def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
     """Links ≥ a, ``seg`` (k, 4), when joint a moves by ``u`` (rad or m) from the node whose
     links are ``seg0``: the joints after a are fixed, so the links ≥ a move rigidly, rotated
@@ -53,7 +54,7 @@ def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
                 seg[lk, e + 1] = seg0[lk, e + 1] + sy
 
 
-@njit(cache=True)
+@nrt_free
 def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, exact, active):
     """Signed clearance (metres) of the links ≥ a of ``seg`` that are ``active``: exact with
     ``exact``, else only a bound on the same side of 0 (below the clearance when ≥ 0,
@@ -84,7 +85,7 @@ def _moving(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, e
     return best
 
 
-@njit(cache=True)
+@nrt_free
 def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, lip, width, active):
     """Signed clearance of the active links ≥ a of ``seg``, dropping from ``active`` every
     link that cannot reach contact while joint a moves ``width`` (in units of its step):
@@ -270,7 +271,7 @@ def _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
     return base + lo * step
 
 
-@njit(cache=True)
+@nrt_free
 def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
             bound, r_link, iters, seg, active, lip):
     """Last free value of joint a on the edge from node i toward its colliding neighbour.
@@ -302,7 +303,7 @@ def _lower(V, nl, bits, j, val):
             V[g, j] = val
 
 
-@njit(cache=True)
+@nrt_free
 def _sources_at(j, cmask, adm_j, V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
                 cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb):
     """Lower ``V[g, j]`` (g < nl) to the best boundary point on an edge into the penetrating
@@ -363,7 +364,7 @@ def _sources_at(j, cmask, adm_j, V, nl, types, gvals, segs, stride, nb, nodes, w
             _lower(V, nl, bits, j, w[a] * abs(nodes[j, a] - b))
 
 
-@njit(cache=True)
+@nrt_free
 def _boundary_value(cu, cs, stamp, types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
                     cap, verts, offs, bound, r_link, iters, seg, active, lip):
     """The edge's boundary point, computed once per pose whichever admissible sets ask."""

@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
 from .boundary import P_JOINT, R_JOINT, _bisect, _boundary_value, _sources_at
 from .geometry import pt_seg_dist, shape_segment_distance
 from .gridgraph import _component, _component_edges, _neighbours, _pass, _sources, _transform
@@ -37,7 +38,7 @@ from .gridgraph import _component, _component_edges, _neighbours, _pass, _source
 __all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources", "open_clear", "palm_clear"]
 
 
-@njit(cache=True)
+@nrt_free
 def _fk(types, d, phi, th, out):
     px = 0.0
     py = 0.0
@@ -59,7 +60,7 @@ def _fk(types, d, phi, th, out):
         py = qy
 
 
-@njit(cache=True)
+@nrt_free
 def _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bound, r):
     """Does the capsule (AB, radius r) in the finger frame penetrate the object at (x, y, θ)?"""
     if pt_seg_dist(x, y, ax, ay, bx, by) >= bound:
@@ -98,7 +99,7 @@ def _prepare(types, d, phi, gvals):
     return N, stride, nodes, segs, reach, total_reach
 
 
-@njit(cache=True)
+@nrt_free
 def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
              segs, reach, total_reach, live, status, col):
     """Which grid nodes penetrate the object at one pose (palm-independent); ``col`` (N,).
@@ -197,7 +198,7 @@ def _touched(j, cmask, adm_j, nb):
 LANES = 62  # admissible sets handled together: one bit each in an int64 mask
 
 
-@njit(cache=True)
+@nrt_free
 def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, queue, inq,
                types, gvals, segs, stride, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link,
                iters, seg, wact, wlip, wf, wb, w, nodes, n, k, cmd_nodes, cmd_off, out_off, feas_off, E, feasible):

@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
+
 __all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist"]
 
 
@@ -88,13 +90,13 @@ def _seg_seg_dist2(ax, ay, bx, by, cx, cy, dx, dy):
     return m
 
 
-@njit(cache=True)
+@nrt_free
 def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):
     """Distance between segments AB and CD (0 when they cross or touch)."""
     return math.sqrt(_seg_seg_dist2(ax, ay, bx, by, cx, cy, dx, dy))
 
 
-@njit(cache=True)
+@nrt_free
 def _ellipse_root(r0, z0, z1, g):
     """Root s of F(s) = (n0/(s+r0))² + (z1/(s+1))² − 1 in Eberly's bracket.
 
@@ -131,7 +133,7 @@ def _ellipse_root(r0, z0, z1, g):
     return s
 
 
-@njit(cache=True)
+@nrt_free
 def point_ellipse_dist(px, py, a, b):
     """Distance from (px, py) to the boundary of the axis-aligned ellipse x²/a²+y²/b²=1.
 
@@ -167,7 +169,7 @@ def point_ellipse_dist(px, py, a, b):
     return abs(y0 - e0)
 
 
-@njit(cache=True)
+@nrt_free
 def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
     """Distance from segment AB to a (filled) ellipse; 0 when they meet.
 
@@ -218,7 +220,7 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
     return m
 
 
-@njit(cache=True)
+@nrt_free
 def _point_in_polygon(px, py, verts, start, end):
     inside = False
     j = end - 1
@@ -235,7 +237,7 @@ def _point_in_polygon(px, py, verts, start, end):
     return inside
 
 
-@njit(cache=True)
+@nrt_free
 def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
     """Distance from segment AB to a filled simple polygon; 0 when they meet.
 
@@ -279,7 +281,7 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
     return math.sqrt(m)
 
 
-@njit(cache=True)
+@nrt_free
 def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx, by, stop_below,
                            decide=False):
     """Distance from segment AB (object frame) to the union; may stop early.

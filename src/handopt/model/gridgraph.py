@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
 
-@njit(cache=True)
+
+@nrt_free
 def _pass(v, b, gvals, w, n, N, stride):
     """1-D weighted-L1 transform along axis b, in place: v ← min_s v(s) + w_b·|s − ·|.
 
@@ -47,7 +49,7 @@ def _pass(v, b, gvals, w, n, N, stride):
                 v[node] = cand if cand < v[node] else v[node]
 
 
-@njit(cache=True)
+@nrt_free
 def _transform(v, gvals, w, n, k, N, stride, cmd_nodes, out_row):
     """min over the sources in ``v`` (initial values, +inf elsewhere) of value + U(·; c),
     for each command node; ``v`` is overwritten."""
@@ -57,7 +59,7 @@ def _transform(v, gvals, w, n, k, N, stride, cmd_nodes, out_row):
         out_row[c] = v[cmd_nodes[c]]
 
 
-@njit(cache=True)
+@nrt_free
 def _sources(comp, N, v):
     for i in range(N):
         v[i] = 0.0 if comp[i] else np.inf
@@ -77,7 +79,7 @@ def _neighbours(n, k, N, stride):
     return nb
 
 
-@njit(cache=True)
+@nrt_free
 def _component(free, open_idx, nb, N, comp, queue):
     for i in range(N):
         comp[i] = False
@@ -97,7 +99,7 @@ def _component(free, open_idx, nb, N, comp, queue):
                 tail += 1
 
 
-@njit(cache=True)
+@nrt_free
 def _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, want_edges):
     """Free component of θ_open for one admissible set, and its boundary edges.
 

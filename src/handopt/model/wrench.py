@@ -4,10 +4,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..jit import nrt_free
+
 __all__ = ["wrench_field"]
 
 
-@njit(cache=True)
+@nrt_free
 def _diff(E, feas, c, i, j, t, axis, h, nx, ny, nt):
     """Central difference of E[c] at (i, j, t) along axis (one-sided next to infeasible
     poses); NaN when neither neighbour is feasible. θ (axis 2) wraps around."""

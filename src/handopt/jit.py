@@ -1,0 +1,37 @@
+"""The numba decorator of the kernels that only borrow arrays.
+
+numba's runtime counts references to every array atomically: each call of a compiled
+function increments and decrements the count of each array argument (a locked
+instruction, some 20 cycles), and its pruning pass cannot remove the pairs split
+across branches. The clearance and bisection kernels are small functions called tens of
+millions of times with up to 25 array arguments, and these counts took over half the
+time of the energy tables (sampled with ``perf`` on an RRR finger and the L-shape).
+
+:func:`nrt_free` compiles a kernel without the runtime (numba's ``_nrt=False``), as
+numba compiled everything before it had one. Such a kernel, and every function it calls
+that is not itself marked (the flag is inherited), may read and write the arrays it is
+given, index and slice them, but must not allocate an array (numba refuses to compile
+that), return an array, or call a function that returns one (the count would be
+wrong). Results are bit for bit the same: only the bookkeeping differs.
+"""
+from __future__ import annotations
+
+from numba import njit
+from numba.core import cpu
+
+# An internal option of numba (stable since 0.19, used by its own tests). Without it the
+# kernels compile with the runtime: the same results, only slower.
+_NRT_OPTION = hasattr(cpu.CPUTargetOptions, "_nrt")
+
+
+def nrt_free(signature=None, **options):
+    """``njit(cache=True)`` without reference counting; use as ``@nrt_free`` or
+    ``@nrt_free("sig", inline=...)``. See the module docstring for what such a kernel may do."""
+    opts = dict(cache=True, **options)
+    if _NRT_OPTION:
+        opts["_nrt"] = False
+    if callable(signature):
+        return njit(**opts)(signature)
+    if signature is None:
+        return njit(**opts)
+    return njit(signature, **opts)
