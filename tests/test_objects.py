@@ -544,3 +544,28 @@ def test_decide_mode_agrees_with_exact_comparison(oid):
             assert (got < thr) == (d < thr), (p0, p1, thr, d, got)
             n_near += abs(thr - d) < 1e-6 * max(d, 1e-3)
     assert n_near > 1000
+
+
+@pytest.mark.parametrize("oid", POLY_IDS)
+def test_polygon_segment_distance_with_skipped_edges(oid):
+    """seg_polygon_dist skips edges by their bounding boxes: the exact distance must still
+    be shapely's, and a deciding call that answers "not below r" must return a lower
+    bound of the distance (the bisection's Lipschitz steps rely on it)."""
+    from handopt.model.geometry import seg_polygon_dist
+    s = builtin(oid)
+    poly = shapely_poly(s)
+    verts = np.ascontiguousarray(s.polygons[0], dtype=float)
+    P0, P1 = sample_segments(s, 800, seed=17)
+    r = rng(5)
+    skipped_some = False
+    for p0, p1 in zip(P0, P1):
+        d = seg_polygon_dist(p0[0], p0[1], p1[0], p1[1], verts, 0, len(verts))
+        seg = shapely.LineString([p0, p1]) if np.any(p0 != p1) else shapely.Point(p0)
+        assert abs(d - poly.distance(seg)) <= 1e-12
+        for thr in (r.uniform(0.0, 0.02), 0.005, d * (1 - 1e-7), d * 1.3):
+            got = seg_polygon_dist(p0[0], p0[1], p1[0], p1[1], verts, 0, len(verts), thr)
+            assert (got < thr) == (d < thr)
+            if got >= thr:
+                assert got <= d * (1 + 1e-12)
+                skipped_some |= got < d * (1 - 1e-9)
+    assert skipped_some  # some deciding calls did stop at a box bound

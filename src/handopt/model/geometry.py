@@ -244,11 +244,22 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
     One pass over the edges: the crossing test, A's point-in-polygon parity, and the
     squared distances A–edge, B–edge, vertex–AB (each vertex once). With ``decide_at``
     = r ≥ 0 only the comparison with r is wanted: the pass stops at the first boundary
-    distance below r (the filled polygon is at least as near).
+    distance below r (the filled polygon is at least as near), and a value ≥ r may be a
+    lower bound of the distance instead of the distance.
+
+    An edge whose bounding box is farther from AB's than the nearest edge so far (or, when
+    deciding, than r) is skipped after its parity step: the gap between the boxes is a
+    lower bound of its distance. The margin keeps the exact minimum bit for bit the same
+    (a skipped edge's computed distance could not have been below it).
     """
     stop2 = decide_at * decide_at * (1.0 - 1e-12) if decide_at >= 0.0 else -1.0  # sqrt stays below r
     inside = False
     m = np.inf
+    gap = np.inf  # least box gap² of the skipped edges: with m, a lower bound when deciding
+    sx0 = min(ax, bx)
+    sx1 = max(ax, bx)
+    sy0 = min(ay, by)
+    sy1 = max(ay, by)
     j = end - 1
     for i in range(start, end):
         xi = verts[i, 0]
@@ -258,6 +269,15 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
         if (yi > ay) != (yj > ay):
             if ax < xi + (ay - yi) * (xj - xi) / (yj - yi):
                 inside = not inside
+        gx = max(min(xi, xj) - sx1, sx0 - max(xi, xj), 0.0)
+        gy = max(min(yi, yj) - sy1, sy0 - max(yi, yj), 0.0)
+        g2 = gx * gx + gy * gy
+        lim = m if stop2 < 0.0 or m < stop2 else stop2
+        if g2 > lim * (1.0 + 1e-9) + 1e-24:
+            if g2 < gap:
+                gap = g2
+            j = i
+            continue
         d1 = _cross(xj, yj, xi, yi, ax, ay)
         d2 = _cross(xj, yj, xi, yi, bx, by)
         d3 = _cross(ax, ay, bx, by, xj, yj)
@@ -278,6 +298,8 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
         j = i
     if inside or m == 0.0:
         return 0.0
+    if stop2 >= 0.0 and gap < m:
+        m = gap
     return math.sqrt(m)
 
 
