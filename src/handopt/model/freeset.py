@@ -195,6 +195,15 @@ def _touched(j, cmask, adm_j, nb):
     return False
 
 
+@njit(cache=True, inline="always")
+def _same_row(V, g, N):
+    """Does row g of V equal row g − 1 (every value, bit for bit)?"""
+    for i in range(N):
+        if V[g, i] != V[g - 1, i]:
+            return False
+    return True
+
+
 LANES = 62  # admissible sets handled together: one bit each in an int64 mask
 
 
@@ -252,7 +261,17 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
             if col[j] and _touched(j, cmask, admbits[j], nb):
                 _sources_at(j, cmask, admbits[j], V, nl, types, gvals, segs, stride, nb, nodes, w, x, y, c, s,
                             circ, ell, cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, wb)
+    # The palms' sets differ only near the palm, where many poses' components do not
+    # reach: a set whose sources equal the previous set's takes its transform.
+    same = np.int64(0)
+    for g in range(1, nl):
+        if _same_row(V, g, N):
+            same |= np.int64(1) << g
     for g in range(nl):
+        if (same >> g) & 1:
+            for i in range(N):
+                V[g, i] = V[g - 1, i]
+            continue
         for b in range(k):
             _pass(V[g], b, gvals, w, n, N, stride)
     for g in range(g0, g1):
