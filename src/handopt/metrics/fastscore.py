@@ -157,14 +157,18 @@ def _nonzero_rows(X, m, D, Y):
 @nrt_free
 def _gather(W, ok, caged, p, which, D, X):
     """Copy into X the valid wrenches W[c] (``ok[c]``), only the caged ones at test pose p
-    when ``which`` is 1; returns their count (see :func:`_nonzero_rows` for why a call)."""
+    when ``which`` is 1; returns their count (see :func:`_nonzero_rows` for why a call)
+    and, when ``which`` is 1, whether any command is caged at p (valid or not)."""
     m = 0
+    any_caged = False
     for c in range(W.shape[0]):
+        if which == 1 and caged[c, p]:
+            any_caged = True
         if ok[c] and (which == 0 or caged[c, p]):
             for a in range(D):
                 X[m, a] = W[c, a]
             m += 1
-    return m
+    return m, any_caged
 
 
 @njit(cache=True)
@@ -270,12 +274,9 @@ def _score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
         fe[p] = True
         _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok)
         for which in range(2):  # all commands, then the caged ones
-            m = _gather(W, ok, caged, p, which, D, X)
-            if which == 1:
-                for c in range(C):
-                    if caged[c, p]:
-                        cg[p] = True
-                        break
+            m, any_caged = _gather(W, ok, caged, p, which, D, X)
+            if any_caged:
+                cg[p] = True
             if which == 1 and not cg[p]:
                 break
             back, v = _radius(X, m, D, rel_tol, Y, work)
