@@ -569,3 +569,38 @@ def test_polygon_segment_distance_with_skipped_edges(oid):
                 assert got <= d * (1 + 1e-12)
                 skipped_some |= got < d * (1 - 1e-9)
     assert skipped_some  # some deciding calls did stop at a box bound
+
+
+@pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
+def test_ellipse_segment_distance_with_skipped_ends(name, shape):
+    """seg_ellipse_dist skips an end's root finding when a bound puts it beyond the
+    minimum so far: the exact distance must equal, bit for bit, the minimum over both ends
+    and the interior candidates (a bound that is not one would skip the nearest end)."""
+    from handopt.model.geometry import point_ellipse_dist, seg_ellipse_dist
+    s = _ellipse_shape(name, shape)
+    cx, cy, a, b, ang = s.ellipses[0]
+    c, sn = math.cos(ang), math.sin(ang)
+    P0, P1 = sample_segments(s, 600, seed=23)
+    skipped = 0
+    for p0, p1 in zip(P0, P1):
+        got = seg_ellipse_dist(p0[0], p0[1], p1[0], p1[1], cx, cy, a, b, ang)
+        if got == 0.0:
+            continue
+        ends = []
+        for px, py in (p0, p1):
+            u, v = c * (px - cx) + sn * (py - cy), -sn * (px - cx) + c * (py - cy)
+            ends.append((u, v, point_ellipse_dist(u, v, a, b)))
+        (x0, y0, d0), (x1, y1, d1) = ends
+        full = min(d0, d1)
+        dx, dy = x1 - x0, y1 - y0
+        dd = dx * dx + dy * dy
+        if dd > 0.0:
+            base = math.atan2(-b * dx, a * dy)
+            for k in range(2):
+                ex, ey = a * math.cos(base + k * math.pi), b * math.sin(base + k * math.pi)
+                t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+                if 0.0 <= t <= 1.0:
+                    full = min(full, math.hypot(x0 + t * dx - ex, y0 + t * dy - ey))
+        assert got == full
+        skipped += full < min(d0, d1) * (1 - 1e-6)  # an end could be skipped
+    assert skipped > 10

@@ -198,10 +198,7 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
         hi = (rho - 1.0) * max(a, b)
         if hi < decide_at * (1.0 - 1e-9) - 1e-18:
             return hi
-    m = point_ellipse_dist(x0, y0, a, b)
-    v = point_ellipse_dist(x1, y1, a, b)
-    if v < m:
-        m = v
+    m = np.inf
     dx = x1 - x0
     dy = y1 - y0
     dd = dx * dx + dy * dy
@@ -217,6 +214,23 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
                 v = math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
                 if v < m:
                     m = v
+    # An end at affine radius ρ' is at least (ρ' − 1)·min(a, b) from the ellipse (as
+    # above), so an end that bound puts beyond the minimum so far cannot lower it and its
+    # root finding is skipped; the margin keeps the minimum bit for bit the same. The
+    # nearer end (by the bound) goes first.
+    emin = min(a, b)
+    lb0 = (math.hypot(x0 / a, y0 / b) - 1.0) * emin
+    lb1 = (math.hypot(x1 / a, y1 / b) - 1.0) * emin
+    if lb1 < lb0:
+        x0, y0, x1, y1, lb0, lb1 = x1, y1, x0, y0, lb1, lb0
+    if lb0 <= m * (1.0 + 1e-9) + 1e-15:
+        v = point_ellipse_dist(x0, y0, a, b)
+        if v < m:
+            m = v
+    if lb1 <= m * (1.0 + 1e-9) + 1e-15:
+        v = point_ellipse_dist(x1, y1, a, b)
+        if v < m:
+            m = v
     return m
 
 
