@@ -192,10 +192,8 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
         # The segment's nearest point in the affine frame lies on the ellipse scaled by
         # rho, and E ⊕ (rho−1)·min(a,b)·disc ⊆ rho·E: the distance lies in
         # [(rho−1)·min(a,b), (rho−1)·max(a,b)]. Margins keep float error out of the decision.
-        # The distance to the circumscribed circle is a second lower bound (tight along
-        # the major axis, where the first is loosest).
-        lo = max((rho - 1.0) * min(a, b), pt_seg_dist(0.0, 0.0, x0, y0, x1, y1) - max(a, b))
-        if lo > decide_at * (1.0 + 1e-9) + 1e-15:
+        lo = (rho - 1.0) * min(a, b)
+        if lo > decide_at * (1.0 + 1e-9) + 1e-18:
             return lo
         hi = (rho - 1.0) * max(a, b)
         if hi < decide_at * (1.0 - 1e-9) - 1e-18:
@@ -217,14 +215,12 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
                 if v < m:
                     m = v
     # An end at affine radius ρ' is at least (ρ' − 1)·min(a, b) from the ellipse (as
-    # above), and at least its distance to the circumscribed circle (the pair is tight
-    # on both axes), so an end those bounds put beyond the minimum so far cannot lower
-    # it and its root finding is skipped; the margin keeps the minimum bit for bit the
-    # same. The nearer end (by the bound) goes first.
+    # above), so an end that bound puts beyond the minimum so far cannot lower it and its
+    # root finding is skipped; the margin keeps the minimum bit for bit the same. The
+    # nearer end (by the bound) goes first.
     emin = min(a, b)
-    emax = max(a, b)
-    lb0 = max((math.hypot(x0 / a, y0 / b) - 1.0) * emin, math.hypot(x0, y0) - emax)
-    lb1 = max((math.hypot(x1 / a, y1 / b) - 1.0) * emin, math.hypot(x1, y1) - emax)
+    lb0 = (math.hypot(x0 / a, y0 / b) - 1.0) * emin
+    lb1 = (math.hypot(x1 / a, y1 / b) - 1.0) * emin
     if lb1 < lb0:
         x0, y0, x1, y1, lb0, lb1 = x1, y1, x0, y0, lb1, lb0
     if lb0 <= m * (1.0 + 1e-9) + 1e-15:
