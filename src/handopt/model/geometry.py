@@ -219,8 +219,13 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
     # root finding is skipped; the margin keeps the minimum bit for bit the same. The
     # nearer end (by the bound) goes first.
     emin = min(a, b)
-    lb0 = (math.hypot(x0 / a, y0 / b) - 1.0) * emin
-    lb1 = (math.hypot(x1 / a, y1 / b) - 1.0) * emin
+    u0 = x0 / a
+    v0 = y0 / b
+    u1 = x1 / a
+    v1 = y1 / b
+    # (sqrt, not hypot: these only decide skips, with a margin far above its rounding)
+    lb0 = (math.sqrt(u0 * u0 + v0 * v0) - 1.0) * emin
+    lb1 = (math.sqrt(u1 * u1 + v1 * v1) - 1.0) * emin
     if lb1 < lb0:
         x0, y0, x1, y1, lb0, lb1 = x1, y1, x0, y0, lb1, lb0
     if lb0 <= m * (1.0 + 1e-9) + 1e-15:
