@@ -20,7 +20,8 @@ __all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist"
 def pack_shape(shape, mirror: bool = False) -> tuple:
     """The numba-ready arrays of ``shape``; ``mirror=True`` reflects x → −x.
 
-    Mirroring keeps polygons counter-clockwise by reversing their vertex order.
+    Mirroring keeps polygons counter-clockwise by reversing their vertex order. Ellipse
+    rows are (cx, cy, a, b, angle, cos angle, sin angle).
     """
     circles = np.array(shape.circles, dtype=np.float64).reshape(-1, 3).copy()
     ellipses = np.array(shape.ellipses, dtype=np.float64).reshape(-1, 5).copy()
@@ -37,6 +38,10 @@ def pack_shape(shape, mirror: bool = False) -> tuple:
         verts[:, 0] *= -1
         for i in range(len(offs) - 1):
             verts[offs[i]:offs[i + 1]] = verts[offs[i]:offs[i + 1]][::-1].copy()
+    # columns 5, 6: cos and sin of the ellipse's angle, once here rather than per call
+    # (math's, the same libm functions the kernels call)
+    trig = np.array([[math.cos(e[4]), math.sin(e[4])] for e in ellipses], dtype=np.float64).reshape(-1, 2)
+    ellipses = np.hstack([ellipses, trig])
     return (np.ascontiguousarray(circles), np.ascontiguousarray(ellipses),
             np.ascontiguousarray(capsules), np.ascontiguousarray(verts), offs)
 
@@ -177,8 +182,12 @@ def seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, ang, decide_at=-1.0):
     be a bound on the distance on the same side of r (cheap when the segment is clearly
     nearer or farther than r).
     """
-    c = math.cos(ang)
-    s = math.sin(ang)
+    return _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, math.cos(ang), math.sin(ang), decide_at)
+
+
+@nrt_free
+def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
+    """:func:`seg_ellipse_dist` with the ellipse's angle given by its cosine and sine."""
     # into the ellipse frame
     x0 = c * (ax - cx) + s * (ay - cy)
     y0 = -s * (ax - cx) + c * (ay - cy)
@@ -355,8 +364,8 @@ def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx,
             if m < stop_below:
                 return m
     for i in range(ellipses.shape[0]):
-        v = seg_ellipse_dist(ax, ay, bx, by, ellipses[i, 0], ellipses[i, 1], ellipses[i, 2], ellipses[i, 3], ellipses[i, 4],
-                             stop_below if decide else -1.0)
+        v = _seg_ellipse_dist(ax, ay, bx, by, ellipses[i, 0], ellipses[i, 1], ellipses[i, 2], ellipses[i, 3],
+                              ellipses[i, 5], ellipses[i, 6], stop_below if decide else -1.0)
         if v < m:
             m = v
             if m < stop_below:
