@@ -281,6 +281,7 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
     (a skipped edge's computed distance could not have been below it).
     """
     stop2 = decide_at * decide_at * (1.0 - 1e-12) if decide_at >= 0.0 else -1.0  # sqrt stays below r
+    exact = stop2 < 0.0
     inside = False
     m = np.inf
     gap = np.inf  # least box gap² of the skipped edges: with m, a lower bound when deciding
@@ -300,7 +301,7 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
         gx = max(min(xi, xj) - sx1, sx0 - max(xi, xj), 0.0)
         gy = max(min(yi, yj) - sy1, sy0 - max(yi, yj), 0.0)
         g2 = gx * gx + gy * gy
-        lim = m if stop2 < 0.0 or m < stop2 else stop2
+        lim = m if exact else stop2  # when deciding, m ≥ stop2 here (else it returned)
         if g2 > lim * (1.0 + 1e-9) + 1e-24:
             if g2 < gap:
                 gap = g2
