@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
+from .cost import orientations, pair_cost
 from ..model.grids import orientation_count
 from .sampling import sample_designs
 from .store import ResultStore
@@ -288,7 +289,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 tasks, summary.skipped = plan_tasks(designs, list(objects), done)
                 if summary.skipped:
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
-                bar = _progress(sum(len(t[0]) * len(t[1]) for t in tasks), progress)
+                bar = _progress(tasks, objects, cfg.resolution.angle_step, progress)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
                     for rows in rows_iter:
@@ -296,7 +297,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                         summary.done += len(rows)
                         summary.errors += sum(1 for r in rows if r["error"])
                         if bar is not None:
-                            bar.update(len(rows))
+                            bar.advance(rows)
                 finally:
                     rows_iter.close()
                     if bar is not None:
@@ -340,14 +341,42 @@ def _close_client(client) -> None:
         pass
 
 
-def _progress(total: int, enabled: bool | None):
+class _Progress:
+    """A tqdm bar over the tasks' cost units (:mod:`handopt.sweep.cost`), so that its
+    percentage and remaining time are of the work; the pairs done are shown beside it."""
+
+    def __init__(self, tasks, objects, angle_step: float):
+        from tqdm import tqdm
+
+        self._orient = {k: orientations(s, angle_step) for k, s in objects.items()}
+        self._pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
+        self._done = 0
+        total = sum(self._cost(d.family, d.topology, k) for ds, keys in tasks for d in ds for k in keys)
+        self._bar = tqdm(total=total, desc=self._label(), file=sys.stderr, smoothing=0.05,
+                         bar_format="{l_bar}{bar}| [{elapsed}<{remaining}]")
+
+    def _cost(self, family, topology, key) -> int:
+        # whole hundredths, so that the bar ends exactly at its total
+        return round(100 * pair_cost(family, topology, self._orient.get(key, 1)))
+
+    def _label(self) -> str:
+        return f"{self._done}/{self._pairs} pairs"
+
+    def advance(self, rows) -> None:
+        self._done += len(rows)
+        self._bar.set_description_str(self._label(), refresh=False)
+        self._bar.update(sum(self._cost(r["family"], r["topology"], r["object"]) for r in rows))
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def _progress(tasks, objects, angle_step: float, enabled: bool | None):
     if enabled is None:
         enabled = sys.stderr.isatty()
-    if not enabled or total == 0:
+    if not enabled or not tasks:
         return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="pair", file=sys.stderr, smoothing=0.05)
+    return _Progress(tasks, objects, angle_step)
 
 
 def _death_reason(exc) -> str:
