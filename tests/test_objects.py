@@ -604,3 +604,59 @@ def test_ellipse_segment_distance_with_skipped_ends(name, shape):
         assert got == full
         skipped += full < min(d0, d1) * (1 - 1e-6)  # an end could be skipped
     assert skipped > 10
+
+
+# ------------------------------------------------------- axis-parallel polygons as boxes
+@pytest.mark.parametrize("oid,n_boxes", [("T3", 1), ("T4", 1), ("T9", 2), ("T10", 2), ("T5", 0), ("T6", 0)])
+@pytest.mark.parametrize("mirror", [False, True])
+def test_pack_shape_splits_axis_parallel_polygons_into_boxes(oid, n_boxes, mirror):
+    """The L and the T become two boxes each, the rectangles one, other polygons stay;
+    the pieces' union is the (mirrored) polygon, and every piece is seen as a box."""
+    from handopt.model.geometry import _is_box, pack_shape
+    s = builtin(oid)
+    verts, offs = pack_shape(s, mirror=mirror)[3:5]
+    pieces = [verts[offs[i]:offs[i + 1]] for i in range(len(offs) - 1)]
+    boxes = [_is_box(verts, offs[i], offs[i + 1]) for i in range(len(offs) - 1)]
+    assert sum(boxes) == n_boxes and (n_boxes == 0 or all(boxes))
+    union = shapely.union_all([shapely.Polygon(p) for p in pieces])
+    want = shapely.Polygon(np.asarray(s.polygons[0]) * ([-1.0, 1.0] if mirror else [1.0, 1.0]))
+    assert union.symmetric_difference(want).area < 1e-15
+    assert sum(shapely.Polygon(p).area for p in pieces) == pytest.approx(want.area, rel=1e-12)  # no overlaps
+
+
+def test_rectilinear_pieces_of_a_u_shape_merge_slabs():
+    """A U: three horizontal slabs; the two arms run through two of them and are one box
+    each, the base is the third."""
+    from handopt.model.geometry import _rectilinear_pieces
+    u = np.array([[0, 0], [3, 0], [3, 3], [2, 3], [2, 1], [1, 1], [1, 2], [1, 3], [0, 3]], float)
+    verts, offs = _rectilinear_pieces(u, np.array([0, len(u)]))
+    boxes = sorted(tuple(verts[offs[i]:offs[i + 1]].min(0)) + tuple(verts[offs[i]:offs[i + 1]].max(0))
+                   for i in range(len(offs) - 1))
+    assert boxes == [(0.0, 0.0, 3.0, 1.0), (0.0, 1.0, 1.0, 3.0), (2.0, 1.0, 3.0, 3.0)]
+
+
+@pytest.mark.parametrize("oid", ["T3", "T4", "T9", "T10"])
+def test_box_segment_distance_matches_shapely_and_its_bound(oid):
+    """seg_box_dist is the exact distance (shapely's) to the filled box, 0 when the segment
+    meets it, and with ``skip_above`` below the bounding-box gap it returns that gap: a
+    lower bound of the distance, above ``skip_above``."""
+    from handopt.model.geometry import pack_shape, seg_box_dist
+    s = builtin(oid)
+    verts, offs = pack_shape(s)[3:5]
+    r = rng(29)
+    skipped = met = 0
+    for i in range(len(offs) - 1):
+        x0, y0 = verts[offs[i]:offs[i + 1]].min(0)
+        x1, y1 = verts[offs[i]:offs[i + 1]].max(0)
+        box = shapely.box(x0, y0, x1, y1)
+        P0, P1 = sample_segments(s, 700, seed=31 + i)
+        for p0, p1 in zip(P0, P1):
+            d = seg_box_dist(p0[0], p0[1], p1[0], p1[1], x0, y0, x1, y1)
+            seg = shapely.LineString([p0, p1]) if np.any(p0 != p1) else shapely.Point(p0)
+            assert abs(d - box.distance(seg)) <= 1e-12
+            met += d == 0.0
+            lim = r.uniform(0.0, 0.03)
+            got = seg_box_dist(p0[0], p0[1], p1[0], p1[1], x0, y0, x1, y1, lim)
+            assert got == d or (lim < got <= d * (1 + 1e-12))
+            skipped += got != d
+    assert met > 50 and skipped > 50

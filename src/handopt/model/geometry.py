@@ -2,7 +2,8 @@
 
 A *packed shape* is the tuple ``(circles, ellipses, capsules, poly_vertices,
 poly_offsets)`` of float64/int64 arrays in the object's own frame (centroid at the
-origin), as :class:`handopt.objects.Shape` stores them. All distances are exact (no
+origin), as :class:`handopt.objects.Shape` stores them (axis-parallel polygons split into
+boxes, see :func:`pack_shape`). All distances are exact (no
 polygonal approximation of curves), which the reference evaluator checks.
 """
 from __future__ import annotations
@@ -14,14 +15,17 @@ from numba import njit
 
 from ..jit import nrt_free
 
-__all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist"]
+__all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist", "seg_box_dist"]
 
 
 def pack_shape(shape, mirror: bool = False) -> tuple:
     """The numba-ready arrays of ``shape``; ``mirror=True`` reflects x → −x.
 
     Mirroring keeps polygons counter-clockwise by reversing their vertex order. Ellipse
-    rows are (cx, cy, a, b, angle, cos angle, sin angle).
+    rows are (cx, cy, a, b, angle, cos angle, sin angle). A polygon whose edges are all
+    axis-parallel (the L, the T, the rectangles) is stored as the axis-aligned boxes whose
+    union it is, each as a 4-vertex polygon starting with a horizontal edge, which
+    :func:`shape_segment_distance` measures with :func:`seg_box_dist`.
     """
     circles = np.array(shape.circles, dtype=np.float64).reshape(-1, 3).copy()
     ellipses = np.array(shape.ellipses, dtype=np.float64).reshape(-1, 5).copy()
@@ -30,6 +34,7 @@ def pack_shape(shape, mirror: bool = False) -> tuple:
     offs = np.array(shape.poly_offsets, dtype=np.int64).reshape(-1).copy()
     if offs.size == 0:
         offs = np.zeros(1, dtype=np.int64)
+    verts, offs = _rectilinear_pieces(verts, offs)
     if mirror:
         circles[:, 0] *= -1
         ellipses[:, 0] *= -1
@@ -44,6 +49,38 @@ def pack_shape(shape, mirror: bool = False) -> tuple:
     ellipses = np.hstack([ellipses, trig])
     return (np.ascontiguousarray(circles), np.ascontiguousarray(ellipses),
             np.ascontiguousarray(capsules), np.ascontiguousarray(verts), offs)
+
+
+def _rectilinear_pieces(verts, offs):
+    """Polygons whose edges are all axis-parallel, as the union of axis-aligned rectangles
+    (horizontal slabs, merged upward where the x-intervals agree); others unchanged."""
+    out, starts = [], [0]
+    for i in range(len(offs) - 1):
+        poly = verts[offs[i]:offs[i + 1]]
+        nxt = np.roll(poly, -1, axis=0)
+        if not np.all((poly[:, 0] == nxt[:, 0]) | (poly[:, 1] == nxt[:, 1])):
+            out.append(poly)
+            starts.append(starts[-1] + len(poly))
+            continue
+        ys = np.unique(poly[:, 1])
+        rects = []  # [x0, x1, y0, y1]
+        for y0, y1 in zip(ys[:-1], ys[1:]):
+            ym = 0.5 * (y0 + y1)
+            xs = sorted(poly[k, 0] for k in range(len(poly))
+                        if (poly[k, 1] > ym) != (nxt[k, 1] > ym) and poly[k, 0] == nxt[k, 0])
+            for x0, x1 in zip(xs[0::2], xs[1::2]):
+                for r in rects:
+                    if r[0] == x0 and r[1] == x1 and r[3] == y0:
+                        r[3] = y1
+                        break
+                else:
+                    rects.append([x0, x1, y0, y1])
+        for x0, x1, y0, y1 in rects:
+            out.append(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]))
+            starts.append(starts[-1] + 4)
+    if not out:
+        return verts, offs
+    return np.ascontiguousarray(np.concatenate(out)), np.array(starts, dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
@@ -333,6 +370,69 @@ def seg_polygon_dist(ax, ay, bx, by, verts, start, end, decide_at=-1.0):
 
 
 @nrt_free
+def seg_box_dist(ax, ay, bx, by, x0, y0, x1, y1, skip_above=np.inf):
+    """Distance from segment AB to the filled box [x0, x1] × [y0, y1]; 0 when they meet.
+
+    When the gap between the bounding boxes exceeds ``skip_above`` (m), that gap is
+    returned instead: a lower bound of the distance, also above ``skip_above``.
+    """
+    sx0 = min(ax, bx)
+    sx1 = max(ax, bx)
+    sy0 = min(ay, by)
+    sy1 = max(ay, by)
+    gx = max(x0 - sx1, sx0 - x1, 0.0)
+    gy = max(y0 - sy1, sy0 - y1, 0.0)
+    g2 = gx * gx + gy * gy
+    if g2 > skip_above * skip_above:
+        return math.sqrt(g2)
+    if g2 == 0.0:  # the boxes overlap: AB meets the box unless its line separates them
+        c0 = _cross(ax, ay, bx, by, x0, y0)
+        c1 = _cross(ax, ay, bx, by, x1, y0)
+        c2 = _cross(ax, ay, bx, by, x1, y1)
+        c3 = _cross(ax, ay, bx, by, x0, y1)
+        if not ((c0 > 0.0 and c1 > 0.0 and c2 > 0.0 and c3 > 0.0) or
+                (c0 < 0.0 and c1 < 0.0 and c2 < 0.0 and c3 < 0.0)):
+            return 0.0
+    # Disjoint convex sets are nearest at a vertex of one: an end of AB, or a corner,
+    # and a corner only where part of AB lies beyond both of its sides.
+    ex = max(x0 - ax, ax - x1, 0.0)
+    ey = max(y0 - ay, ay - y1, 0.0)
+    m = ex * ex + ey * ey
+    ex = max(x0 - bx, bx - x1, 0.0)
+    ey = max(y0 - by, by - y1, 0.0)
+    v = ex * ex + ey * ey
+    if v < m:
+        m = v
+    if sx0 < x0:
+        if sy0 < y0:
+            v = _pt_seg_dist2(x0, y0, ax, ay, bx, by)
+            if v < m:
+                m = v
+        if sy1 > y1:
+            v = _pt_seg_dist2(x0, y1, ax, ay, bx, by)
+            if v < m:
+                m = v
+    if sx1 > x1:
+        if sy0 < y0:
+            v = _pt_seg_dist2(x1, y0, ax, ay, bx, by)
+            if v < m:
+                m = v
+        if sy1 > y1:
+            v = _pt_seg_dist2(x1, y1, ax, ay, bx, by)
+            if v < m:
+                m = v
+    return math.sqrt(m)
+
+
+@njit(cache=True, inline="always")
+def _is_box(verts, start, end):
+    """Whether polygon ``verts[start:end]`` is an axis-aligned box: four vertices whose
+    edges alternate horizontal, vertical, starting with a horizontal one."""
+    return (end - start == 4 and verts[start, 1] == verts[start + 1, 1] and verts[start + 1, 0] == verts[start + 2, 0]
+            and verts[start + 2, 1] == verts[start + 3, 1] and verts[start + 3, 0] == verts[start, 0])
+
+
+@nrt_free
 def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx, by, stop_below,
                            decide=False):
     """Distance from segment AB (object frame) to the union; may stop early.
@@ -340,6 +440,7 @@ def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx,
     Returns as soon as a primitive closer than ``stop_below`` is found (the exact
     minimum is only needed above that threshold). With ``decide`` only the comparison
     with ``stop_below`` is wanted, and the value may be a bound on the same side of it.
+    A box no nearer by its bounding-box gap than the minimum so far is not measured.
     """
     m = np.inf
     for i in range(circles.shape[0]):
@@ -359,7 +460,13 @@ def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx,
             if m < stop_below:
                 return m
     for i in range(offs.shape[0] - 1):
-        v = seg_polygon_dist(ax, ay, bx, by, verts, offs[i], offs[i + 1], stop_below if decide else -1.0)
+        st = offs[i]
+        if _is_box(verts, st, offs[i + 1]):
+            v = seg_box_dist(ax, ay, bx, by, min(verts[st, 0], verts[st + 2, 0]), min(verts[st, 1], verts[st + 2, 1]),
+                             max(verts[st, 0], verts[st + 2, 0]), max(verts[st, 1], verts[st + 2, 1]),
+                             stop_below if decide else m)
+        else:
+            v = seg_polygon_dist(ax, ay, bx, by, verts, offs[i], offs[i + 1], stop_below if decide else -1.0)
         if v < m:
             m = v
             if m < stop_below:
