@@ -131,9 +131,12 @@ def _edge_setup(seg0, a, k, rot, step, lip):
     lmax = 0.0
     for lk in range(a, k):
         if rot:
-            r0 = math.hypot(seg0[lk, 0] - seg0[a, 0], seg0[lk, 1] - seg0[a, 1])
-            r1 = math.hypot(seg0[lk, 2] - seg0[a, 0], seg0[lk, 3] - seg0[a, 1])
-            lip[lk] = abs(step) * max(r0, r1)
+            # sqrt, not hypot: lip only bounds, with a margin far above the rounding
+            dx0 = seg0[lk, 0] - seg0[a, 0]
+            dy0 = seg0[lk, 1] - seg0[a, 1]
+            dx1 = seg0[lk, 2] - seg0[a, 0]
+            dy1 = seg0[lk, 3] - seg0[a, 1]
+            lip[lk] = abs(step) * math.sqrt(max(dx0 * dx0 + dy0 * dy0, dx1 * dx1 + dy1 * dy1))
         else:
             lip[lk] = abs(step)
         if lip[lk] > lmax:

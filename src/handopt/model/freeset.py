@@ -137,7 +137,8 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
             by = segs[node, lev, 3]
             if _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link):
                 status[lev, pre] = 2
-            elif lev < k - 1 and math.hypot(bx - x, by - y) >= bound + reach[lev]:
+            elif lev < k - 1 and (bx - x) * (bx - x) + (by - y) * (by - y) >= (bound + reach[lev]) ** 2:
+                # out of the subtree's reach (a skip only: a child tested instead would be found clear)
                 status[lev, pre] = 3
             else:
                 status[lev, pre] = 1
