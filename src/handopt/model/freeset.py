@@ -121,9 +121,15 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
     for lev in range(k):
         width = n ** (lev + 1)
         sub = stride[lev]
+        par = -1  # pre // n, counted rather than divided (an integer division per node is dear)
+        ch = n - 1
         for pre in range(width):
+            ch += 1
+            if ch == n:
+                ch = 0
+                par += 1
             if lev > 0:
-                ps = status[lev - 1, pre // n]
+                ps = status[lev - 1, par]
                 if ps == 2 or ps == 3:
                     status[lev, pre] = ps
                     continue
@@ -233,12 +239,14 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
         cmask[o] |= np.int64(1) << (g - g0)
         if not inq[o]:
             inq[o] = True
-            queue[(head + count) % N] = o
+            queue[count] = o  # head is 0 here
             count += 1
     K2 = nb.shape[1]
     while count > 0:
         i = queue[head]
-        head = (head + 1) % N
+        head += 1  # a ring of N slots (no node is queued twice at once), wrapped without %
+        if head == N:
+            head = 0
         count -= 1
         inq[i] = False
         mi = cmask[i]
@@ -251,7 +259,8 @@ def _lane_rows(p, g0, g1, rowmap, opens, admbits, col, far, nb, N, V, cmask, que
                 cmask[j] |= new
                 if not inq[j]:
                     inq[j] = True
-                    queue[(head + count) % N] = j
+                    t = head + count
+                    queue[t - N if t >= N else t] = j
                     count += 1
     for i in range(N):
         mi = cmask[i]
