@@ -196,3 +196,16 @@ def test_live_prefixes_mark_exactly_the_subtrees_with_a_reachable_node():
             want[np.ravel_multi_index(tuple(idx[i, :lev + 1]), (n,) * (lev + 1))] = True
         assert np.array_equal(live[lev, :width], want), lev
         assert not live[lev, width:].any()
+
+
+def test_unique_rows_is_numpys_unique_of_rows():
+    """The pose merging's (first, inverse) must be np.unique's along axis 0, order included
+    (the tables' rows follow it), with duplicates, negatives and ties in leading columns."""
+    from handopt.model.shared import _unique_rows
+    r = np.random.default_rng(4)
+    for m in (0, 1, 7, 5000):
+        keys = r.integers(-3, 4, size=(m, 3)).astype(np.int64) * np.array([10**9, 7, 1])
+        first, inv = _unique_rows(keys)
+        _, f0, i0 = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        np.testing.assert_array_equal(first, f0)
+        np.testing.assert_array_equal(inv, i0.ravel())

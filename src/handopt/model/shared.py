@@ -52,6 +52,20 @@ def _key(poses: np.ndarray) -> np.ndarray:
     return np.round(poses / 1e-9).astype(np.int64)
 
 
+def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, inverse) of the distinct rows of ``keys`` (m, 3) int64, in lexicographic
+    order, as ``np.unique(keys, axis=0, return_index=True, return_inverse=True)`` gives
+    them; by a stable lexsort, several times faster than its sort of row records."""
+    order = np.lexsort(keys.T[::-1])
+    ks = keys[order]
+    new = np.empty(len(keys), dtype=bool)
+    new[:1] = True
+    new[1:] = np.any(ks[1:] != ks[:-1], axis=1)
+    inv = np.empty(len(keys), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return order[new], inv
+
+
 def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
                        constants: Constants, res: Resolution) -> list[HandField]:
     """Hand fields of designs with one finger geometry and different palms (a list; see
@@ -128,9 +142,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
     set_of = {i: g for g, idx in enumerate(sets) for i in idx}
     lookup = {}
     for tag, wants in sides.items():
-        keys = _key(np.concatenate([fposes[w] for w in wants]))
-        uniq, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        inv = inv.ravel()
+        first, inv = _unique_rows(_key(np.concatenate([fposes[w] for w in wants])))
         allp = np.ascontiguousarray(np.concatenate([fposes[w] for w in wants])[first])
         rowmap = np.full((len(sets), len(allp)), -1, dtype=np.int64)
         for b, (i, _) in enumerate(wants):
