@@ -404,24 +404,25 @@ def seg_box_dist(ax, ay, bx, by, x0, y0, x1, y1, skip_above=np.inf):
     if v < m:
         m = v
     if sx0 < x0:
-        if sy0 < y0:
-            v = _pt_seg_dist2(x0, y0, ax, ay, bx, by)
-            if v < m:
-                m = v
-        if sy1 > y1:
-            v = _pt_seg_dist2(x0, y1, ax, ay, bx, by)
-            if v < m:
-                m = v
+        m = _corners(x0, y0, y1, sy0 < y0, sy1 > y1, ax, ay, bx, by, m)
     if sx1 > x1:
-        if sy0 < y0:
-            v = _pt_seg_dist2(x1, y0, ax, ay, bx, by)
-            if v < m:
-                m = v
-        if sy1 > y1:
-            v = _pt_seg_dist2(x1, y1, ax, ay, bx, by)
-            if v < m:
-                m = v
+        m = _corners(x1, y0, y1, sy0 < y0, sy1 > y1, ax, ay, bx, by, m)
     return math.sqrt(m)
+
+
+@njit(cache=True, inline="always")
+def _corners(cx, y0, y1, below, above, ax, ay, bx, by, m):
+    """m lowered to the squared distances from AB to the corners (cx, y0) when ``below``
+    and (cx, y1) when ``above``."""
+    if below:
+        v = _pt_seg_dist2(cx, y0, ax, ay, bx, by)
+        if v < m:
+            m = v
+    if above:
+        v = _pt_seg_dist2(cx, y1, ax, ay, bx, by)
+        if v < m:
+            m = v
+    return m
 
 
 @njit(cache=True, inline="always")
