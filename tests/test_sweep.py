@@ -237,7 +237,8 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
 
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):
-    from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, orientations, pair_cost
+    from handopt.model.grids import orientations
+    from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, pair_cost
     from handopt.objects import builtin
 
     s = run_sweep(load_config(TINY), tmp_path / "r.parquet", jobs=1, progress=True)
@@ -246,9 +247,9 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     # the bar ends at all the work and all the pairs, whatever their costs
     assert "100%" in err and "12/12 pairs" in err
     # a three-joint finger and the L and T (24 orientations at 15°) weigh most
-    assert orientations(builtin("T9"), math.radians(15)) == 24
-    assert orientations(builtin("T1"), math.radians(15)) == 1
-    assert orientations(builtin("T3"), math.radians(15)) == 6
+    assert orientations(builtin("T9").symmetry_order, math.radians(15)) == 24
+    assert orientations(builtin("T1").symmetry_order, math.radians(15)) == 1
+    assert orientations(builtin("T3").symmetry_order, math.radians(15)) == 6
     assert pair_cost("serial", "RRR", 24) == 24 * SERIAL_TOPOLOGY_COST["RRR"]
     assert min(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) == 3) > \
         max(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) < 3)

@@ -72,6 +72,12 @@ def orientation_count(period: float, angle_step: float) -> int:
     return max(1, int(round(period / angle_step)))
 
 
+def orientations(symmetry_order: int, angle_step: float) -> int:
+    """Orientations on the pose grid of an object of rotational ``symmetry_order``: 1 for
+    a circle (order 0, no θ axis), else :func:`orientation_count` of its period 2π/k."""
+    return 1 if not symmetry_order else orientation_count(2 * math.pi / symmetry_order, angle_step)
+
+
 def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     """The pose grid for an object of the given rotational symmetry order.
 

@@ -2,22 +2,18 @@
 
 A sweep runs its longest tasks first (three-joint fingers), and in the Model W study a
 three-joint pair costs about six times a one- or two-joint pair. A bar that counts pairs
-would predict the finish about 30 % late for most of the run. The bar counts these cost
+predicts the finish 1.3–1.6× too late for most of the run. The bar counts these cost
 units instead, so its percentage and remaining time are of the work, not of the pairs.
 
 The model is a product, fitted to the full Model W run at the default resolution
 (``eval_seconds`` of its 62,500 rows): a per-topology factor, times the number of the
-object's orientations on the pose grid (the tables are per orientation; per orientation the
-objects cost within a factor 1.5 of each other, the ellipse most). It only orders and paces
-the display; no result depends on it.
+object's orientations on the pose grid (:func:`handopt.model.grids.orientations`). The
+tables are per orientation, and per orientation the objects cost within a factor 1.5 of
+each other (the ellipse most). It only paces the display; no result depends on it.
 """
 from __future__ import annotations
 
-import math
-
-from ..model.grids import orientation_count
-
-__all__ = ["SERIAL_TOPOLOGY_COST", "pair_cost", "orientations"]
+__all__ = ["SERIAL_TOPOLOGY_COST", "pair_cost"]
 
 #: Mean seconds per pair by topology in the full Model W run (2 workers, commit 2cc5010),
 #: relative to R. Other resolutions shift these ratios somewhat; the order holds.
@@ -25,13 +21,6 @@ SERIAL_TOPOLOGY_COST = {
     "R": 1.0, "P": 0.96, "RR": 1.45, "RP": 1.54, "PR": 1.21, "PP": 1.12,
     "RRR": 7.3, "RRP": 7.5, "RPR": 7.0, "RPP": 7.3, "PRR": 5.8, "PRP": 6.0, "PPR": 3.8, "PPP": 3.2,
 }
-
-
-def orientations(shape, angle_step: float) -> int:
-    """Orientations of ``shape`` on a pose grid with ``angle_step`` (rad): 1 for a circle
-    (symmetry order 0), else those of one period 2π/k."""
-    k = getattr(shape, "symmetry_order", 1)
-    return 1 if not k else orientation_count(2 * math.pi / k, angle_step)
 
 
 def pair_cost(family: str, topology: str, n_orientations: int) -> float:

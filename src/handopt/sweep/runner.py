@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
-from .cost import orientations, pair_cost
-from ..model.grids import orientation_count
+from .cost import pair_cost
+from ..model.grids import orientations
 from .sampling import sample_designs
 from .store import ResultStore
 from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
@@ -124,7 +124,7 @@ def _serial_grid(cfg, objects=None) -> tuple[float, float]:
     nt = 1.0
     for k in orders:  # a circle has one orientation; order k covers 2π/k
         if k:
-            nt = max(nt, float(orientation_count(2 * math.pi / k, r.angle_step))
+            nt = max(nt, float(orientations(k, r.angle_step))
                      if math.isfinite(2 * math.pi / k / r.angle_step) else math.inf)
     return float(r.commands + 2), float(nx) * float(ny) * nt
 
@@ -143,7 +143,7 @@ def orientation_warnings(cfg, objects: dict) -> list[str]:
     hit = []  # (key, symmetry order, orientations)
     for key, shape in objects.items():
         k = getattr(shape, "symmetry_order", 1)
-        nt = orientation_count(2 * math.pi / k, step) if k else 3
+        nt = orientations(k, step) if k else 3
         if nt <= 2:
             hit.append((key, k, nt))
     if not hit:
@@ -348,7 +348,7 @@ class _Progress:
     def __init__(self, tasks, objects, angle_step: float):
         from tqdm import tqdm
 
-        self._orient = {k: orientations(s, angle_step) for k, s in objects.items()}
+        self._orient = {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}
         self._pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
         self._done = 0
         total = sum(self._cost(d.family, d.topology, k) for ds, keys in tasks for d in ds for k in keys)
