@@ -8,8 +8,9 @@ import pytest
 from handopt.fractal_eval import evaluate_fractal, grasp_test_poses, inspect_fractal
 from handopt.hands.fractal import (N_ACTUATORS, FractalSpec, finger_fk, finger_jacobian, grasp_map,
                                    hand_fk, hand_jacobian, n_finger_joints, n_joints, n_tips,
-                                   object_sdf2, tip_contacts, tree)
+                                   tip_contacts, tree)
 from handopt.metrics.stiffness import STABLE_REL_TOL
+from handopt.objects.sdf2 import object_sdf2
 from handopt.model.fractal_grasp import potential, solve_grasp
 from handopt.objects import builtin
 

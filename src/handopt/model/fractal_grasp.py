@@ -47,7 +47,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, object_sdf2, reach, tree
+from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
+from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
