@@ -1,10 +1,4 @@
-"""Figures of hands, energy maps, wrench hulls and rankings (``handopt plot``).
-
-Matplotlib's object-oriented API only: every figure is a :class:`~matplotlib.figure.Figure`
-with its own Agg canvas, so nothing here touches pyplot's global state or the backend and
-it works headless and in threads. Plots are drawn in millimetres and millijoules; the
-library's quantities stay SI. Importing this module needs matplotlib (``handopt[plot]``).
-"""
+"""Figures of one design: the hand on an object, energy maps and wrench hulls."""
 from __future__ import annotations
 
 import math
@@ -12,42 +6,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from matplotlib import colormaps
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
-__all__ = ["DEFAULT_SIZE", "DEFAULT_DPI", "PlotError", "SerialCase", "serial_case", "parse_command",
-           "new_figure", "save", "design_figure", "fractal_design_figure", "energy_data",
-           "energy_figure", "wrench_data", "wrench_figure", "ranking_figure", "pareto_figure"]
+from .figure import _HAND, _OBJ, MM, PlotError, new_figure
 
-#: Figure size (inches) and resolution: 800 × 600 px PNGs unless asked otherwise.
-DEFAULT_SIZE = (8.0, 6.0)
-DEFAULT_DPI = 100
-MM = 1e3
-#: One colour per finger joint count (1, 2, 3), shared by the ranking and Pareto plots.
-JOINT_COLOURS = {1: "#1b9e77", 2: "#d95f02", 3: "#7570b3"}
-_HAND, _OBJ = "#4d4d4d", "#f2c14e"
-
-
-class PlotError(ValueError):
-    """Bad plot input; the message is one line."""
-
-
-def new_figure(size=None) -> Figure:
-    """A figure with its own Agg canvas (no pyplot) and constrained layout."""
-    fig = Figure(figsize=tuple(size or DEFAULT_SIZE), dpi=DEFAULT_DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save(fig: Figure, path, dpi: float | None = None) -> str:
-    """Write ``fig`` as SVG when ``path`` ends in ``.svg``, else as PNG; returns the format."""
-    fmt = "svg" if str(path).lower().endswith(".svg") else "png"
-    # No bbox_inches="tight": the pixel size must be the requested one.
-    fig.savefig(path, format=fmt, dpi=dpi or DEFAULT_DPI)
-    return fmt
+__all__ = ["SerialCase", "serial_case", "parse_command", "design_figure", "fractal_design_figure",
+           "energy_data", "energy_figure", "wrench_data", "wrench_figure"]
 
 
 # ------------------------------------------------------------------ serial model access
@@ -66,22 +33,22 @@ class SerialCase:
         return self.fm.grid.node_values()[self.fm.open_idx]
 
     def sampled_commands(self) -> np.ndarray:
-        from .model.grids import command_seed, sample_commands
+        from ..model.grids import command_seed, sample_commands
 
         res = self.st.resolution
         return sample_commands(self.fm.grid.is_prismatic, res.joint_samples, res.commands,
                                res.symmetric_fraction, command_seed(self.st.seed, self.design.design_id))
 
     def evaluate(self, grid, commands):
-        from .evaluate import field_for
+        from ..evaluate import field_for
 
         return field_for(self.sd, self.shape, self.st.resolution, self.st.constants, self.st.seed,
                          self.design.design_id, grid=grid, commands=commands)
 
 
 def serial_case(design, shape, st) -> SerialCase:
-    from .model.hand import finger_model
-    from .sweep.sampling import serial_design_from_params
+    from ..model.hand import finger_model
+    from ..sweep.sampling import serial_design_from_params
 
     sd = serial_design_from_params(design.topology, design.params)
     fm = finger_model(sd, st.constants, st.resolution.joint_samples)
@@ -94,7 +61,7 @@ def serial_case(design, shape, st) -> SerialCase:
 def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
     """Set points snapped to the joint grid, exactly as ``inspect`` does
     (:func:`handopt.inspect.parse_command`)."""
-    from .inspect import InspectError, parse_command as parse
+    from ..inspect import InspectError, parse_command as parse
 
     try:
         return parse(text, fm)
@@ -129,7 +96,7 @@ def draw_object(ax, shape, pose, label=None, dashed=False, alpha=0.9):
 
 def draw_serial_hand(ax, sd, theta_left, theta_right, r_link, ghost=False, label=None):
     """Palm capsule, both fingers' links as capsules of radius ``r_link``, joints marked R/P."""
-    from .hands.serial import world_link_segments
+    from ..hands.serial import world_link_segments
 
     fc, ec, z = ("none", "#9a9a9a", 1.5) if ghost else ("#bfc7d5", _HAND, 3)
     ls = ":" if ghost else "-"
@@ -165,7 +132,7 @@ def _square_view(ax, pts_mm, margin=12.0):
 
 
 def _extent_points(sd, thetas, shape, pose, r_link):
-    from .hands.serial import world_link_segments
+    from ..hands.serial import world_link_segments
 
     pts = [[-sd.palm / 2 - r_link, -r_link], [sd.palm / 2 + r_link, r_link]]
     for tl, tr in thetas:
@@ -180,7 +147,7 @@ def _extent_points(sd, thetas, shape, pose, r_link):
 # ------------------------------------------------------------------ design
 def design_figure(case: SerialCase, pose, command: str | None = None, size=None) -> Figure:
     """The hand to scale with its fingers settled on the object at ``pose`` under a command."""
-    from .model.hand import settle
+    from ..model.hand import settle
 
     left, right, _ = parse_command(command, case.fm)
     const, res = case.st.constants, case.st.resolution
@@ -207,8 +174,8 @@ def design_figure(case: SerialCase, pose, command: str | None = None, size=None)
 
 def fractal_design_figure(spec, shape, pose, size=None) -> tuple[Figure, dict]:
     """Both fractal fingers (tree links, tip discs) after grasping, with the contacts."""
-    from .fractal_eval import inspect_fractal
-    from .hands.fractal import hand_fk, n_finger_joints, n_tips, tree
+    from ..fractal_eval import inspect_fractal
+    from ..hands.fractal import hand_fk, n_finger_joints, n_tips, tree
 
     rep = inspect_fractal(spec, shape, pose)
     Theta = np.r_[rep["theta_finger1"], rep["theta_finger2"], rep["opening"]]
@@ -264,7 +231,7 @@ def energy_data(case: SerialCase, nodes, theta: float = 0.0) -> dict:
     (x, y) node is a pose ``handopt inspect`` evaluates with the same grid (equal numbers).
     The whole θ range is computed because cages and wrenches need the θ neighbours.
     """
-    from .model.grids import pose_grid
+    from ..model.grids import pose_grid
 
     res = case.st.resolution
     grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box_x[0], res.pose_box_y[0], theta))
@@ -354,8 +321,8 @@ def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, siz
 # ------------------------------------------------------------------ wrench hull
 def wrench_data(case: SerialCase, pose) -> dict:
     """Wrench points of every sampled command at ``pose`` (as ``inspect`` computes them)."""
-    from .metrics.ball import ball_radius
-    from .model.grids import pose_grid
+    from ..metrics.ball import ball_radius
+    from ..model.grids import pose_grid
 
     grid = pose_grid(case.st.resolution, case.shape.symmetry_order, anchor=pose)
     ev = case.evaluate(grid, case.sampled_commands())
@@ -428,122 +395,3 @@ def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
     if len(W) or r > 0:
         ax.legend(loc="upper left", fontsize=7)
     return fig, d
-
-
-# ------------------------------------------------------------------ results
-def _joints(topology) -> int:
-    return len(str(topology))
-
-
-def _box(ax, x, vals, colour, w=0.3):
-    """Tukey box (quartiles, whiskers to the furthest value within 1.5 IQR).
-
-    Drawn by hand: ``Axes.boxplot`` reads every rcParam, which imports pyplot and
-    resolves the global backend.
-    """
-    if not len(vals):
-        return
-    q1, med, q3 = np.percentile(vals, [25, 50, 75])
-    lo = vals[vals >= q1 - 1.5 * (q3 - q1)].min()
-    hi = vals[vals <= q3 + 1.5 * (q3 - q1)].max()
-    ax.add_patch(Polygon([(x - w, q1), (x + w, q1), (x + w, q3), (x - w, q3)], fc=colour, alpha=0.35,
-                         ec=colour, zorder=1))
-    ax.plot([x - w, x + w], [med, med], color="k", lw=1.2, zorder=2)
-    ax.plot([x, x], [lo, q1], [x, x], [q3, hi], color=colour, lw=1, zorder=1)
-    ax.plot([x - w / 2, x + w / 2, np.nan, x - w / 2, x + w / 2], [lo, lo, np.nan, hi, hi], color=colour,
-            lw=1, zorder=1)
-
-
-def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) -> Figure:
-    """Serial: ``metric`` (default H) by topology, box + strip, top designs starred.
-    Fractal: the stability metrics by depth n. Both panels when both families are present."""
-    from .hands.serial import SERIAL_TOPOLOGIES
-    from .rank import FAMILY_METRIC
-    from .sweep.tasks import FRACTAL_METRICS
-
-    fams = [f for f in ("serial", "fractal") if (designs["family"] == f).any()]
-    if not fams:
-        raise PlotError("no designs in these results")
-    fig = new_figure(size)
-    subs = fig.subfigures(len(fams), 1) if len(fams) > 1 else [fig]
-    rng = np.random.default_rng(0)  # fixed jitter: the same results give the same picture
-    for sf, fam in zip(subs, fams):
-        d = designs[designs["family"] == fam]
-        if fam == "serial":
-            m = metric if metric and metric in d.columns else FAMILY_METRIC["serial"]
-            topos = [t for t in SERIAL_TOPOLOGIES if (d["topology"] == t).any()]
-            ax = sf.add_subplot()
-            data = [d.loc[d["topology"] == t, m].dropna().to_numpy(float) for t in topos]
-            for x, (vals, t) in enumerate(zip(data, topos)):
-                _box(ax, x, vals, JOINT_COLOURS[_joints(t)])
-            for x, (vals, t) in enumerate(zip(data, topos)):
-                ax.scatter(x + rng.uniform(-0.18, 0.18, len(vals)), vals, s=12, color=JOINT_COLOURS[_joints(t)],
-                           alpha=0.8, zorder=3)
-            best = d.dropna(subset=[m]).sort_values([m, "design_id"], ascending=[False, True]).head(top)
-            pos = {t: i for i, t in enumerate(topos)}
-            ax.scatter([pos[t] for t in best["topology"]], best[m], s=140, marker="*", fc="gold", ec="k",
-                       zorder=4, label=f"top {len(best)}")
-            for k, (_, row) in enumerate(best.iterrows(), 1):
-                ax.annotate(f"{k}. {row['design_id'][:8]}", (pos[row["topology"]], row[m]), xytext=(8, 2),
-                            textcoords="offset points", fontsize=6)
-            ax.set_xticks(range(len(topos)), topos)
-            ax.set_ylabel(m)
-            ax.set_xlabel("topology")
-            handles = [Patch(color=c, alpha=0.6, label=f"{k} joint{'s' if k > 1 else ''}") for k, c in JOINT_COLOURS.items()]
-            ax.legend(handles=handles + [Line2D([], [], marker="*", ls="", mfc="gold", mec="k", ms=11,
-                                                label=f"top {len(best)}")], fontsize=7, loc="upper right")
-            ax.set_title(f"serial designs: {m} by topology ({len(d)} designs)", fontsize=9)
-            ax.grid(True, axis="y", lw=0.3)
-        else:
-            ms = [metric] if metric in FRACTAL_METRICS else ["stable_fraction", "mean_min_stiffness", "mean_contacts"]
-            axes = sf.subplots(1, len(ms), squeeze=False)[0]
-            n = d["n"].astype(int)
-            for ax, m in zip(axes, ms):
-                ns = sorted(n.unique())
-                ax.scatter(n + rng.uniform(-0.12, 0.12, len(n)), d[m], s=16, color="#7570b3", alpha=0.8)
-                ax.plot(ns, [d.loc[n == k, m].mean() for k in ns], "-o", color="k", ms=4, lw=1, label="mean")
-                ax.set_xticks(ns)
-                ax.set_xlabel("depth n")
-                ax.set_ylabel(m)
-                ax.grid(True, lw=0.3)
-            axes[0].legend(fontsize=7)
-            sf.suptitle(f"fractal designs by depth ({len(d)} designs)", fontsize=9)
-    return fig
-
-
-def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
-    """Per-design ``x`` against ``y`` with the Pareto front (both maximised) marked."""
-    from .rank import pareto_front
-
-    for m in (x, y):
-        if m not in designs.columns:
-            have = [c for c in designs.columns if designs[c].dtype.kind == "f"]
-            raise PlotError(f"unknown metric {m!r} (have: {', '.join(have)})")
-    d = designs.dropna(subset=[x, y]).reset_index(drop=True)
-    if d.empty:
-        raise PlotError(f"no design has both {x} and {y}")
-    front = pareto_front(d, [x, y])
-    fig = new_figure(size)
-    ax = fig.add_subplot()
-    serial = d["family"] == "serial"
-    for k, c in JOINT_COLOURS.items():
-        sel = serial & (d["topology"].str.len() == k)
-        if sel.any():
-            ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color=c, alpha=0.75, label=f"{k} joint{'s' if k > 1 else ''}")
-    if (~serial).any():
-        ax.scatter(d.loc[~serial, x], d.loc[~serial, y], s=18, color="#666666", marker="^", label="fractal")
-    f = d[front].sort_values([x, y], ascending=[True, False])
-    # the staircase joins front designs: everything below-left of it is dominated
-    sx = np.repeat(f[x].to_numpy(float), 2)[:-1]
-    sy = np.repeat(f[y].to_numpy(float), 2)[1:]
-    ax.plot(sx, sy, color="#e31a1c", lw=1, zorder=2)
-    ax.scatter(f[x], f[y], s=80, fc="none", ec="#e31a1c", lw=1.5, zorder=3, label=f"Pareto front ({len(f)})")
-    for _, row in f.iterrows():
-        ax.annotate(f"{row['topology']} {row['design_id'][:8]}", (row[x], row[y]), xytext=(5, 4),
-                    textcoords="offset points", fontsize=6)
-    ax.set_xlabel(f"{x} (mean over objects)")
-    ax.set_ylabel(f"{y} (mean over objects)")
-    ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(f"{len(d)} designs: {y} against {x}, both maximised", fontsize=9)
-    return fig, f
