@@ -254,3 +254,66 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert min(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) == 3) > \
         max(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) < 3)
     assert pair_cost("fractal", "fractal", 24) == 1.0
+
+
+def test_log_lines_pace_and_estimate(monkeypatch):
+    """Where stderr is no terminal, progress comes as log lines: none in the first minute,
+    then one per max(minute, a tenth of the time elapsed), counting work, not pairs."""
+    import io
+    from types import SimpleNamespace as NS
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())  # not a terminal, even under pytest -s
+
+    from handopt.sweep.progress import LOG_FIRST, format_duration, progress_display
+
+    rrr, r = NS(family="serial", topology="RRR"), NS(family="serial", topology="R")
+    tasks = [((rrr,), ["T9"]), ((r,), ["T9"]), ((r,), ["T9"]), ((r,), ["T9"])]
+    objects = {"T9": NS(symmetry_order=1)}
+    now = [0.0]
+    lines = []
+    disp = progress_display(tasks, objects, math.radians(15), None, lines.append, clock=lambda: now[0])
+    row = lambda d: [{"family": d.family, "topology": d.topology, "object": "T9"}]  # noqa: E731
+    now[0] = LOG_FIRST - 1
+    disp.advance(row(rrr))
+    assert lines == []  # too early
+    now[0] = 120.0
+    disp.advance(row(r))
+    # RRR weighs 7.3 and R 1: (7.3 + 1) / (7.3 + 3) = 80.6 % of the work after half the pairs
+    assert lines == ["handopt: 2/4 pairs, 80 % of the work, in 2 min; about 28 s left"]
+    now[0] = 170.0
+    disp.advance(row(r))
+    assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
+    now[0] = 1000.0
+    disp.advance(row(r))
+    assert len(lines) == 1  # the sweep's own summary reports the end
+    assert format_duration(59.9) == "59 s" and format_duration(61) == "1 min"
+    assert format_duration(3600 + 5 * 60 + 30) == "1 h 05 min"
+    assert progress_display(tasks, objects, 0.26, False, lines.append) is None
+    assert progress_display([], objects, 0.26, None, lines.append) is None
+
+
+def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
+    import io
+    from types import SimpleNamespace as NS
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+
+    from handopt.sweep.progress import progress_display
+
+    d = NS(family="serial", topology="RR")
+    tasks = [((d,), ["T1"])] * 1000
+    now = [0.0]
+    lines = []
+    disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
+    times = []
+    for i in range(999):
+        now[0] = 10.0 * (i + 1)  # a pair every 10 s: 10,000 s in all
+        n = len(lines)
+        disp.advance([{"family": "serial", "topology": "RR", "object": "T1"}])
+        if len(lines) > n:
+            times.append(now[0])
+    gaps = np.diff(times)
+    assert times[0] == 60.0 and gaps[0] == 60.0
+    assert gaps[-1] >= 0.1 * times[-2] > 60.0  # a tenth of the elapsed time, later on
+    assert 20 < len(times) < 50  # a few dozen lines in 2 h 45 min, not one a minute
+    assert lines[0].startswith("handopt: 6/1000 pairs, 0 % of the work, in 1 min; about ")

@@ -116,7 +116,9 @@ def designs(config, fmt, list_all):
 @click.option("--limit", type=click.IntRange(min=1), help="Only the first N designs.")
 @click.option("--seed", type=click.IntRange(min=0), help="Override the config's seed.")
 @click.option("--overwrite", is_flag=True, help="Replace results of a different config in OUTPUT.")
-@click.option("--progress/--no-progress", default=None, help="Progress bar (default: when stderr is a terminal).")
+@click.option("--progress/--no-progress", default=None,
+              help="A progress bar, or none (default: a bar when stderr is a terminal, else a line "
+                   "now and then with the pairs done, the share of the work and the time left).")
 @click.option("--backend", type=click.Choice(["loky", "dask"]), default="loky", show_default=True,
               help="loky: local worker processes; dask: a running Dask cluster (needs handopt[dask]).")
 @click.option("--scheduler", metavar="tcp://HOST:PORT",

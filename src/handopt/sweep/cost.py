@@ -1,9 +1,10 @@
-"""Relative cost of a (design, object) pair: the unit the sweep's progress bar counts.
+"""Relative cost of a (design, object) pair: the unit the sweep's progress display counts.
 
 A sweep runs its longest tasks first (three-joint fingers), and in the Model W study a
 three-joint pair costs about six times a one- or two-joint pair. A bar that counts pairs
-predicts the finish 1.3–1.6× too late for most of the run. The bar counts these cost
-units instead, so its percentage and remaining time are of the work, not of the pairs.
+predicts the finish 1.3–1.6× too late for most of the run. The display
+(:mod:`handopt.sweep.progress`) counts these cost units instead, so its percentage and
+remaining time are of the work, not of the pairs.
 
 The model is a product, fitted to the full Model W run at the default resolution
 (``eval_seconds`` of its 62,500 rows): a per-topology factor, times the number of the

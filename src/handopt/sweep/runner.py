@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 from .. import __version__
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
-from .cost import pair_cost
 from ..model.grids import orientations
+from .progress import progress_display
 from .sampling import sample_designs
 from .store import ResultStore
 from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
@@ -289,7 +289,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 tasks, summary.skipped = plan_tasks(designs, list(objects), done)
                 if summary.skipped:
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
-                bar = _progress(tasks, objects, cfg.resolution.angle_step, progress)
+                bar = progress_display(tasks, objects, cfg.resolution.angle_step, progress, log)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
                     for rows in rows_iter:
@@ -339,44 +339,6 @@ def _close_client(client) -> None:
             client.close(timeout=10)
     except Exception:  # pragma: no cover - a dead scheduler: nothing to close
         pass
-
-
-class _Progress:
-    """A tqdm bar over the tasks' cost units (:mod:`handopt.sweep.cost`), so that its
-    percentage and remaining time are of the work; the pairs done are shown beside it."""
-
-    def __init__(self, tasks, objects, angle_step: float):
-        from tqdm import tqdm
-
-        self._orient = {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}
-        self._pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
-        self._done = 0
-        total = sum(self._cost(d.family, d.topology, k) for ds, keys in tasks for d in ds for k in keys)
-        self._bar = tqdm(total=total, desc=self._label(), file=sys.stderr, smoothing=0.05,
-                         bar_format="{l_bar}{bar}| [{elapsed}<{remaining}]")
-
-    def _cost(self, family, topology, key) -> int:
-        # whole hundredths, so that the bar ends exactly at its total
-        return round(100 * pair_cost(family, topology, self._orient.get(key, 1)))
-
-    def _label(self) -> str:
-        return f"{self._done}/{self._pairs} pairs"
-
-    def advance(self, rows) -> None:
-        self._done += len(rows)
-        self._bar.set_description_str(self._label(), refresh=False)
-        self._bar.update(sum(self._cost(r["family"], r["topology"], r["object"]) for r in rows))
-
-    def close(self) -> None:
-        self._bar.close()
-
-
-def _progress(tasks, objects, angle_step: float, enabled: bool | None):
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled or not tasks:
-        return None
-    return _Progress(tasks, objects, angle_step)
 
 
 def _death_reason(exc) -> str:

@@ -1,0 +1,127 @@
+"""A sweep's progress display: a bar on a terminal, dated lines in a log.
+
+Both count the work in the cost units of :mod:`handopt.sweep.cost`, not in pairs: a sweep
+runs its three-joint fingers first, which cost about six times a one- or two-joint pair,
+so a percentage of pairs would run ahead of the work and the remaining time would be far
+too long for most of a run. Both show the pairs done beside it. Nothing here affects a
+result.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from ..model.grids import orientations
+from .cost import pair_cost
+
+__all__ = ["progress_display", "format_duration"]
+
+#: The log lines' first interval (seconds); later ones are a tenth of the time elapsed,
+#: so a run of a few minutes gets a line a minute and a run of hours a few dozen in all.
+LOG_FIRST = 60.0
+
+
+def format_duration(seconds: float) -> str:
+    """'45 s', '17 min', '1 h 05 min' (rounded down to what the unit shows)."""
+    s = max(0, int(seconds))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
+class _Work:
+    """The cost units of a sweep's tasks, and how many of them and of the pairs are done."""
+
+    def __init__(self, tasks, objects, angle_step: float):
+        self._orient = {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}
+        self.pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
+        self.total = sum(self.cost(d.family, d.topology, k) for ds, keys in tasks for d in ds for k in keys)
+        self.pairs_done = 0
+        self.done = 0
+
+    def cost(self, family, topology, key) -> int:
+        # whole hundredths, so that the sum of the rows' costs ends exactly at the total
+        return round(100 * pair_cost(family, topology, self._orient.get(key, 1)))
+
+    def add(self, rows) -> int:
+        units = sum(self.cost(r["family"], r["topology"], r["object"]) for r in rows)
+        self.pairs_done += len(rows)
+        self.done += units
+        return units
+
+
+class _Bar:
+    """A tqdm bar over the work; the pairs done are its label."""
+
+    def __init__(self, work: _Work):
+        from tqdm import tqdm
+
+        self._work = work
+        self._bar = tqdm(total=work.total, desc=self._label(), file=sys.stderr, smoothing=0.05,
+                         bar_format="{l_bar}{bar}| [{elapsed}<{remaining}]")
+
+    def _label(self) -> str:
+        return f"{self._work.pairs_done}/{self._work.pairs} pairs"
+
+    def advance(self, rows) -> None:
+        units = self._work.add(rows)
+        self._bar.set_description_str(self._label(), refresh=False)
+        self._bar.update(units)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+class _Lines:
+    """One line now and then through ``log``, for a stderr that is a file or a pipe (a
+    carriage-return bar would be one endless line there):
+    ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``.
+    The first comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
+    time elapsed (at least LOG_FIRST), so a short sweep prints none."""
+
+    def __init__(self, work: _Work, log, clock=time.monotonic):
+        self._work = work
+        self._log = log
+        self._clock = clock
+        self._t0 = clock()
+        self._next = self._t0 + LOG_FIRST
+
+    def advance(self, rows) -> None:
+        self._work.add(rows)
+        now = self._clock()
+        w = self._work
+        if now < self._next or w.done >= w.total:
+            return  # the sweep's own summary line reports the end
+        elapsed = now - self._t0
+        self._next = now + max(LOG_FIRST, 0.1 * elapsed)
+        frac = w.done / w.total if w.total else 1.0
+        left = f"; about {format_duration(elapsed * (1.0 - frac) / frac)} left" if frac > 0 else ""
+        self._log(f"handopt: {w.pairs_done}/{w.pairs} pairs, {int(100 * frac)} % of the work, "
+                  f"in {format_duration(elapsed)}{left}")
+
+    def close(self) -> None:
+        pass
+
+
+def progress_display(tasks, objects, angle_step: float, enabled: bool | None, log, clock=time.monotonic):
+    """The display for a sweep's ``tasks``, or None.
+
+    Parameters
+    ----------
+    objects : dict
+        Object key → shape (for its number of orientations).
+    angle_step : float
+        The pose grid's θ step (rad).
+    enabled : bool or None
+        True: a bar; False: nothing; None: a bar when stderr is a terminal, else log lines.
+    log : callable
+        Takes one line (the log lines' destination).
+    """
+    if enabled is False or not tasks:
+        return None
+    work = _Work(tasks, objects, angle_step)
+    if enabled or (enabled is None and sys.stderr.isatty()):
+        return _Bar(work)
+    return _Lines(work, log, clock)
