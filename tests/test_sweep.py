@@ -278,8 +278,10 @@ def test_log_lines_pace_and_estimate(monkeypatch):
     assert lines == []  # too early
     now[0] = 120.0
     disp.advance(row(r))
-    # RRR weighs 7.3 and R 1: (7.3 + 1) / (7.3 + 3) = 80.6 % of the work after half the pairs
-    assert lines == ["handopt: 2/4 pairs, 80 % of the work, in 2 min; about 28 s left"]
+    # RRR weighs 7.3 and R 1: (7.3 + 1) / (7.3 + 3) = 80.6 % of the work after half the pairs;
+    # since the last half of the time (from t = 59 s) the rate was one R (1 unit) in 61 s,
+    # and two Rs are left: 122 s
+    assert lines == ["handopt: 2/4 pairs, 80 % of the work, in 2 min; about 2 min left"]
     now[0] = 170.0
     disp.advance(row(r))
     assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
@@ -317,3 +319,27 @@ def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
     assert gaps[-1] >= 0.1 * times[-2] > 60.0  # a tenth of the elapsed time, later on
     assert 20 < len(times) < 50  # a few dozen lines in 2 h 45 min, not one a minute
     assert lines[0].startswith("handopt: 6/1000 pairs, 0 % of the work, in 1 min; about ")
+
+
+def test_log_lines_time_left_forgets_a_slow_start(monkeypatch):
+    """Ten minutes of compiling and long first tasks, then a pair every 10 s: the time
+    left is that of the current rate once the start is out of the last half of the run
+    (the overall average would say twice as much at 20 min: 1 h 51 min)."""
+    import io
+    from types import SimpleNamespace as NS
+
+    from handopt.sweep.progress import progress_display
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    d = NS(family="serial", topology="R")
+    tasks = [((d,), ["T1"])] * 400
+    now = [0.0]
+    lines = []
+    disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
+    row = [{"family": "serial", "topology": "R", "object": "T1"}]
+    now[0] = 600.0
+    disp.advance(row)  # the first pair after 10 minutes
+    for i in range(60):  # then one every 10 s, to 20 min
+        now[0] = 600.0 + 10.0 * (i + 1)
+        disp.advance(row)
+    assert lines[-1] == "handopt: 61/400 pairs, 15 % of the work, in 20 min; about 56 min left"

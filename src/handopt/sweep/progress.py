@@ -8,6 +8,7 @@ result.
 """
 from __future__ import annotations
 
+import bisect
 import sys
 import time
 
@@ -79,7 +80,11 @@ class _Lines:
     carriage-return bar would be one endless line there):
     ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``.
     The first comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
-    time elapsed (at least LOG_FIRST), so a short sweep prints none."""
+    time elapsed (at least LOG_FIRST), so a short sweep prints none.
+
+    The time left is the work left at the rate of the last half of the time elapsed: the
+    start of a run (the numba compile, the first tasks still running) would otherwise
+    weigh on every later estimate."""
 
     def __init__(self, work: _Work, log, clock=time.monotonic):
         self._work = work
@@ -87,17 +92,28 @@ class _Lines:
         self._clock = clock
         self._t0 = clock()
         self._next = self._t0 + LOG_FIRST
+        self._times = [self._t0]  # (time, work done) at every advance, for the rate
+        self._done = [0]
+
+    def _rate(self, now: float) -> float:
+        """Work units per second over the last half of the time elapsed (0: none done)."""
+        k = bisect.bisect_right(self._times, self._t0 + 0.5 * (now - self._t0)) - 1
+        span = now - self._times[k]
+        return (self._work.done - self._done[k]) / span if span > 0 else 0.0
 
     def advance(self, rows) -> None:
         self._work.add(rows)
         now = self._clock()
         w = self._work
+        self._times.append(now)
+        self._done.append(w.done)
         if now < self._next or w.done >= w.total:
             return  # the sweep's own summary line reports the end
         elapsed = now - self._t0
         self._next = now + max(LOG_FIRST, 0.1 * elapsed)
         frac = w.done / w.total if w.total else 1.0
-        left = f"; about {format_duration(elapsed * (1.0 - frac) / frac)} left" if frac > 0 else ""
+        rate = self._rate(now)
+        left = f"; about {format_duration((w.total - w.done) / rate)} left" if rate > 0 else ""
         self._log(f"handopt: {w.pairs_done}/{w.pairs} pairs, {int(100 * frac)} % of the work, "
                   f"in {format_duration(elapsed)}{left}")
 
