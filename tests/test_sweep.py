@@ -254,6 +254,11 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert min(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) == 3) > \
         max(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) < 3)
     assert pair_cost("fractal", "fractal", 24) == 1.0
+    # a design alone in its task computes the finger tables a group of five shares
+    assert pair_cost("serial", "RRR", 24, group_size=1) > 4 * pair_cost("serial", "RRR", 24)
+    assert pair_cost("serial", "R", 1, group_size=1) == pytest.approx(2.04)
+    assert pair_cost("serial", "R", 1, group_size=5) == pytest.approx(1.0)
+    assert pair_cost("fractal", "fractal", 24, group_size=1) == 1.0
 
 
 def test_log_lines_pace_and_estimate(monkeypatch):
@@ -266,27 +271,30 @@ def test_log_lines_pace_and_estimate(monkeypatch):
 
     from handopt.sweep.progress import LOG_FIRST, format_duration, progress_display
 
-    rrr, r = NS(family="serial", topology="RRR"), NS(family="serial", topology="R")
-    tasks = [((rrr,), ["T9"]), ((r,), ["T9"]), ((r,), ["T9"]), ((r,), ["T9"])]
+    rrr = NS(family="serial", topology="RRR", design_id="a")
+    rs = [NS(family="serial", topology="R", design_id=i) for i in "bcd"]
+    tasks = [((rrr,), ["T9"])] + [((r,), ["T9"]) for r in rs]
     objects = {"T9": NS(symmetry_order=1)}
     now = [0.0]
     lines = []
     disp = progress_display(tasks, objects, math.radians(15), None, lines.append, clock=lambda: now[0])
-    row = lambda d: [{"family": d.family, "topology": d.topology, "object": "T9"}]  # noqa: E731
+    row = lambda d: [{"family": d.family, "topology": d.topology, "design_id": d.design_id,  # noqa: E731
+                      "object": "T9"}]
     now[0] = LOG_FIRST - 1
     disp.advance(row(rrr))
     assert lines == []  # too early
     now[0] = 120.0
-    disp.advance(row(r))
-    # RRR weighs 7.3 and R 1: (7.3 + 1) / (7.3 + 3) = 80.6 % of the work after half the pairs;
-    # since the last half of the time (from t = 59 s) the rate was one R (1 unit) in 61 s,
-    # and two Rs are left: 122 s
-    assert lines == ["handopt: 2/4 pairs, 80 % of the work, in 2 min; about 2 min left"]
+    disp.advance(row(rs[0]))
+    # alone in their tasks, an RRR pair weighs 0.74 + 6.56 * 5 = 33.54 and an R pair
+    # 0.74 + 0.26 * 5 = 2.04: (33.54 + 2.04) / (33.54 + 3 * 2.04) = 89.7 % of the work
+    # after half the pairs; since the last half of the time (from t = 59 s) the rate was
+    # one R in 61 s, and two Rs are left: 122 s
+    assert lines == ["handopt: 2/4 pairs, 89 % of the work, in 2 min; about 2 min left"]
     now[0] = 170.0
-    disp.advance(row(r))
+    disp.advance(row(rs[1]))
     assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
     now[0] = 1000.0
-    disp.advance(row(r))
+    disp.advance(row(rs[2]))
     assert len(lines) == 1  # the sweep's own summary reports the end
     assert format_duration(59.9) == "59 s" and format_duration(61) == "1 min"
     assert format_duration(3600 + 5 * 60 + 30) == "1 h 05 min"
@@ -302,8 +310,7 @@ def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
 
     from handopt.sweep.progress import progress_display
 
-    d = NS(family="serial", topology="RR")
-    tasks = [((d,), ["T1"])] * 1000
+    tasks = [((NS(family="serial", topology="RR", design_id=i),), ["T1"]) for i in range(1000)]
     now = [0.0]
     lines = []
     disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
@@ -311,7 +318,7 @@ def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
     for i in range(999):
         now[0] = 10.0 * (i + 1)  # a pair every 10 s: 10,000 s in all
         n = len(lines)
-        disp.advance([{"family": "serial", "topology": "RR", "object": "T1"}])
+        disp.advance([{"family": "serial", "topology": "RR", "design_id": i, "object": "T1"}])
         if len(lines) > n:
             times.append(now[0])
     gaps = np.diff(times)
@@ -331,15 +338,14 @@ def test_log_lines_time_left_forgets_a_slow_start(monkeypatch):
     from handopt.sweep.progress import progress_display
 
     monkeypatch.setattr(sys, "stderr", io.StringIO())
-    d = NS(family="serial", topology="R")
-    tasks = [((d,), ["T1"])] * 400
+    tasks = [((NS(family="serial", topology="R", design_id=i),), ["T1"]) for i in range(400)]
     now = [0.0]
     lines = []
     disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
-    row = [{"family": "serial", "topology": "R", "object": "T1"}]
+    row = lambda i: [{"family": "serial", "topology": "R", "design_id": i, "object": "T1"}]  # noqa: E731
     now[0] = 600.0
-    disp.advance(row)  # the first pair after 10 minutes
+    disp.advance(row(0))  # the first pair after 10 minutes
     for i in range(60):  # then one every 10 s, to 20 min
         now[0] = 600.0 + 10.0 * (i + 1)
-        disp.advance(row)
+        disp.advance(row(i + 1))
     assert lines[-1] == "handopt: 61/400 pairs, 15 % of the work, in 20 min; about 56 min left"

@@ -1,8 +1,8 @@
-"""A sweep's progress display: a bar on a terminal, dated lines in a log.
+"""A sweep's progress display: a bar on a terminal, a line now and then in a log.
 
 Both count the work in the cost units of :mod:`handopt.sweep.cost`, not in pairs: a sweep
 runs its three-joint fingers first, which cost about six times a one- or two-joint pair,
-so a percentage of pairs would run ahead of the work and the remaining time would be far
+so a percentage of pairs would lag behind the work and the remaining time would be far
 too long for most of a run. Both show the pairs done beside it. Nothing here affects a
 result.
 """
@@ -37,17 +37,20 @@ class _Work:
 
     def __init__(self, tasks, objects, angle_step: float):
         self._orient = {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}
+        # designs sharing a task share its finger tables; rows carry the design, not the task
+        self._group = {d.design_id: len(ds) for ds, _ in tasks for d in ds}
         self.pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
-        self.total = sum(self.cost(d.family, d.topology, k) for ds, keys in tasks for d in ds for k in keys)
+        self.total = sum(self.cost(d.family, d.topology, d.design_id, k) for ds, keys in tasks for d in ds
+                         for k in keys)
         self.pairs_done = 0
         self.done = 0
 
-    def cost(self, family, topology, key) -> int:
+    def cost(self, family, topology, design_id, key) -> int:
         # whole hundredths, so that the sum of the rows' costs ends exactly at the total
-        return round(100 * pair_cost(family, topology, self._orient.get(key, 1)))
+        return round(100 * pair_cost(family, topology, self._orient.get(key, 1), self._group.get(design_id, 1)))
 
     def add(self, rows) -> int:
-        units = sum(self.cost(r["family"], r["topology"], r["object"]) for r in rows)
+        units = sum(self.cost(r["family"], r["topology"], r["design_id"], r["object"]) for r in rows)
         self.pairs_done += len(rows)
         self.done += units
         return units
