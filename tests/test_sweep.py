@@ -262,8 +262,8 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
 
 
 def test_log_lines_pace_and_estimate(monkeypatch):
-    """Where stderr is no terminal, progress comes as log lines: none in the first minute,
-    then one per max(minute, a tenth of the time elapsed), counting work, not pairs."""
+    """Where stderr is no terminal, progress comes as log lines: none in the first two
+    minutes, then one per max(minute, a tenth of the time elapsed), counting work, not pairs."""
     import io
     from types import SimpleNamespace as NS
 
@@ -283,14 +283,14 @@ def test_log_lines_pace_and_estimate(monkeypatch):
     now[0] = LOG_FIRST - 1
     disp.advance(row(rrr))
     assert lines == []  # too early
-    now[0] = 120.0
+    now[0] = 240.0
     disp.advance(row(rs[0]))
     # alone in their tasks, an RRR pair weighs 0.74 + 6.56 * 5 = 33.54 and an R pair
     # 0.74 + 0.26 * 5 = 2.04: (33.54 + 2.04) / (33.54 + 3 * 2.04) = 89.7 % of the work
-    # after half the pairs; since the last half of the time (from t = 59 s) the rate was
-    # one R in 61 s, and two Rs are left: 122 s
-    assert lines == ["handopt: 2/4 pairs, 89 % of the work, in 2 min; about 2 min left"]
-    now[0] = 170.0
+    # after half the pairs; since the last half of the time (from t = 119 s) the rate was
+    # one R in 121 s, and two Rs are left: 242 s
+    assert lines == ["handopt: 2/4 pairs, 89 % of the work, in 4 min; about 4 min left"]
+    now[0] = 290.0
     disp.advance(row(rs[1]))
     assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
     now[0] = 1000.0
@@ -322,10 +322,10 @@ def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
         if len(lines) > n:
             times.append(now[0])
     gaps = np.diff(times)
-    assert times[0] == 60.0 and gaps[0] == 60.0
+    assert times[0] == 120.0 and gaps[0] == 60.0
     assert gaps[-1] >= 0.1 * times[-2] > 60.0  # a tenth of the elapsed time, later on
     assert 20 < len(times) < 50  # a few dozen lines in 2 h 45 min, not one a minute
-    assert lines[0].startswith("handopt: 6/1000 pairs, 0 % of the work, in 1 min; about ")
+    assert lines[0].startswith("handopt: 12/1000 pairs, 1 % of the work, in 2 min; about ")
 
 
 def test_log_lines_time_left_forgets_a_slow_start(monkeypatch):

@@ -17,9 +17,12 @@ from .cost import pair_cost
 
 __all__ = ["progress_display", "format_duration"]
 
-#: The log lines' first interval (seconds); later ones are a tenth of the time elapsed,
-#: so a run of a few minutes gets a line a minute and a run of hours a few dozen in all.
-LOG_FIRST = 60.0
+#: When the first log line comes (seconds): after the numba compile of a first run (about
+#: a minute), so that its rate is the work's; a short sweep prints none.
+LOG_FIRST = 120.0
+#: The least time between two lines (seconds); later gaps are a tenth of the time elapsed,
+#: so a run of minutes gets a line a minute and a run of hours a few dozen in all.
+LOG_GAP = 60.0
 
 
 def format_duration(seconds: float) -> str:
@@ -83,7 +86,7 @@ class _Lines:
     carriage-return bar would be one endless line there):
     ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``.
     The first comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
-    time elapsed (at least LOG_FIRST), so a short sweep prints none.
+    time elapsed (at least :data:`LOG_GAP`), so a short sweep prints none.
 
     The time left is the work left at the rate of the last half of the time elapsed: the
     start of a run (the numba compile, the first tasks still running) would otherwise
@@ -113,7 +116,7 @@ class _Lines:
         if now < self._next or w.done >= w.total:
             return  # the sweep's own summary line reports the end
         elapsed = now - self._t0
-        self._next = now + max(LOG_FIRST, 0.1 * elapsed)
+        self._next = now + max(LOG_GAP, 0.1 * elapsed)
         frac = w.done / w.total if w.total else 1.0
         rate = self._rate(now)
         left = f"; about {format_duration((w.total - w.done) / rate)} left" if rate > 0 else ""
