@@ -68,3 +68,20 @@ def test_usage_errors_exit_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "handopt.cli", "rank", str(tmp_path / "none.parquet")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_broken_config_is_reported_before_the_kernels_load(tmp_path):
+    """A mistyped config fails at once: the sweep machinery (numba kernels, pandas, the
+    backends: seconds of imports) loads only after the config has been validated."""
+    cfg = tmp_path / "broken.yaml"
+    cfg.write_text(BROKEN["unknown key"][0])
+    probe = ("import sys\nfrom handopt.cli import main\n"
+             f"try:\n    main([{{cmd}}, {str(cfg)!r}], standalone_mode=True)\n"
+             "except SystemExit as e:\n    code = e.code\n"
+             "heavy = sorted(m for m in ('numba', 'pandas', 'handopt.sweep.runner', 'handopt.evaluate') "
+             "if m in sys.modules)\nprint(code, ','.join(heavy))\n")
+    for cmd in ("'designs'", "'sweep'"):
+        r = subprocess.run([sys.executable, "-c", probe.replace("{cmd}", cmd)], capture_output=True, text=True,
+                           cwd=tmp_path, timeout=120)
+        assert r.stdout.split() == ["2"], (cmd, r.stdout, r.stderr)
+        assert "jont_samples" in r.stderr

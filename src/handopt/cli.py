@@ -86,11 +86,11 @@ def main():
 @click.option("--list", "list_all", is_flag=True, help="List every design instead of counts per topology.")
 def designs(config, fmt, list_all):
     """Show the designs CONFIG samples, without evaluating them."""
+    cfg = _load_config(config)
     import pandas as pd
 
     from .sweep.sampling import sample_designs
 
-    cfg = _load_config(config)
     ds = sample_designs(cfg)
     df = pd.DataFrame([d.row() for d in ds])
     if list_all:
@@ -138,16 +138,18 @@ def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, 
     """
     import shlex
 
-    from .sweep.backends import BackendError
-    from .sweep.runner import SweepError, parse_size, run_sweep
-    from .sweep.store import StoreError
-
     try:
         cfg = _load_config(config)
         if seed is not None:
             cfg = cfg.model_copy(update={"seed": seed})
         if jobs == 0 or jobs < -1:
             _fail("--jobs must be a positive number of workers or -1 (all cores)")
+        # After the config: numba's kernels, pandas and the backends take seconds to load,
+        # and a mistyped config should not wait for them.
+        from .sweep.backends import BackendError
+        from .sweep.runner import SweepError, parse_size, run_sweep
+        from .sweep.store import StoreError
+
         try:
             limit_bytes = parse_size(max_memory)
         except ValueError as exc:
