@@ -11,6 +11,9 @@ topologies and all 10 objects at the default resolution:
 - peak RSS of this process and of its workers;
 - the reference evaluator's time on small cases against the fast one's on identical
   inputs (the fast/reference speed ratio);
+- a machine probe: a pure-Python loop, a memory copy and random memory reads, in one
+  process and in two at once, to tell a machine that does not scale from code that does
+  not (the 2-worker speed-up depends on both);
 - a projection of the full study's wall time (6250 designs × 10 objects) for 1 and 2
   workers: each topology's mean seconds per pair in the throughput sample, weighted by
   its share of the study, divided by the measured 2-worker speed-up.
@@ -162,6 +165,54 @@ def phases(design, key, st, group, tmpdir) -> dict:
     return out
 
 
+_PROBE_SNIPPET = """
+import sys, time
+import numpy as np
+start, slot = float(sys.argv[1]), float(sys.argv[2])
+a = np.ones(32 * 2 ** 20)  # 256 MiB: far beyond any cache
+b = np.empty_like(a)
+idx = np.random.default_rng(0).integers(0, a.size, 2 ** 22)
+
+def loop():
+    s = 0
+    for i in range(12_000_000):
+        s += i * i % 7
+
+def copy():
+    for _ in range(8):
+        np.copyto(b, a)
+
+def gather():
+    for _ in range(8):
+        a.take(idx)
+
+best = [float("inf")] * 3
+k = 0
+for _ in range(2):
+    for m, f in enumerate((loop, copy, gather)):
+        while time.time() < start + k * slot:  # every process starts each probe together
+            time.sleep(0.001)
+        t = time.perf_counter()
+        f()
+        best[m] = min(best[m], time.perf_counter() - t)
+        k += 1
+print(best[0], 2 * a.nbytes * 8 / best[1] / 1e9, 8 * idx.size / best[2] / 1e6)
+"""
+
+
+def machine_probe(copies: int, slot: float = 3.0) -> np.ndarray:
+    """(loop s, copy GB/s, random reads M/s) of each of ``copies`` processes that run
+    every probe at the same moment, best of two: a pure-Python loop, a 256 MiB memory copy
+    and random 8-byte reads from it. Against one process alone, they show how far the
+    machine's cores, memory bandwidth and memory latency hold up with two busy processes,
+    which bounds any code's 2-worker speed-up (a host's shared caches and other tenants
+    are not visible from inside a VM)."""
+    start = f"{time.time() + 2.0}"
+    procs = [subprocess.Popen([sys.executable, "-c", _PROBE_SNIPPET, start, str(slot)], stdout=subprocess.PIPE,
+                              text=True) for _ in range(copies)]
+    return np.array([[float(v) for v in p.communicate()[0].split()] for p in procs])
+
+
 def _peak_mib() -> float:
     """This process's own peak RSS (MiB). Linux's ru_maxrss survives fork and exec, so a
     loky worker would report its parent's peak; VmHWM belongs to the current image."""
@@ -243,11 +294,20 @@ def main(argv=None):
                     help="finger groups per topology in the throughput sample (each on every object)")
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
+    ap.add_argument("--skip-probe", action="store_true",
+                    help="skip the machine probe (1 vs 2 processes: CPU loop, memory copy, random reads)")
     args = ap.parse_args(argv)
 
     from handopt.sweep.tasks import settings_from_config
 
     print(f"# machine: {os.cpu_count()} cores; python {sys.version.split()[0]}")
+    if not args.skip_probe:
+        one, two = machine_probe(1)[0], machine_probe(2)
+        print(f"machine probe, one process alone / each of two at once: pure-Python loop {one[0]:.2f} / "
+              f"{two[0, 0]:.2f}, {two[1, 0]:.2f} s (2-process scaling {2 * one[0] / two[:, 0].max():.2f}x); "
+              f"memory copy {one[1]:.1f} / {two[0, 1]:.1f}, {two[1, 1]:.1f} GB/s "
+              f"({two[:, 1].sum() / one[1]:.2f}x); random reads {one[2]:.0f} / {two[0, 2]:.0f}, "
+              f"{two[1, 2]:.0f} M/s ({two[:, 2].sum() / one[2]:.2f}x)")
     if not args.skip_compile:
         cold, warm = compile_time()
         print(f"numba compile (fresh process, empty cache): import {cold[0]:.2f} s, first calls {cold[1]:.2f} s "
