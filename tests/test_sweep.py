@@ -280,6 +280,8 @@ def test_log_lines_pace_and_estimate(monkeypatch):
     disp = progress_display(tasks, objects, math.radians(15), None, lines.append, clock=lambda: now[0])
     row = lambda d: [{"family": d.family, "topology": d.topology, "design_id": d.design_id,  # noqa: E731
                       "object": "T9"}]
+    assert lines == ["handopt: 4 pairs to evaluate in 4 tasks; progress lines from 2 min on"]
+    lines.clear()
     now[0] = LOG_FIRST - 1
     disp.advance(row(rrr))
     assert lines == []  # too early
@@ -314,6 +316,7 @@ def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
     now = [0.0]
     lines = []
     disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
+    assert lines.pop(0).startswith("handopt: 1000 pairs to evaluate in 1000 tasks;")
     times = []
     for i in range(999):
         now[0] = 10.0 * (i + 1)  # a pair every 10 s: 10,000 s in all

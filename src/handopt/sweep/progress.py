@@ -43,6 +43,7 @@ class _Work:
         # designs sharing a task share its finger tables; rows carry the design, not the task
         self._group = {d.design_id: len(ds) for ds, _ in tasks for d in ds}
         self.pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
+        self.tasks = len(tasks)
         self.total = sum(self.cost(d.family, d.topology, d.design_id, k) for ds, keys in tasks for d in ds
                          for k in keys)
         self.pairs_done = 0
@@ -84,8 +85,8 @@ class _Bar:
 class _Lines:
     """One line now and then through ``log``, for a stderr that is a file or a pipe (a
     carriage-return bar would be one endless line there):
-    ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``.
-    The first comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
+    ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``,
+    after one at the start with the pairs and tasks to run. The first progress line comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
     time elapsed (at least :data:`LOG_GAP`), so a short sweep prints none.
 
     The time left is the work left at the rate of the last half of the time elapsed: the
@@ -100,6 +101,9 @@ class _Lines:
         self._next = self._t0 + LOG_FIRST
         self._times = [self._t0]  # (time, work done) at every advance, for the rate
         self._done = [0]
+        # a sweep under nohup or in a batch job says at once that it started, and what it does
+        log(f"handopt: {work.pairs} pairs to evaluate in {work.tasks} tasks; progress lines from "
+            f"{format_duration(LOG_FIRST)} on")
 
     def _rate(self, now: float) -> float:
         """Work units per second over the last half of the time elapsed (0: none done)."""
