@@ -176,6 +176,17 @@ def test_rank_aggregates_per_design(tiny_serial):
     assert set(summary["topology"]) == {"R", "RR", "RRR"} and (summary["count"] == 2).all()
     r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--topology", "RRR", "--format", "json"])
     assert {row["topology"] for row in json.loads(r.output)} == {"RRR"}
+    by_rr = json.loads(CliRunner().invoke(main, ["rank", str(tiny_serial), "--topology", "rr", "--format",
+                                                 "json"]).output)
+    assert {row["topology"] for row in by_rr} == {"RR"} and len(by_rr) == 2
+    # H_norm is against the best design of all the results, not of the filtered ones
+    full = {row["design_id"]: row["H_norm"] for row in ranked}
+    assert all(row["H_norm"] == full[row["design_id"]] for row in by_rr)
+    # a filter that matches nothing is an error that says what there is, not an empty table
+    r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--topology", "RRX"])
+    assert r.exit_code == 2 and "--topology RRX: no such designs" in r.output and "(have: R, RR, RRR)" in r.output
+    r = CliRunner().invoke(main, ["rank", str(tiny_serial), "--family", "fractal"])
+    assert r.exit_code == 2 and "no fractal designs" in r.output
 
 
 def test_inspect_matches_the_sweep_grid(tiny_serial):

@@ -216,7 +216,16 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     if df.empty:
         _fail(f"{results}: no results yet")
     designs = rk.aggregate_designs(df)
-    families = [family] if family else sorted(designs["family"].unique())
+    if family:
+        designs = designs[designs["family"] == family]
+        if designs.empty:
+            _fail(f"{results}: no {family} designs")
+    if topology:
+        have = designs["topology"].unique().tolist()
+        designs = designs[designs["topology"].str.upper() == topology.upper()]
+        if designs.empty:
+            _fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
+    families = sorted(designs["family"].unique())
     for fam in families:
         sub = designs[designs["family"] == fam].dropna(axis=1, how="all")
         if sub.empty:
