@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from .config import load_config_text
+from .config import SERIAL_TOPOLOGIES, load_config_text
 from .metrics.ball import ball_radius
 from .sweep.sampling import Design, design_id, sample_designs, serial_design_from_params
 from .sweep.tasks import settings_from_config
@@ -51,6 +51,9 @@ def parse_design(text: str, cfg) -> Design:
     unknown = set(raw) - {"family", "topology", "palm", "d", "phi", "d_1", "d_2", "d_3", "phi_1", "phi_2", "phi_3"}
     if unknown:
         raise InspectError(f"--design: unknown key(s) {', '.join(sorted(unknown))}")
+    if topo not in SERIAL_TOPOLOGIES:  # before the counts of d and φ, which follow from it
+        raise InspectError(f"--design: {'no topology' if not topo else f'unknown topology {topo!r}'}; "
+                           f"expected one of {', '.join(SERIAL_TOPOLOGIES)}")
     k = len(topo)
     params = {"palm": raw.get("palm", 0.08)}
     for name in ("d", "phi"):
