@@ -86,8 +86,9 @@ class _Lines:
     """One line now and then through ``log``, for a stderr that is a file or a pipe (a
     carriage-return bar would be one endless line there):
     ``handopt: 12345/62500 pairs, 23 % of the work, in 17 min; about 56 min left``,
-    after one at the start with the pairs and tasks to run. The first progress line comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the
-    time elapsed (at least :data:`LOG_GAP`), so a short sweep prints none.
+    after one at the start with the pairs and tasks to run. The first progress line
+    comes after :data:`LOG_FIRST` seconds, the next ones after a tenth of the time
+    elapsed (at least :data:`LOG_GAP`), so a short sweep prints none.
 
     The time left is the work left at the rate of the last half of the time elapsed: the
     start of a run (the numba compile, the first tasks still running) would otherwise
