@@ -225,11 +225,8 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         designs = designs[designs["topology"].str.upper() == topology.upper()]
         if designs.empty:
             _fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
-    families = sorted(designs["family"].unique())
-    for fam in families:
+    for fam in sorted(designs["family"].unique()):  # each non-empty: filtered above
         sub = designs[designs["family"] == fam].dropna(axis=1, how="all")
-        if sub.empty:
-            continue
         m = metric or rk.FAMILY_METRIC[fam]
         if m not in sub.columns:
             _fail(f"metric {m!r} is not a {fam} metric (have: {', '.join(c for c in sub.columns if c not in ('design_id', 'family', 'topology'))})")
@@ -238,7 +235,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         if by_topology:
             _emit(rk.by_topology(sub, m), fmt)
             continue
-        ranked = rk.rank(sub, m, None, None, topology)
+        ranked = rk.rank(sub, m)
         if pareto:
             cols = [c.strip() for c in pareto.split(",") if c.strip()]
             missing = [c for c in cols if c not in ranked.columns]
