@@ -7,7 +7,7 @@ import pytest
 from handopt.evaluate import field_for
 from handopt.hands.serial import Constants, SerialDesign
 from handopt.metrics.ball import ball_radius
-from handopt.model.grids import Resolution
+from handopt.model.grids import Resolution, pose_grid
 from handopt.model.hand import finger_model, finger_tables
 from handopt.objects import builtin
 
@@ -39,6 +39,20 @@ def grad_central(design, shape, pose, command, h=0.01):
     return np.array([(E[1] - E[2]) / (2 * h), (E[3] - E[4]) / (2 * h)]), E[0]
 
 
+def tool_wrench(design, shape, pose, left, right, res):
+    """The hand wrench the tool computes (:func:`field_for`: both fingers, its own central
+    differences and signs) at ``pose``, a node of a pose grid anchored there, under the one
+    command pair of grid nodes (``left``, ``right``)."""
+    grid = pose_grid(res, shape.symmetry_order, anchor=pose)
+    ev = field_for(design, shape, res, C, seed=0, design_id="analytic", grid=grid,
+                   commands=np.array([[left, right]], dtype=np.int64))
+    i = int(np.argmin(np.abs(grid.xs - pose[0])))
+    j = int(np.argmin(np.abs(grid.ys - pose[1])))
+    assert abs(grid.xs[i] - pose[0]) < 1e-12 and abs(grid.ys[j] - pose[1]) < 1e-12
+    assert ev.field.feasible[i, j, 0]
+    return ev.W[0, i, j, 0]
+
+
 # --- case 1: a P finger pushing a disk with its tip ---------------------------------
 P_DESIGN = SerialDesign("P", 0.08, (0.03,), (0.0,))
 XB = -0.04  # base of the left finger
@@ -57,6 +71,25 @@ def test_p_finger_on_axis_wrench_is_F_along_axis():
     assert E == pytest.approx(C.force * (C.stroke - s_contact(*pose[:2])), rel=1e-6)
     assert w[1] == pytest.approx(C.force, rel=0.01)
     assert abs(w[0]) < 0.01 * C.force
+
+
+def test_p_finger_on_axis_hand_wrench_at_the_default_pose_step():
+    # left finger extended, right retracted (80 mm away: it never touches the disk)
+    w = tool_wrench(P_DESIGN, DISK, (XB, 0.09, 0.0), RES.joint_samples - 1, 0, RES)
+    assert w.shape == (2,)  # a disk: no torque axis
+    assert w[1] == pytest.approx(C.force, rel=0.01)
+    assert abs(w[0]) < 0.01 * C.force
+
+
+@pytest.mark.parametrize("offset", [0.006, -0.01, 0.015])
+def test_p_finger_off_axis_hand_wrench_matches_closed_form(offset):
+    # At the default 10 mm step the central difference of the curved s_contact is off by
+    # up to 8 % in x (offset 10 mm); §9's 2 % holds from a 2 mm step.
+    x, y = XB + offset, 0.09
+    w = tool_wrench(P_DESIGN, DISK, (x, y, 0.0), RES.joint_samples - 1, 0, Resolution(pose_step=0.002))
+    e = x - XB
+    expected = C.force * np.array([e / math.sqrt((R + C.r_link) ** 2 - e * e), 1.0])
+    assert np.abs(w - expected).max() <= 0.02 * np.linalg.norm(expected)
 
 
 @pytest.mark.parametrize("offset", [0.006, -0.01, 0.015])
@@ -100,6 +133,18 @@ def test_r_finger_wrench_is_tau_grad_theta_contact():
     assert E == pytest.approx(C.torque * (theta_contact(x, y) - C.theta_min), rel=1e-6)
     expected = -C.torque * grad_th
     assert np.linalg.norm(-g - expected) <= 0.02 * np.linalg.norm(expected)
+
+
+def test_r_finger_hand_wrench_is_tau_grad_theta_contact():
+    x, y = XB + 0.025, 0.0433
+    h = 1e-6
+    grad_th = np.array([(theta_contact(x + h, y) - theta_contact(x - h, y)) / (2 * h),
+                        (theta_contact(x, y + h) - theta_contact(x, y - h)) / (2 * h)])
+    # left finger commanded closed (θ_min, node 0), right one open (θ_max): it points
+    # away from the disk and keeps zero energy
+    w = tool_wrench(R_DESIGN, DISK, (x, y, 0.0), 0, RES.joint_samples - 1, Resolution(pose_step=0.002))
+    expected = -C.torque * grad_th
+    assert np.abs(w - expected).max() <= 0.02 * np.linalg.norm(expected)
 
 
 def test_r_finger_energy_continuous_between_grid_cells():

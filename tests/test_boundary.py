@@ -53,6 +53,21 @@ def _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed,
     return gvals[a, ia] + lo * step
 
 
+def _clearance(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, value):
+    """Exact signed clearance (m) of the links ≥ a with joint a at ``value`` on the edge."""
+    k = len(types)
+    seg0 = segs[i]
+    base, step = _edge_step(gvals, stride, gvals.shape[1], i, a, dirn)
+    rot = types[a] == R_JOINT
+    ux = uy = 0.0
+    if not rot:
+        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
+        ux, uy = (seg0[a, 2] - seg0[a, 0]) / ln, (seg0[a, 3] - seg0[a, 1]) / ln
+    seg = np.empty((k, 4))
+    _edge_links(seg0, a, k, rot, ux, uy, value - base, seg)
+    return _moving(seg, a, k, x, y, c, s, *packed, bound, R_LINK, True, np.ones(k, dtype=np.bool_))
+
+
 def _near_poses(rng, tries, types, d, phi, gvals, packed, L, N, stride, segs, reach, total_reach, col):
     """Random object poses (x, y, cos θ, sin θ) within the finger's reach, out of ``tries``;
     ``col`` holds each yielded pose's penetrating nodes."""
@@ -86,7 +101,7 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
     edges = np.empty((2 * k * N, 3), dtype=np.int64)
     seg, active, lip = np.empty((k, 4)), np.empty(k, dtype=np.bool_), np.empty(k)
     adm = np.ones(N, dtype=np.bool_)
-    checked = 0
+    checked = early = 0
     for x, y, c, s in _near_poses(rng, 300, types, d, phi, gvals, packed, L, N, stride, segs, reach, total_reach,
                                   col):
         start = int(np.flatnonzero(~col)[0]) if (~col).any() else -1
@@ -99,9 +114,25 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
                 got = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, *packed, bound, R_LINK,
                               steps, seg, active, lip)
                 want = _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, steps)
-                assert got == want, (topology, obj, x, y, th, i, a, dirn, steps)
+                assert got == want, (topology, obj, x, y, c, s, i, a, dirn, steps)
+            # 30 steps (the default) go on by regula falsi inside the 5-step bracket: the
+            # point must stay in it, on the free side, and be the crossing plain bisection
+            # finds to 2**-30 of the cell, or within 1e-13 m of contact (its early stop)
+            base, step = _edge_step(gvals, stride, n, i, a, dirn)
+            got = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, *packed, bound, R_LINK,
+                          30, seg, active, lip)
+            t = (got - base) / step
+            t5 = (want - base) / step
+            assert t5 - 1e-12 <= t <= t5 + 2.0 ** -5 + 1e-12, (topology, obj, x, y, c, s, i, a, dirn)
+            g = _clearance(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, got)
+            assert g >= -1e-15  # free, up to recomputing the links from the rounded value
+            want30 = _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, 30)
+            if abs(got - want30) > 2.0 ** -29 * abs(step):
+                assert g < 1e-13, (topology, obj, x, y, c, s, i, a, dirn, got, want30, g)
+                early += 1
             checked += 1
     assert checked > 200
+    assert early < checked // 10  # the early stop is the exception, not the rule
 
 
 @pytest.mark.parametrize("topology,obj", [("RRR", "T9"), ("RPR", "T4"), ("PRR", "T7"), ("RR", "T1")])

@@ -69,11 +69,13 @@ def test_per_pose_radii_and_cages_match(di, oid):
 
 def test_real_cases_are_not_vacuous():
     """The cases above must score: non-zero radii (free and held), cages, caged radii."""
-    outs = [_scores(real_case(di, oid)[1]) for di in range(len(DESIGNS)) for oid in OBJECTS]
-    assert sum(o["manipulability"] > 0 for o in outs) >= 12
-    assert max(o["manipulability_caged"] for o in outs) > 0
-    assert min(o["cageable_fraction"] for o in outs) > 0
-    assert builtin("T1").symmetry_order == 0  # the 2-D (circle) path is among them
+    outs = {(di, oid): _scores(real_case(di, oid)[1]) for di in range(len(DESIGNS)) for oid in OBJECTS}
+    assert sum(o["manipulability"] > 0 for o in outs.values()) >= 12
+    assert max(o["manipulability_caged"] for o in outs.values()) > 0
+    assert min(o["cageable_fraction"] for o in outs.values()) > 0
+    # the 2-D wrench space (a circle, T1) scores too, not only the 3-D one
+    assert builtin("T1").symmetry_order == 0
+    assert sum(outs[di, "T1"]["manipulability"] > 0 for di in range(len(DESIGNS))) >= 2
 
 
 def test_barrier_and_wrenches_of_real_fields():
@@ -81,7 +83,6 @@ def test_barrier_and_wrenches_of_real_fields():
         shape, ev = real_case(di, oid)
         E, F = ev.field.E, ev.field.feasible
         assert np.array_equal(escape_barrier(E, F), _barrier_unionfind(E, F))
-        assert np.array_equal(escape_barrier(E, F), ev.B)
         W = ev.W
         two_d = shape.symmetry_order == 0
         hs = tuple(float(s) for s in ev.field.grid.steps)

@@ -33,7 +33,13 @@ def random_case(seed):
     return design, obj, res
 
 
-@pytest.mark.parametrize("seed", range(20))
+# seeds 0-19 cycle through the topologies and objects; most score 0, so four more that
+# score (a 3-D wrench space on a polygon, the non-convex L, and the one case in 400 with a
+# non-zero strict score) make the radius and score comparisons count
+SEEDS = list(range(20)) + [34, 39, 151, 163]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
 def test_fast_matches_reference(seed):
     design, obj, res = random_case(seed)
     ref = reference_evaluate(design, obj, res, C, seed=3, design_id=f"case{seed}")
@@ -56,15 +62,21 @@ def test_fast_matches_reference(seed):
 
 
 def test_random_cases_are_not_trivial():
-    """The agreement cases must exercise contact, caging and non-zero radii."""
-    touched = caged = scored = 0
-    for seed in range(20):
+    """The agreement cases must exercise contact, caging and non-zero radii of every score."""
+    valid = touched = caged = 0
+    scored = {m: 0 for m in ("manipulability", "manipulability_free", "manipulability_caged")}
+    for seed in SEEDS:
         design, obj, res = random_case(seed)
         ev = field_for(design, obj, res, C, seed=3, design_id=f"case{seed}")
         if ev is None:
             continue
+        valid += 1
         E = ev.field.E[:, ev.field.feasible]
         touched += int((np.ptp(E, axis=1) > 0).any())
         caged += int(ev.caged.any())
-        scored += int(evaluate_serial(design, obj, res, C, seed=3, design_id=f"case{seed}")["manipulability_free"] > 0)
-    assert touched >= 10 and caged >= 5 and scored >= 3
+        fast = evaluate_serial(design, obj, res, C, seed=3, design_id=f"case{seed}")
+        for m in scored:
+            scored[m] += int(fast[m] > 0)
+    assert valid >= 20 and touched >= 20 and caged >= 10
+    assert scored["manipulability"] >= 6 and scored["manipulability_free"] >= 6
+    assert scored["manipulability_caged"] >= 1

@@ -6,6 +6,7 @@ import pytest
 
 from handopt.evaluate import _scores, evaluate_serial_group, field_for
 from handopt.hands.serial import Constants, SerialDesign
+from handopt.metrics.manipulability import METRICS
 from handopt.model.grids import Resolution, pose_grid, sample_commands
 from handopt.model.hand import finger_model
 from handopt.model.shared import mirror_angle, shared_hand_fields
@@ -51,7 +52,7 @@ def test_group_metrics_equal_single_metrics():
     group = evaluate_serial_group(designs, shape, RES, C, 5, ids)
     for d, i, g in zip(designs, ids, group):
         single = _scores(field_for(d, shape, RES, C, 5, i))  # the per-design path (hand_field)
-        for m in ("manipulability", "manipulability_free", "cageable_fraction", "feasible_fraction", "max_radius"):
+        for m in METRICS:
             assert g[m] == pytest.approx(single[m], abs=1e-9), m
 
 

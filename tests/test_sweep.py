@@ -190,23 +190,54 @@ def test_rank_aggregates_per_design(tiny_serial):
 
 
 def test_inspect_matches_the_sweep_grid(tiny_serial):
+    """At a node of the sweep's pose grid, inspect reports the very energy, wrench, cage
+    status and radius the sweep's scores were computed from."""
+    from handopt.evaluate import evaluate_serial, field_for
+    from handopt.metrics.ball import ball_radius
+    from handopt.model.grids import command_seed, pose_grid, sample_commands
+    from handopt.model.hand import finger_model
+    from handopt.objects import builtin
+    from handopt.sweep.sampling import serial_design_from_params
+    from handopt.sweep.tasks import settings_from_config
+
     cfg = load_config(TINY)
+    st = settings_from_config(cfg)
+    res, const = st.resolution, st.constants
     df = read_results(tiny_serial)
-    row = df[(df["topology"] == "RRR") & (df["object"] == "T3")].iloc[0]
+    row = df[(df["topology"] == "RRR") & (df["object"] == "T3")].sort_values("palm").iloc[0]  # 60 mm palm
+    sd = serial_design_from_params("RRR", {c: row[c] for c in ("palm", "d_1", "d_2", "d_3", "phi_1", "phi_2",
+                                                               "phi_3")})
+    shape = builtin("T3")
+    # the sweep's field: its grid (not anchored) and its commands, plus the closed one
+    fm = finger_model(sd, const, res.joint_samples)
+    sampled = sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
+                              command_seed(st.seed, row["design_id"]))
+    grid = pose_grid(res, shape.symmetry_order)
+    ev = field_for(sd, shape, res, const, st.seed, row["design_id"], grid=grid,
+                   commands=np.vstack([sampled, [[0, 0]]]))  # node 0: every R joint at θ_min
+    score = evaluate_serial(sd, shape, res, const, seed=st.seed, design_id=row["design_id"])
+    assert score["manipulability"] == pytest.approx(row["manipulability"], abs=1e-12)
+    i, j = int(np.argmin(np.abs(grid.xs - 0.0))), int(np.argmin(np.abs(grid.ys - 0.06)))
+    assert abs(grid.xs[i]) < 1e-12 and abs(grid.ys[j] - 0.06) < 1e-12 and grid.thetas[0] == 0.0
+
     design = json.dumps({"topology": "RRR", "palm": row["palm"], "d": [row["d_1"], row["d_2"], row["d_3"]],
                          "phi": [row["phi_1"], row["phi_2"], row["phi_3"]]})
-    r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T3", "--pose", "0", "0.07", "0",
+    r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T3", "--pose", "0", "60 mm", "0",
                                   "--command", '{"left": [-1.5, -1.5, -1.5], "right": [-1.5, -1.5, -1.5]}',
                                   "--config", str(TINY)])
     assert r.exit_code == 0, r.output
     out = json.loads(r.output)
     assert out["design_id"] == row["design_id"]
-    for key in ("command_used", "fingers", "energy", "wrench", "feasible", "caged", "cage_depth", "cageable", "radius"):
-        assert key in out
     assert out["command_used"]["left"] == pytest.approx([cfg.constants.theta_min] * 3)
-    if out["feasible"]:
-        assert out["energy"] == pytest.approx(out["fingers"]["left"]["energy"] + out["fingers"]["right"]["energy"], abs=1e-12)
-        assert len(out["wrench"]) == 3
+    assert out["feasible"] is True
+    E = ev.field.E[-1, i, j, 0]
+    assert out["energy"] == pytest.approx(E, abs=1e-12) and E > 0
+    assert out["energy"] == pytest.approx(out["fingers"]["left"]["energy"] + out["fingers"]["right"]["energy"], abs=1e-12)
+    assert out["wrench"] == pytest.approx(ev.W[-1, i, j, 0].tolist(), abs=1e-12)
+    assert out["cage_depth"] == pytest.approx(ev.B[-1, i, j, 0] - E, abs=1e-12)
+    assert out["caged"] == bool(ev.caged[-1, i, j, 0])
+    assert out["cageable"] is True and ev.caged[:-1, i, j, 0].any()
+    assert out["radius"] == pytest.approx(ball_radius(ev.W[:-1, i, j, 0]), abs=1e-12) and out["radius"] > 0
     # an off-grid pose works too
     r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T1", "--pose", "3 mm", "71.5 mm", "0",
                                   "--command", '{"left": [0, 0, 0], "right": [0, 0, 0]}', "--config", str(TINY)])

@@ -1,0 +1,67 @@
+"""rank's aggregates and Pareto front against their definitions (DESIGN.md §8), on
+hand-made results."""
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from handopt.rank import aggregate_designs, pareto_front, rank
+from handopt.sweep.sampling import SERIAL_PARAM_COLUMNS
+from handopt.sweep.tasks import SERIAL_METRICS
+
+
+def _results(m):
+    """Serial results with manipulability ``m[design][object]`` (other metrics derived)."""
+    rows = []
+    for d, per_obj in enumerate(m):
+        for o, v in enumerate(per_obj):
+            row = {c: 0.01 * (d + 1) for c in SERIAL_PARAM_COLUMNS}
+            row.update({k: v / (k_i + 2) for k_i, k in enumerate(SERIAL_METRICS)})
+            row.update(manipulability=v, design_id=f"d{d}", family="serial", topology="RR" if d % 2 else "R",
+                       object=f"T{o + 1}", valid=True, error="")
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_H_and_H_norm_follow_their_definitions():
+    m = np.array([[0.2, 0.0, 3.0],
+                  [0.4, 0.0, 2.0],
+                  [0.1, 0.0, 6.0],
+                  [0.0, 0.0, 0.0]])
+    agg = aggregate_designs(_results(m)).set_index("design_id")
+    best = m.max(axis=0)
+    for d in range(len(m)):
+        assert agg.loc[f"d{d}", "H"] == pytest.approx(m[d].mean(), abs=1e-15)
+        # each object's score over the best design's on it; an object nobody scores on counts 0
+        norm = np.mean([m[d, o] / best[o] if best[o] > 0 else 0.0 for o in range(m.shape[1])])
+        assert agg.loc[f"d{d}", "H_norm"] == pytest.approx(norm, abs=1e-15)
+        assert agg.loc[f"d{d}", "cageable_fraction"] == pytest.approx((m[d] / 5).mean(), abs=1e-15)
+    # the two orders differ here: d2 has the best H (6 on one object), d1 the best H_norm
+    assert list(rank(agg.reset_index(), "H")["design_id"][:2]) == ["d2", "d0"]
+    assert rank(agg.reset_index(), "H_norm")["design_id"].iloc[0] == "d1"
+
+
+def _brute_front(X):
+    front = []
+    for i, a in enumerate(X):
+        if np.isnan(a).any():
+            front.append(False)
+            continue
+        dominated = any(not np.isnan(b).any() and all(b >= a) and any(b > a) for j, b in enumerate(X) if j != i)
+        front.append(not dominated)
+    return np.array(front)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pareto_front_is_the_non_dominated_set(seed):
+    rng = np.random.default_rng(seed)
+    # values on a coarse lattice, so that ties and duplicates occur; a few NaN rows
+    X = rng.integers(0, 5, size=(40, 3)).astype(float)
+    X[rng.choice(40, 3, replace=False), rng.integers(0, 3)] = np.nan
+    df = pd.DataFrame(X, columns=["a", "b", "c"])
+    for cols in itertools.chain(itertools.combinations("abc", 2), [tuple("abc")]):
+        got = pareto_front(df, list(cols))
+        want = _brute_front(df[list(cols)].to_numpy())
+        assert np.array_equal(got, want), cols
+    assert 0 < pareto_front(df, ["a", "b", "c"]).sum() < 40
