@@ -26,7 +26,7 @@ BROKEN = {
     "negative length": (GOOD.replace("pose_step: 20 mm", "pose_step: -20 mm"), 5, "pose_step"),
     "unknown topology letter": (GOOD.replace("[R, RR]", "[R, RX]"), 8, "topologies"),
     "empty object list": (GOOD.replace("[T1, T3]", "[]"), 2, "objects"),
-    "malformed YAML": (GOOD.replace("palm: {values: [80 mm]}", "palm: {values: [80 mm]"), 11, ""),
+    "malformed YAML": (GOOD.replace("palm: {values: [80 mm]}", "palm: {values: [80 mm]"), 11, "malformed YAML"),
     "unknown object id": (GOOD.replace("[T1, T3]", "[T1, T33]"), 2, "objects"),
     "missing object file": (GOOD.replace("[T1, T3]", "[T1, {file: nowhere.yaml}]"), 2, "objects"),
     "duplicate key": (GOOD.replace("seed: 1\n", "seed: 1\nseed: 2\n"), 2, "seed"),

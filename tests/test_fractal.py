@@ -92,6 +92,32 @@ def test_potential_gradient_and_hessian(n, contact):
             np.r_[0, 0, 0, np.ones(Theta.size - 1), 0]), r["hess"], atol=1e-9 * np.abs(Hn).max())
 
 
+@pytest.mark.parametrize("obj,pose", [("T4", (0.0, 0.0, 0.0)), ("T3", (0.0, 0.01, 0.3)),
+                                      ("T9", (0.0, 0.01, 1.25 * math.pi)), ("T7", (0.0, 0.0, math.pi / 6))])
+def test_settled_grasp_is_an_equilibrium_and_K_q_the_schur_complement(obj, pose):
+    """Recomputed from the potential at the settled state, by a plain solve: the free
+    coordinates are at a stationary point, and K_q = H_qq − H_qf H_ff⁻¹ H_fq over the
+    passive joints off their limits (the actuator locked), torque scaled by 1/L."""
+    spec = FractalSpec.from_params(n=3)
+    shape = builtin(obj)
+    res = solve_grasp(spec, shape, pose)
+    assert res.converged and res.n_contacts >= 3
+    r = potential(spec, shape, res.q, res.Theta, order=2)
+    free = 3 + np.flatnonzero(np.abs(res.Theta[:-1]) < spec.theta_lim - 1e-9)
+    g = r["grad"]
+    scale = spec.F_a * max(shape.L, 0.01)
+    assert np.abs(g[:3]).max() <= 1e-6 * scale and np.abs(g[free]).max() <= 1e-6 * scale
+    Hm = r["hess"]
+    Hqf = Hm[np.ix_([0, 1, 2], free)]
+    K = Hm[:3, :3] - Hqf @ np.linalg.solve(Hm[np.ix_(free, free)], Hqf.T)
+    D = np.diag([1.0, 1.0, 1.0 / shape.L])
+    np.testing.assert_allclose(res.K_q, D @ K @ D, rtol=1e-7, atol=1e-9 * np.abs(K).max())
+    np.testing.assert_allclose(res.K1, D @ r["K1"][:3, :3] @ D, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(res.K2, D @ r["K2"][:3, :3] @ D, rtol=1e-12, atol=1e-12)
+    assert res.lambda_min == pytest.approx(np.linalg.eigvalsh(D @ K @ D)[0], rel=1e-6, abs=1e-9)
+    assert res.stable == (res.settled and res.lambda_min > STABLE_REL_TOL * np.abs(res.eigenvalues).max())
+
+
 def test_object_sdf_kernel_matches_objects():
     rng = np.random.default_rng(0)
     for i in range(1, 11):
@@ -237,5 +263,5 @@ def test_inspect_is_json_and_consistent():
     assert d["n_contacts"] == len(d["contacts"]["forces"])
     K = np.array(d["K_q"])
     np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
-    if d["stable"]:
-        assert d["lambda_min"] > STABLE_REL_TOL * max(abs(e) for e in d["eigenvalues"])
+    assert d["stable"] is True  # eight contacts on the rectangle, held square on
+    assert d["lambda_min"] > STABLE_REL_TOL * max(abs(e) for e in d["eigenvalues"])

@@ -274,10 +274,12 @@ def test_builtin_areas_and_L():
           "T5": 60 / r3, "T6": 25, "T7": 35, "T8": 40}
     for k, L in Ls.items():
         assert builtin(k).L == pytest.approx(L * MM, rel=1e-12), k
-    for k in ("T9", "T10"):  # non-convex: farthest vertex from the shapely centroid
-        V = shapely_poly(builtin(k))
-        raw = np.asarray(V.exterior.coords)
-        assert builtin(k).L == pytest.approx(np.max(np.linalg.norm(raw, axis=1)), rel=1e-12)
+    # non-convex, by hand: the L's centroid is (c, c) from its corner, c = Σ A·x / Σ A over its
+    # 60 × 25 and 25 × 35 bars, and its far vertex the end of an arm, (60, 0); the T's
+    # centroid is 38 mm above its stem's foot and its far vertex a corner of that foot
+    c = (60 * 25 * 30 + 25 * 35 * 12.5) / (60 * 25 + 25 * 35)
+    assert builtin("T9").L == pytest.approx(math.hypot(60 - c, c) * MM, rel=1e-12)
+    assert builtin("T10").L == pytest.approx(math.hypot(10, 38) * MM, rel=1e-12)
 
 
 def test_ellipse_L_off_centre_by_sampling():

@@ -49,6 +49,37 @@ def test_modelw_has_6250_unique_designs_over_14_topologies():
     assert r.exit_code == 0
     info = json.loads(r.output)
     assert info["total"] == 6250 and len(info["per_topology"]) == 14
+    # 1250 finger geometries in proportion to the parameter count (d and φ per joint, so
+    # 2, 4 or 6), by largest remainder, each with the five palm widths (DESIGN.md §8)
+    topos = [t["topology"] for t in info["per_topology"]]
+    exact = [1250 * 2 * len(t) / sum(2 * len(u) for u in topos) for t in topos]
+    share = [math.floor(e) for e in exact]
+    for i in sorted(range(len(topos)), key=lambda i: -(exact[i] - share[i]))[:1250 - sum(share)]:
+        share[i] += 1
+    assert {t["topology"]: t["designs"] for t in info["per_topology"]} == {t: 5 * n for t, n in zip(topos, share)}
+    assert share[:2] == [37, 37] and share[-1] == 110
+    fingers = {}
+    for d in ds:
+        key = (d.topology,) + tuple(v for n, v in sorted(d.params.items()) if n != "palm")
+        fingers.setdefault(key, set()).add(round(d.params["palm"], 9))
+    assert len(fingers) == 1250 and all(p == {0.04, 0.06, 0.08, 0.1, 0.12} for p in fingers.values())
+
+
+def test_design_id_is_sha256_of_the_canonical_design():
+    """DESIGN.md §1: the first 16 hex digits of SHA-256 of the canonical JSON of family,
+    topology, parameters rounded to 1e-6 and the model-affecting config."""
+    import hashlib
+
+    cfg = load_config(TINY)
+    d = sample_designs(cfg)[0]
+    payload = {"family": d.family, "topology": d.topology,
+               "params": {k: round(v, 6) + 0.0 for k, v in sorted(d.params.items())},
+               "model": {**cfg.model_settings(), "family": "serial"}}
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    assert d.design_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+    # the model part: the resolution and the constants, which change every score
+    assert set(cfg.model_settings()) == {"resolution", "constants"}
+    assert cfg.model_settings()["resolution"]["joint_samples"] == 4
 
 
 def test_tasks_cover_every_pair_once_longest_first():
