@@ -29,32 +29,9 @@ def _finger(topology, rng, n):
     return types, d, phi, np.ascontiguousarray(gvals)
 
 
-def _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, steps):
-    k = len(types)
-    n = gvals.shape[1]
-    seg0 = segs[i]
-    ia = (i // stride[a]) % n
-    step = gvals[a, ia + dirn] - gvals[a, ia]
-    rot = types[a] == R_JOINT
-    ux = uy = 0.0
-    if not rot:
-        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
-        ux, uy = (seg0[a, 2] - seg0[a, 0]) / ln, (seg0[a, 3] - seg0[a, 1]) / ln
-    seg = np.empty((k, 4))
-    active = np.ones(k, dtype=np.bool_)
-    lo, hi = 0.0, 1.0
-    for _ in range(steps):
-        mid = 0.5 * (lo + hi)
-        _edge_links(seg0, a, k, rot, ux, uy, mid * step, seg)
-        if _moving(seg, a, k, x, y, c, s, *packed, bound, R_LINK, False, active) < 0.0:
-            hi = mid
-        else:
-            lo = mid
-    return gvals[a, ia] + lo * step
-
-
-def _clearance(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, value):
-    """Exact signed clearance (m) of the links ≥ a with joint a at ``value`` on the edge."""
+def _edge(types, gvals, segs, stride, i, a, dirn):
+    """(base value, signed step, moves): ``moves(u, seg)`` fills ``seg`` with the links
+    when joint a has moved by u from node i along the edge."""
     k = len(types)
     seg0 = segs[i]
     base, step = _edge_step(gvals, stride, gvals.shape[1], i, a, dirn)
@@ -63,8 +40,31 @@ def _clearance(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound
     if not rot:
         ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
         ux, uy = (seg0[a, 2] - seg0[a, 0]) / ln, (seg0[a, 3] - seg0[a, 1]) / ln
+    return base, step, lambda u, seg: _edge_links(seg0, a, k, rot, ux, uy, u, seg)
+
+
+def _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, steps):
+    k = len(types)
+    base, step, moves = _edge(types, gvals, segs, stride, i, a, dirn)
     seg = np.empty((k, 4))
-    _edge_links(seg0, a, k, rot, ux, uy, value - base, seg)
+    active = np.ones(k, dtype=np.bool_)
+    lo, hi = 0.0, 1.0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        moves(mid * step, seg)
+        if _moving(seg, a, k, x, y, c, s, *packed, bound, R_LINK, False, active) < 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return base + lo * step
+
+
+def _clearance(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, value):
+    """Exact signed clearance (m) of the links ≥ a with joint a at ``value`` on the edge."""
+    k = len(types)
+    base, _, moves = _edge(types, gvals, segs, stride, i, a, dirn)
+    seg = np.empty((k, 4))
+    moves(value - base, seg)
     return _moving(seg, a, k, x, y, c, s, *packed, bound, R_LINK, True, np.ones(k, dtype=np.bool_))
 
 
