@@ -263,7 +263,8 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     assert out["feasible"] is True
     E = ev.field.E[-1, i, j, 0]
     assert out["energy"] == pytest.approx(E, abs=1e-12) and E > 0
-    assert out["energy"] == pytest.approx(out["fingers"]["left"]["energy"] + out["fingers"]["right"]["energy"], abs=1e-12)
+    fingers = out["fingers"]
+    assert out["energy"] == pytest.approx(fingers["left"]["energy"] + fingers["right"]["energy"], abs=1e-12)
     assert out["wrench"] == pytest.approx(ev.W[-1, i, j, 0].tolist(), abs=1e-12)
     assert out["cage_depth"] == pytest.approx(ev.B[-1, i, j, 0] - E, abs=1e-12)
     assert out["caged"] == bool(ev.caged[-1, i, j, 0])
