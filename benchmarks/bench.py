@@ -6,6 +6,10 @@ topologies and all 10 objects at the default resolution:
 - the numba compile time, measured separately in a fresh process with an empty cache;
 - mean and median seconds per pair split into phases (finger model, free sets and energy
   tables, wrench fields, caging, hulls and scores, Parquet I/O);
+- the energy tables' own anatomy on the same sample: the collision tests alone, and the
+  tables with 30 (the default), 5 and 1 boundary iterations, which split the table time
+  into boundary refinement (regula falsi), boundary isolation (predicate bisection steps
+  2–5) and the rest (collisions, component searches, transforms, one predicate step);
 - throughput in pairs per second with 1 and 2 workers and the speed-up, on the sweep's own
   tasks (two seeded finger groups per topology, each on every object);
 - peak RSS of this process and of its workers;
@@ -36,6 +40,8 @@ import numpy as np
 from numba import njit
 
 from handopt.metrics.fastscore import _wrenches
+from handopt.model.freeset import _collide, _live_prefixes, _prepare, _reachable
+from handopt.model.gridgraph import _neighbours
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -162,6 +168,98 @@ def phases(design, key, st, group, tmpdir) -> dict:
            "hulls_scores": d[4] - d[3], "io": d[5]}
     out["total"] = sum(out.values())
     out["valid"] = True
+    return out
+
+
+@njit
+def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link, palm, poses,
+                     rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
+    """The collision tests of :func:`handopt.model.freeset.finger_energy_tables` alone, on
+    its own arguments: every wanted pose's :func:`_collide` pass. Returns (wanted poses,
+    poses touching a reachable node)."""
+    k = types.shape[0]
+    n = gvals.shape[1]
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    status = np.zeros((k, N), dtype=np.int8)
+    col = np.zeros(N, dtype=np.bool_)
+    nb = _neighbours(n, k, N, stride)
+    live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
+    wanted = 0
+    touched = 0
+    for p in range(poses.shape[0]):
+        if rowmap[:, p].max() < 0:
+            continue
+        wanted += 1
+        far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, poses[p, 0], poses[p, 1],
+                       math.cos(poses[p, 2]), math.sin(poses[p, 2]), N, stride, segs, reach, total_reach, live,
+                       status, col)
+        if not far and col.any():
+            touched += 1
+    return wanted, touched
+
+
+def table_anatomy(pairs, st, by_finger, rounds: int = 3) -> dict:
+    """Seconds of the sample's finger-group tables (each group and object once): the
+    collision tests alone, and the whole kernel with 30, 5 and 1 boundary iterations,
+    each the best of ``rounds``; ``path`` is the sweep's whole table path once (finger
+    models, feasibility, the kernel, gathering the designs' fields).
+
+    The kernel's arguments are captured from the sweep's own table path
+    (:func:`handopt.model.shared.iter_shared_hand_fields`) and replayed, so the figures are
+    of exactly the calls a sweep makes."""
+    import handopt.model.shared as shared
+    from handopt.evaluate import _commands
+    from handopt.model.freeset import finger_energy_tables
+    from handopt.model.grids import pose_grid
+    from handopt.model.hand import finger_model
+    from handopt.objects import builtin
+    from handopt.sweep.sampling import serial_design_from_params
+
+    res, const = st.resolution, st.constants
+    calls = []
+
+    def capture(*a):
+        calls.append(a)
+        return finger_energy_tables(*a)
+
+    seen = set()
+    shared.finger_energy_tables = capture
+    t0 = time.perf_counter()
+    try:
+        for design, key in pairs:
+            group = by_finger[design.design_id]
+            if (group[0].design_id, key) in seen:
+                continue
+            seen.add((group[0].design_id, key))
+            shape = builtin(key)
+            fms = [finger_model(serial_design_from_params(g.topology, g.params), const, res.joint_samples)
+                   for g in group]
+            live = [i for i, fm in enumerate(fms) if fm.valid]
+            if not live:
+                continue
+            cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
+            for _ in shared.iter_shared_hand_fields([fms[i] for i in live], shape, pose_grid(res, shape.symmetry_order),
+                                                    cmds, const, res, parts=False):
+                pass
+    finally:
+        shared.finger_energy_tables = finger_energy_tables
+    out = {"calls": len(calls), "wanted": 0, "touched": 0, "path": time.perf_counter() - t0}
+    _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
+    # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for a in calls:
+            wanted, touched = _collisions_only(*a)
+        out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
+        for iters in (30, 5, 1):
+            t0 = time.perf_counter()
+            for a in calls:
+                finger_energy_tables(*a[:20], iters, a[21])
+            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
+    for a in calls:
+        wanted, touched = _collisions_only(*a)
+        out["wanted"] += wanted
+        out["touched"] += touched
     return out
 
 
@@ -338,6 +436,18 @@ def main(argv=None):
     print("\nper topology (mean s per pair):", ", ".join(
         f"{t} {np.mean([r['total'] for r in valid if r['topology'] == t]):.2f}" for t in counts
         if any(r["topology"] == t for r in valid)))
+    an = table_anatomy(pairs, st, by_finger)
+    full = an[30]
+    print(f"\nenergy tables' anatomy ({an['calls']} kernel calls of the sample's finger groups, each group and "
+          f"object once; {an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
+          f"with 30 / 5 / 1 boundary iterations, best of 3 rounds: {an[30]:.2f} / {an[5]:.2f} / {an[1]:.2f} s; "
+          f"the sweep's whole table path around it, run once: {an['path']:.2f} s):")
+    for name, v in (("boundary refinement (regula falsi; 30 vs 5 iterations)", an[30] - an[5]),
+                    ("boundary isolation (predicate steps 2-5; 5 vs 1)", an[5] - an[1]),
+                    ("collision tests (alone)", an["collisions"]),
+                    ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
+                     an[1] - an["collisions"])):
+        print(f"  {name:70s} {v:7.2f} s {v / full:6.1%}")
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
