@@ -1,7 +1,7 @@
 """Speed figures of the serial evaluator (the "fast" issue's benchmark).
 
 Prints, on a fixed seeded sample of Model W (design, object) pairs covering all 14
-topologies and all 10 objects at the default resolution:
+topologies and all 10 objects at the config's resolution (the default one unless ``--config``):
 
 - the numba compile time, measured separately in a fresh process with an empty cache;
 - mean and median seconds per pair split into phases (finger model, free sets and energy
@@ -426,7 +426,11 @@ def main(argv=None):
             rows.append(r)
     valid = [r for r in rows if r["valid"]]
     names = ["finger_model", "energy_tables", "caging", "wrenches", "hulls_scores", "io", "total"]
-    print(f"\nphases per (design, object), default resolution, 1 worker, {len(valid)} valid of {len(rows)} pairs "
+    r = st.resolution
+    label = ("default resolution" if r == type(r)() else
+             f"resolution joint_samples={r.joint_samples}, pose_step={r.pose_step * 1e3:g} mm, "
+             f"angle_step={math.degrees(r.angle_step):g} deg, commands={r.commands}")
+    print(f"\nphases per (design, object), {label}, 1 worker, {len(valid)} valid of {len(rows)} pairs "
           "(finger model and tables: the pair's share of its finger group's):")
     print(f"{'phase':14s} {'mean s':>9s} {'median s':>9s} {'share':>6s}")
     tot = np.mean([r["total"] for r in valid])
