@@ -200,8 +200,8 @@ def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts
 
 def table_anatomy(pairs, st, by_finger, rounds: int = 3) -> dict:
     """Seconds of the sample's finger-group tables (each group and object once): the
-    collision tests alone, and the whole kernel with 30, 5 and 1 boundary iterations,
-    each the best of ``rounds``; ``path`` is the sweep's whole table path once (finger
+    collision tests alone, and the whole kernel with the resolution's boundary iterations
+    (30 by default), 5 and 1, each the best of ``rounds``; ``path`` is the sweep's whole table path once (finger
     models, feasibility, the kernel, gathering the designs' fields).
 
     The kernel's arguments are captured from the sweep's own table path
@@ -243,7 +243,10 @@ def table_anatomy(pairs, st, by_finger, rounds: int = 3) -> dict:
                 pass
     finally:
         shared.finger_energy_tables = finger_energy_tables
-    out = {"calls": len(calls), "wanted": 0, "touched": 0, "path": time.perf_counter() - t0}
+    out = {"calls": len(calls), "wanted": 0, "touched": 0, "path": time.perf_counter() - t0,
+           "iters": (int(res.boundary_iterations), min(5, int(res.boundary_iterations)), 1)}
+    if not calls:
+        return out
     _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
     # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
     for _ in range(rounds):
@@ -251,7 +254,7 @@ def table_anatomy(pairs, st, by_finger, rounds: int = 3) -> dict:
         for a in calls:
             wanted, touched = _collisions_only(*a)
         out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
-        for iters in (30, 5, 1):
+        for iters in out["iters"]:
             t0 = time.perf_counter()
             for a in calls:
                 finger_energy_tables(*a[:20], iters, a[21])
@@ -426,10 +429,10 @@ def main(argv=None):
             rows.append(r)
     valid = [r for r in rows if r["valid"]]
     names = ["finger_model", "energy_tables", "caging", "wrenches", "hulls_scores", "io", "total"]
-    r = st.resolution
-    label = ("default resolution" if r == type(r)() else
-             f"resolution joint_samples={r.joint_samples}, pose_step={r.pose_step * 1e3:g} mm, "
-             f"angle_step={math.degrees(r.angle_step):g} deg, commands={r.commands}")
+    rz = st.resolution
+    label = ("default resolution" if rz == type(rz)() else
+             f"resolution joint_samples={rz.joint_samples}, pose_step={rz.pose_step * 1e3:g} mm, "
+             f"angle_step={math.degrees(rz.angle_step):g} deg, commands={rz.commands}")
     print(f"\nphases per (design, object), {label}, 1 worker, {len(valid)} valid of {len(rows)} pairs "
           "(finger model and tables: the pair's share of its finger group's):")
     print(f"{'phase':14s} {'mean s':>9s} {'median s':>9s} {'share':>6s}")
@@ -441,17 +444,19 @@ def main(argv=None):
         f"{t} {np.mean([r['total'] for r in valid if r['topology'] == t]):.2f}" for t in counts
         if any(r["topology"] == t for r in valid)))
     an = table_anatomy(pairs, st, by_finger)
-    full = an[30]
-    print(f"\nenergy tables' anatomy ({an['calls']} kernel calls of the sample's finger groups, each group and "
-          f"object once; {an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
-          f"with 30 / 5 / 1 boundary iterations, best of 3 rounds: {an[30]:.2f} / {an[5]:.2f} / {an[1]:.2f} s; "
-          f"the sweep's whole table path around it, run once: {an['path']:.2f} s):")
-    for name, v in (("boundary refinement (regula falsi; 30 vs 5 iterations)", an[30] - an[5]),
-                    ("boundary isolation (predicate steps 2-5; 5 vs 1)", an[5] - an[1]),
-                    ("collision tests (alone)", an["collisions"]),
-                    ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
-                     an[1] - an["collisions"])):
-        print(f"  {name:70s} {v:7.2f} s {v / full:6.1%}")
+    if an["calls"]:
+        it, i5, i1 = an["iters"]
+        full = an[it]
+        print(f"\nenergy tables' anatomy ({an['calls']} kernel calls of the sample's finger groups, each group and "
+              f"object once; {an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
+              f"with {it} / {i5} / {i1} boundary iterations, best of 3 rounds: {an[it]:.2f} / {an[i5]:.2f} / "
+              f"{an[i1]:.2f} s; the sweep's whole table path around it, run once: {an['path']:.2f} s):")
+        for name, v in ((f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
+                        (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1]),
+                        ("collision tests (alone)", an["collisions"]),
+                        ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
+                         an[i1] - an["collisions"])):
+            print(f"  {name:70s} {v:7.2f} s {v / full:6.1%}")
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
