@@ -113,12 +113,14 @@ def _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D):
     return n
 
 
-def phases(design, key, st, group, tmpdir) -> dict:
+def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     """Time one pair phase by phase, as the sweep computes it: the finger tables of the
     pair's finger group (``group``: its palm widths; the group's table time is split evenly
     over its designs), then this design's field scored by the fast path (caging flood;
     wrenches at the test poses; hulls and scores = the scoring pass minus its wrench part),
-    then writing its row."""
+    then its share of writing a part file. The sweep writes one part per task, a finger
+    group on every object (``len(group) · n_objects`` rows), so the benchmark writes a
+    part of that many copies of the row and counts 1/rows of the time."""
     from handopt.evaluate import _commands
     from handopt.metrics import fastscore as fs
     from handopt.metrics.manipulability import aggregate_arrays
@@ -161,11 +163,12 @@ def phases(design, key, st, group, tmpdir) -> dict:
     row.update(object=key, valid=True, error="", eval_seconds=t[-1] - t[0], **metrics)
     store = ResultStore(tmpdir)
     store.path.mkdir(exist_ok=True)
-    store.write_part([{**{f.name: None for f in SCHEMA}, **row}])
+    n_rows = len(group) * n_objects
+    store.write_part([{**{f.name: None for f in SCHEMA}, **row}] * n_rows)
     t.append(time.perf_counter())
     d = np.diff(t)
     out = {"finger_model": d[0] * share, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
-           "hulls_scores": d[4] - d[3], "io": d[5]}
+           "hulls_scores": d[4] - d[3], "io": d[5] / n_rows}
     out["total"] = sum(out.values())
     out["valid"] = True
     return out
@@ -420,11 +423,12 @@ def main(argv=None):
     from handopt.sweep.tasks import finger_groups
 
     by_finger = {d.design_id: g for g in finger_groups(sample_designs(cfg)) for d in g}
-    phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp())  # warm the numba cache
+    n_obj = len(cfg.objects)
+    phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp(), n_obj)  # warm the numba cache
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for d, k in pairs:
-            r = phases(d, k, st, by_finger[d.design_id], tmp)
+            r = phases(d, k, st, by_finger[d.design_id], tmp, n_obj)
             r.update(topology=d.topology, object=k)
             rows.append(r)
     valid = [r for r in rows if r["valid"]]
@@ -484,7 +488,6 @@ def main(argv=None):
         print(f"\nreference evaluator on {args.reference_cases} small cases: fast {fast:.3f} s, reference {ref:.2f} s, "
               f"fast/reference speed ratio {ref / fast:.0f}x")
     speed = tp2 / tp1 if tp1 == tp1 else 2.0
-    n_obj = len(cfg.objects)
     print(f"\nprojection, full study ({sum(counts.values())} designs x {n_obj} objects, topology-weighted): "
           f"1 worker {study_1 / 3600:.2f} h, 2 workers {study_1 / speed / 3600:.2f} h")
 
