@@ -502,3 +502,22 @@ def test_fuzz_loads_or_config_error(text):
     finally:
         os.system, os.popen = saved
     assert not calls, "YAML input ran a command"
+
+
+def test_coarse_study_config_is_the_study_at_another_resolution():
+    """configs/modelw-coarse.yaml screens the study: the README compares its ranking with
+    configs/modelw.yaml's design by design, which needs the very same designs."""
+    from handopt.sweep.sampling import sample_designs
+
+    w = load_config(REPO / "configs" / "modelw.yaml")
+    c = load_config(REPO / "configs" / "modelw-coarse.yaml")
+    r = c.resolution
+    assert (r.joint_samples, r.commands) == (6, 64) and r.angle_step == pytest.approx(math.radians(20))
+    d = w.resolution
+    assert (r.pose_step, r.pose_box, r.test_box) == (d.pose_step, d.pose_box, d.test_box)
+    assert c.model_settings()["constants"] == w.model_settings()["constants"]
+    assert c.seed == w.seed and [o.key for o in c.objects] == [o.key for o in w.objects]
+    dw, dc = sample_designs(w), sample_designs(c)
+    assert len(dc) == 6250
+    assert [(d.topology, d.params) for d in dc] == [(d.topology, d.params) for d in dw]
+    assert {d.design_id for d in dc}.isdisjoint(d.design_id for d in dw)  # ids carry the resolution
