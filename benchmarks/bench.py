@@ -27,6 +27,7 @@ topologies and all 10 objects at the config's resolution (the default one unless
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import resource
@@ -170,6 +171,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     out = {"finger_model": d[0] * share, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
            "hulls_scores": d[4] - d[3], "io": d[5] / n_rows}
     out["total"] = sum(out.values())
+    out["group_tables"] = d[1]
     out["valid"] = True
     return out
 
@@ -201,71 +203,46 @@ def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts
     return wanted, touched
 
 
-def table_anatomy(pairs, st, by_finger, rounds: int = 3) -> dict:
-    """Seconds of the sample's finger-group tables (each group and object once): the
-    collision tests alone, and the whole kernel with the resolution's boundary iterations
-    (30 by default), 5 and 1, each the best of ``rounds``; ``path`` is the sweep's whole table path once (finger
-    models, feasibility, the kernel, gathering the designs' fields).
-
-    The kernel's arguments are captured from the sweep's own table path
-    (:func:`handopt.model.shared.iter_shared_hand_fields`) and replayed, so the figures are
-    of exactly the calls a sweep makes."""
+@contextlib.contextmanager
+def capturing_kernel_calls(calls: list):
+    """Record the arguments of every :func:`handopt.model.freeset.finger_energy_tables`
+    call the sweep's table path (:mod:`handopt.model.shared`) makes meanwhile."""
     import handopt.model.shared as shared
-    from handopt.evaluate import _commands
-    from handopt.model.freeset import finger_energy_tables
-    from handopt.model.grids import pose_grid
-    from handopt.model.hand import finger_model
-    from handopt.objects import builtin
-    from handopt.sweep.sampling import serial_design_from_params
 
-    res, const = st.resolution, st.constants
-    calls = []
+    kernel = shared.finger_energy_tables
 
     def capture(*a):
         calls.append(a)
-        return finger_energy_tables(*a)
+        return kernel(*a)
 
-    seen = set()
     shared.finger_energy_tables = capture
-    t0 = time.perf_counter()
     try:
-        for design, key in pairs:
-            group = by_finger[design.design_id]
-            if (group[0].design_id, key) in seen:
-                continue
-            seen.add((group[0].design_id, key))
-            shape = builtin(key)
-            fms = [finger_model(serial_design_from_params(g.topology, g.params), const, res.joint_samples)
-                   for g in group]
-            live = [i for i, fm in enumerate(fms) if fm.valid]
-            if not live:
-                continue
-            cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
-            for _ in shared.iter_shared_hand_fields([fms[i] for i in live], shape, pose_grid(res, shape.symmetry_order),
-                                                    cmds, const, res, parts=False):
-                pass
+        yield calls
     finally:
-        shared.finger_energy_tables = finger_energy_tables
-    out = {"calls": len(calls), "wanted": 0, "touched": 0, "path": time.perf_counter() - t0,
-           "iters": (int(res.boundary_iterations), min(5, int(res.boundary_iterations)), 1)}
-    if not calls:
-        return out
+        shared.finger_energy_tables = kernel
+
+
+def table_anatomy(calls, rounds: int = 3) -> dict:
+    """Seconds of the captured kernel calls replayed (:func:`capturing_kernel_calls`, so
+    exactly the calls a sweep makes): the collision tests alone, and the whole kernel with
+    the calls' boundary iterations (30 by default), 5 and 1, each the best of ``rounds``."""
+    from handopt.model.freeset import finger_energy_tables
+
+    it = int(calls[0][20])
+    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
     _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
     # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
     for _ in range(rounds):
         t0 = time.perf_counter()
-        for a in calls:
-            wanted, touched = _collisions_only(*a)
+        counts = [_collisions_only(*a) for a in calls]
         out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
         for iters in out["iters"]:
             t0 = time.perf_counter()
             for a in calls:
                 finger_energy_tables(*a[:20], iters, a[21])
             out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
-    for a in calls:
-        wanted, touched = _collisions_only(*a)
-        out["wanted"] += wanted
-        out["touched"] += touched
+    out["wanted"] = sum(c[0] for c in counts)
+    out["touched"] = sum(c[1] for c in counts)
     return out
 
 
@@ -426,7 +403,8 @@ def main(argv=None):
     n_obj = len(cfg.objects)
     phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp(), n_obj)  # warm the numba cache
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
+    calls = []
+    with tempfile.TemporaryDirectory() as tmp, capturing_kernel_calls(calls):
         for d, k in pairs:
             r = phases(d, k, st, by_finger[d.design_id], tmp, n_obj)
             r.update(topology=d.topology, object=k)
@@ -447,14 +425,15 @@ def main(argv=None):
     print("\nper topology (mean s per pair):", ", ".join(
         f"{t} {np.mean([r['total'] for r in valid if r['topology'] == t]):.2f}" for t in counts
         if any(r["topology"] == t for r in valid)))
-    an = table_anatomy(pairs, st, by_finger)
-    if an["calls"]:
+    if calls:
+        an = table_anatomy(calls)
+        path = sum(r["group_tables"] for r in valid)
         it, i5, i1 = an["iters"]
         full = an[it]
-        print(f"\nenergy tables' anatomy ({an['calls']} kernel calls of the sample's finger groups, each group and "
-              f"object once; {an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
+        print(f"\nenergy tables' anatomy ({an['calls']} kernel calls, those of the phases sample's tables; "
+              f"{an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
               f"with {it} / {i5} / {i1} boundary iterations, best of 3 rounds: {an[it]:.2f} / {an[i5]:.2f} / "
-              f"{an[i1]:.2f} s; the sweep's whole table path around it, run once: {an['path']:.2f} s):")
+              f"{an[i1]:.2f} s; the sample's table phase around these calls: {path:.2f} s):")
         for name, v in ((f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
                         (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1]),
                         ("collision tests (alone)", an["collisions"]),
