@@ -114,6 +114,9 @@ def designs(config, fmt, list_all):
 @click.option("-j", "--jobs", type=int, default=1, show_default=True,
               help="Worker processes (-1: all cores); loky only.")
 @click.option("--limit", type=click.IntRange(min=1), help="Only the first N designs.")
+@click.option("--designs", "designs_file", type=click.Path(dir_okay=True), metavar="FILE",
+              help="Only the config's designs this list names by topology and parameters: the CSV or "
+                   "JSON of `handopt rank`, or a results dataset (e.g. a coarse sweep's winners).")
 @click.option("--seed", type=click.IntRange(min=0), help="Override the config's seed.")
 @click.option("--overwrite", is_flag=True, help="Replace results of a different config in OUTPUT.")
 @click.option("--progress/--no-progress", default=None,
@@ -129,12 +132,20 @@ def designs(config, fmt, list_all):
               help="Refuse a resolution needing more per worker (e.g. 2GiB, 512MiB, none); "
                    "env HANDOPT_MAX_MEMORY.")
 @click.pass_context
-def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, scheduler, scheduler_file,
-          max_memory):
+def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progress, backend, scheduler,
+          scheduler_file, max_memory):
     """Evaluate every (design, object) pair of CONFIG into a Parquet dataset.
 
     Re-running into the same OUTPUT resumes: finished pairs are skipped. Ctrl-C or
     SIGTERM stop the sweep, keeping every finished pair.
+
+    A two-stage study: sweep a coarse config, rank it, then sweep the study's config on
+    the coarse winners; its rows are the full study's rows for those designs:
+
+    \b
+      handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
+      handopt rank coarse.parquet --top 525 --format csv > shortlist.csv
+      handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
     """
     import shlex
 
@@ -154,6 +165,22 @@ def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, 
             limit_bytes = parse_size(max_memory)
         except ValueError as exc:
             _fail(f"--max-memory: {exc}")
+        only = None
+        if designs_file is not None:
+            from .sweep.sampling import sample_designs
+            from .sweep.selection import SelectionError, read_design_list, select_designs
+
+            try:
+                table, first_line = read_design_list(designs_file)
+            except SelectionError as exc:
+                _fail(f"--designs {exc}")
+            all_designs = sample_designs(cfg)
+            try:
+                chosen = select_designs(all_designs, table, f"--designs {designs_file}", first_line)
+            except SelectionError as exc:
+                _fail(str(exc))
+            only = {d.design_id for d in chosen}
+            click.echo(f"handopt: --designs {designs_file}: {len(chosen)} of {len(all_designs)} designs", err=True)
         jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE
         if backend == "dask":
             if scheduler and scheduler_file:
@@ -166,7 +193,7 @@ def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, 
         try:
             s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress,
                           backend=backend, max_memory=limit_bytes, scheduler=scheduler,
-                          scheduler_file=scheduler_file)
+                          scheduler_file=scheduler_file, only=only)
         except (StoreError, SweepError, BackendError) as exc:
             _fail(str(exc))
     except KeyboardInterrupt:  # before or after the sweep proper: nothing half-done
@@ -178,6 +205,7 @@ def sweep(ctx, config, output, jobs, limit, seed, overwrite, progress, backend, 
         again = ["handopt", "sweep", str(config), "-o", str(output)]
         again += ["--seed", str(seed)] if seed is not None else []
         again += ["--limit", str(limit)] if limit is not None else []
+        again += ["--designs", str(designs_file)] if designs_file is not None else []
         again += ["-j", str(jobs)] if jobs_given and backend == "loky" else []
         if backend == "dask":
             again += ["--backend", "dask"]
