@@ -125,3 +125,30 @@ def test_bad_lists_are_refused_with_file_and_line(tmp_path, text, message):
 def test_a_missing_list_is_refused(tmp_path):
     r = handopt("sweep", TINY, "-o", tmp_path / "out.parquet", "--designs", tmp_path / "nope.csv")
     assert r.returncode == 2 and "nope.csv: no such file" in r.stderr
+
+
+def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(whole, tmp_path):
+    import shlex
+    import signal
+    import time
+
+    listed = tmp_path / "all.csv"
+    pd.DataFrame([d.row() for d in sample_designs(load_config(TINY))][1:]).to_csv(listed, index=False)
+    out = tmp_path / "int.parquet"
+    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli", "sweep", str(TINY), "-o", str(out), "-j", "1",
+                             "--designs", str(listed), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not list(out.glob("part-*.parquet")) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    again = shlex.split(err.split("Resume with: ", 1)[1].splitlines()[0])
+    assert again[again.index("--designs") + 1] == str(listed)
+    r = subprocess.run([sys.executable, "-m", "handopt.cli", *again[1:], "--no-progress"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    full = comparable(read_results(whole))
+    want = full[full["design_id"] != sample_designs(load_config(TINY))[0].design_id].reset_index(drop=True)
+    pd.testing.assert_frame_equal(comparable(read_results(out)), want)
