@@ -1,8 +1,12 @@
 # The Model W study's designs and objects at a coarse resolution, for screening: the same
-# 6250 designs as configs/modelw.yaml (same seed and sample space), 3.4-4.6x faster.
-# Scores are not comparable with the default resolution's, rankings are close (README,
-# "How long a study takes": Spearman 0.979 on the whole study, the default's top 10
-# within this one's top 25). Run: handopt sweep configs/modelw-coarse.yaml -j 2
+# 6250 designs as configs/modelw.yaml (same seed and sample space), about 12-16x faster
+# (6 min 22 s with -j 2 on 2 cores). Scores are not comparable with the default
+# resolution's, rankings are close (README, "How long a study takes": Spearman 0.962 on
+# the whole study, the default's top 10 within this one's top 75, its top 100 within the
+# top 509). The first stage of a two-stage study:
+#   handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
+#   handopt rank coarse.parquet --top 100 --format csv > shortlist.csv
+#   handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
 name: modelw-coarse
 # The seed fixes the scrambled Sobol sequences (finger geometries and commands), so a
 # re-run reproduces the same designs and scores bit for bit.
@@ -12,10 +16,11 @@ seed: 1
 # stadium and the two non-convex L and T shapes). This is also the default.
 objects: [T1, T2, T3, T4, T5, T6, T7, T8, T9, T10]
 
-# Discretisation of the model (DESIGN.md §4-§5): 6 samples per joint instead of 12,
-# 20 deg orientation steps instead of 15, 64 sampled commands instead of 256; the pose
-# grid and test box are the default ones.
-resolution: {joint_samples: 6, angle_step: 20 deg, commands: 64}
+# Discretisation of the model (DESIGN.md §4-§5): 6 samples per joint instead of 12, a
+# 20 mm pose step instead of 10 mm, 30 deg orientation steps instead of 15, 64 sampled
+# commands instead of 256; the pose box and test box are the default ones. (With a 20 mm
+# step the 60 and 100 mm palms cannot share finger tables with the others.)
+resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 64}
 
 # Actuator and geometry constants (DESIGN.md §3), spelled out at their defaults because
 # the scores depend on them: 5 mm link radius, 40 mm prismatic stroke, R joints over

@@ -512,9 +512,10 @@ def test_coarse_study_config_is_the_study_at_another_resolution():
     w = load_config(REPO / "configs" / "modelw.yaml")
     c = load_config(REPO / "configs" / "modelw-coarse.yaml")
     r = c.resolution
-    assert (r.joint_samples, r.commands) == (6, 64) and r.angle_step == pytest.approx(math.radians(20))
+    assert (r.joint_samples, r.commands) == (6, 64) and r.angle_step == pytest.approx(math.radians(30))
+    assert r.pose_step == pytest.approx(0.02)
     d = w.resolution
-    assert (r.pose_step, r.pose_box, r.test_box) == (d.pose_step, d.pose_box, d.test_box)
+    assert (r.pose_box, r.test_box) == (d.pose_box, d.test_box)
     assert c.model_settings()["constants"] == w.model_settings()["constants"]
     assert c.seed == w.seed and [o.key for o in c.objects] == [o.key for o in w.objects]
     dw, dc = sample_designs(w), sample_designs(c)

@@ -144,7 +144,7 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
 
     \b
       handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
-      handopt rank coarse.parquet --top 525 --format csv > shortlist.csv
+      handopt rank coarse.parquet --top 100 --format csv > shortlist.csv
       handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
     """
     import shlex
