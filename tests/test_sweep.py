@@ -173,10 +173,10 @@ def test_failing_evaluation_is_recorded_and_exit_code_1(tmp_path, monkeypatch):
             raise RuntimeError("boom")
         return real(design, shape, st)
 
-    def flaky_group(sds, shape, st, ids):
+    def flaky_group(sds, shape, st, ids, prepared=None):
         if sds[0].topology == "RR":
             raise RuntimeError("boom")  # the group falls back to one design at a time
-        return real_group(sds, shape, st, ids)
+        return real_group(sds, shape, st, ids, prepared)
 
     real_group = tasks._evaluate_group
     monkeypatch.setattr(tasks, "_evaluate_one", flaky)

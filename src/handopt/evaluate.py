@@ -16,7 +16,8 @@ from .model.hand import FingerModel, HandField, finger_model, hand_field
 from .model.shared import iter_shared_hand_fields
 from .model.wrench import wrench_field
 
-__all__ = ["Evaluation", "evaluate_serial", "evaluate_serial_group", "field_for", "METRICS"]
+__all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
+           "field_for", "METRICS"]
 
 
 @dataclass
@@ -128,16 +129,36 @@ def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
     return evaluate_serial_group([design], shape, res, constants, seed, [design_id])[0]
 
 
+@dataclass(frozen=True)
+class SerialGroup:
+    """The object-independent part of a group's evaluation: per design its finger model
+    and its sampled commands ((C, 2) node indices; None for an invalid design)."""
+
+    fingers: tuple
+    commands: tuple
+
+
+def prepare_serial_group(designs: list[SerialDesign], res: Resolution, constants: Constants,
+                         seed: int, design_ids: list[str]) -> SerialGroup:
+    """What :func:`evaluate_serial_group` needs before the object: computed once for a
+    sweep task, which scores the group on every object."""
+    fms = [finger_model(d, constants, res.joint_samples) for d in designs]
+    return SerialGroup(tuple(fms), tuple(_commands(fm, res, seed, i) if fm.valid else None
+                                         for fm, i in zip(fms, design_ids)))
+
+
 def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, constants: Constants,
-                          seed: int, design_ids: list[str]) -> list[dict]:
+                          seed: int, design_ids: list[str], prepared: SerialGroup | None = None) -> list[dict]:
     """:func:`evaluate_serial` for designs that share one finger geometry (any palms).
 
     The finger energy tables are computed once for the group (shared across palm widths
     and the mirror finger, see :mod:`handopt.model.shared`); ``eval_seconds`` splits the
-    shared time evenly.
+    shared time evenly. ``prepared`` is :func:`prepare_serial_group` of the same
+    arguments (computed here when None; its time is then part of ``eval_seconds``).
     """
     t0 = time.perf_counter()
-    fms = [finger_model(d, constants, res.joint_samples) for d in designs]
+    prep = prepared if prepared is not None else prepare_serial_group(designs, res, constants, seed, design_ids)
+    fms = prep.fingers
     live = [i for i, fm in enumerate(fms) if fm.valid]
     results: list = [None] * len(designs)
     for i in range(len(designs)):
@@ -145,7 +166,7 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
             results[i] = _scores(None)
     if live:
         grid = pose_grid(res, shape.symmetry_order)
-        cmds = [_commands(fms[i], res, seed, design_ids[i]) for i in live]
+        cmds = [prep.commands[i] for i in live]
         fields = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False)
         for i, field in zip(live, fields):
             results[i] = _field_scores(field, shape, constants)

@@ -130,10 +130,16 @@ def finger_groups(designs: list[Design]) -> list[list[Design]]:
     return list(groups.values())
 
 
-def _evaluate_group(sds: list, shape, st: ModelSettings, ids: list[str]) -> list[dict]:
+def _prepare_group(sds: list, st: ModelSettings, ids: list[str]):
+    from ..evaluate import prepare_serial_group
+
+    return prepare_serial_group(sds, st.resolution, st.constants, st.seed, ids)
+
+
+def _evaluate_group(sds: list, shape, st: ModelSettings, ids: list[str], prepared=None) -> list[dict]:
     from ..evaluate import evaluate_serial_group
 
-    return evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids)
+    return evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids, prepared)
 
 
 def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings) -> list[dict]:
@@ -147,9 +153,17 @@ def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings)
     rows = []
     sds = [serial_design_from_params(d.topology, d.params) for d in designs]
     ids = [d.design_id for d in designs]
+    # finger models and commands do not depend on the object: once for all of them
+    t0 = time.perf_counter()
+    try:
+        prepared = _prepare_group(sds, st, ids)
+    except Exception as exc:
+        _reraise_interrupt(exc)
+        prepared = None  # each object's evaluation tries again, and records its error
+    prep_share = (time.perf_counter() - t0) / (max(len(objects), 1) * len(designs))
     for key, shape in objects:
         try:
-            outs = _evaluate_group(sds, shape, st, ids)
+            outs = _evaluate_group(sds, shape, st, ids, prepared)
         except Exception as exc:
             _reraise_interrupt(exc)
             for d in designs:
@@ -160,6 +174,6 @@ def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings)
             row["object"] = key
             for m in ALL_METRICS:
                 row[m] = float(out[m]) if m in out else math.nan
-            row.update(valid=bool(out["valid"]), error="", eval_seconds=out["eval_seconds"])
+            row.update(valid=bool(out["valid"]), error="", eval_seconds=out["eval_seconds"] + prep_share)
             rows.append(row)
     return rows
