@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from ..hands.serial import Constants
+from ..objects.primitives import FIELDS
 from .freeset import finger_energy_tables, open_clear, palm_clear
 from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
@@ -45,6 +46,22 @@ def mirror_angle(shape, thetas: np.ndarray, period: float) -> float | None:
         if np.abs(shape.sdf(rot)).max() < 1e-9:
             return float(beta)
     return None
+
+
+_MIRROR_CACHE: dict = {}
+
+
+def _mirror_angle_cached(shape, thetas: np.ndarray, period: float) -> float | None:
+    """:func:`mirror_angle`, remembered per shape and θ grid: a sweep worker meets the
+    same few objects in every task, and the test costs a few hundred distance samples."""
+    prims = tuple((f, None if getattr(shape, f) is None else (getattr(shape, f).shape, getattr(shape, f).tobytes()))
+                  for f in FIELDS)
+    key = (prims, np.asarray(thetas, float).tobytes(), float(period))
+    if key not in _MIRROR_CACHE:
+        if len(_MIRROR_CACHE) >= 256:
+            _MIRROR_CACHE.clear()
+        _MIRROR_CACHE[key] = mirror_angle(shape, thetas, period)
+    return _MIRROR_CACHE[key]
 
 
 def _key(poses: np.ndarray) -> np.ndarray:
@@ -92,7 +109,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
     """
     world = grid.poses()
     n = len(world)
-    beta = mirror_angle(shape, grid.thetas, grid.period)
+    beta = _mirror_angle_cached(shape, grid.thetas, grid.period)
     packed = pack_shape(shape)
     packed_m = pack_shape(shape, mirror=True)
     d0 = fms[0].design
