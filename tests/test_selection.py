@@ -38,14 +38,6 @@ def coarser(tmp_path, **resolution):
     return p
 
 
-@pytest.fixture(scope="module")
-def whole(tmp_path_factory):
-    out = tmp_path_factory.mktemp("whole") / "r.parquet"
-    s = run_sweep(load_config(TINY), out, jobs=1, progress=False)
-    assert s.done == 12 and s.errors == 0
-    return out
-
-
 def test_a_list_from_another_resolution_selects_by_parameters(tmp_path):
     fine = sample_designs(load_config(TINY))
     coarse = sample_designs(load_config(coarser(tmp_path, commands=6, joint_samples=3)))
@@ -73,10 +65,10 @@ def test_a_parameter_off_by_more_than_the_rounding_does_not_match(tmp_path):
         select_designs(designs, pd.DataFrame([off]))
 
 
-def test_a_listed_sweep_writes_the_whole_studys_rows_and_resumes_to_it(whole, tmp_path):
+def test_a_listed_sweep_writes_the_whole_studys_rows_and_resumes_to_it(tiny_serial, tmp_path):
     """The rows of a --designs sweep are the full sweep's for those designs, and a re-run
     without the list completes the same dataset."""
-    ranked = handopt("rank", whole, "--top", "2", "--format", "csv")
+    ranked = handopt("rank", tiny_serial, "--top", "2", "--format", "csv")
     assert ranked.returncode == 0, ranked.stderr
     (tmp_path / "top.csv").write_text(ranked.stdout)
     top_ids = pd.read_csv(tmp_path / "top.csv")["design_id"].tolist()
@@ -84,7 +76,7 @@ def test_a_listed_sweep_writes_the_whole_studys_rows_and_resumes_to_it(whole, tm
     r = handopt("sweep", TINY, "-o", out, "--designs", tmp_path / "top.csv", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert "--designs" in r.stderr and "2 of 6 designs" in r.stderr
-    full = comparable(read_results(whole))
+    full = comparable(read_results(tiny_serial))
     listed = comparable(read_results(out))
     assert sorted(listed["design_id"].unique()) == sorted(top_ids)
     pd.testing.assert_frame_equal(listed, full[full["design_id"].isin(top_ids)].reset_index(drop=True))
@@ -93,11 +85,11 @@ def test_a_listed_sweep_writes_the_whole_studys_rows_and_resumes_to_it(whole, tm
     pd.testing.assert_frame_equal(comparable(read_results(out)), full)
 
 
-def test_a_results_dataset_and_rank_json_are_lists_too(whole, tmp_path):
+def test_a_results_dataset_and_rank_json_are_lists_too(tiny_serial, tmp_path):
     designs = sample_designs(load_config(TINY))
-    table, _ = read_design_list(whole)
+    table, _ = read_design_list(tiny_serial)
     assert len(select_designs(designs, table)) == 6
-    ranked = handopt("rank", whole, "--top", "3", "--format", "json")
+    ranked = handopt("rank", tiny_serial, "--top", "3", "--format", "json")
     (tmp_path / "top.json").write_text(ranked.stdout)
     want = [rec["design_id"] for rec in json.loads(ranked.stdout)]
     table, first = read_design_list(tmp_path / "top.json")
@@ -127,7 +119,7 @@ def test_a_missing_list_is_refused(tmp_path):
     assert r.returncode == 2 and "nope.csv: no such file" in r.stderr
 
 
-def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(whole, tmp_path):
+def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_serial, tmp_path):
     import shlex
     import signal
     import time
@@ -149,6 +141,6 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(whole, tmp
     r = subprocess.run([sys.executable, "-m", "handopt.cli", *again[1:], "--no-progress"], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    full = comparable(read_results(whole))
+    full = comparable(read_results(tiny_serial))
     want = full[full["design_id"] != sample_designs(load_config(TINY))[0].design_id].reset_index(drop=True)
     pd.testing.assert_frame_equal(comparable(read_results(out)), want)

@@ -32,14 +32,6 @@ def comparable(df):
     return df.drop(columns=["eval_seconds"]).sort_values(["design_id", "object"]).reset_index(drop=True)
 
 
-@pytest.fixture(scope="module")
-def tiny_serial(tmp_path_factory):
-    out = tmp_path_factory.mktemp("serial") / "r.parquet"
-    s = run_sweep(load_config(TINY), out, jobs=1, progress=False)
-    assert s.done == 12 and s.errors == 0
-    return out
-
-
 def test_modelw_has_6250_unique_designs_over_14_topologies():
     ds = sample_designs(load_config(ROOT / "configs" / "modelw.yaml"))
     assert len(ds) == 6250
