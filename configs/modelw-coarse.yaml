@@ -1,6 +1,6 @@
 # The Model W study's designs and objects at a coarse resolution, for screening: the same
 # 6250 designs as configs/modelw.yaml (same seed and sample space), about 12-16x faster
-# (6 min 22 s with -j 2 on 2 cores). Scores are not comparable with the default
+# (5.5-6.5 min with -j 2 on 2 cores). Scores are not comparable with the default
 # resolution's, rankings are close (README, "How long a study takes": Spearman 0.962 on
 # the whole study, the default's top 10 within this one's top 75, its top 100 within the
 # top 509). The first stage of a two-stage study:
