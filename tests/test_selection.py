@@ -144,3 +144,14 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     full = comparable(read_results(tiny_serial))
     want = full[full["design_id"] != sample_designs(load_config(TINY))[0].design_id].reset_index(drop=True)
     pd.testing.assert_frame_equal(comparable(read_results(out)), want)
+
+
+def test_fractal_designs_match_through_json_rounding():
+    """Fractal parameters span 1e-3 (k_s) to 1e6 (k_c): a 15-digit JSON of them still
+    matches, by a tolerance relative above 1."""
+    designs = sample_designs(load_config(ROOT / "configs" / "fractal.yaml"))
+    rows = [dict(d.row(), k_c=d.row()["k_c"] * (1 + 3e-13), k_s=d.row()["k_s"] + 3e-16) for d in designs[1:3]]
+    assert [d.design_id for d in select_designs(designs, pd.DataFrame(rows))] == [d.design_id for d in designs[1:3]]
+    far = [dict(designs[1].row(), k_c=designs[1].row()["k_c"] * (1 + 1e-5))]
+    with pytest.raises(SelectionError, match=r"fractal n\d .*k_c=.* is not a design of this config"):
+        select_designs(designs, pd.DataFrame(far))

@@ -2,8 +2,8 @@
 
 A list names designs by family, topology and parameters, as the rows of
 ``handopt rank --format csv`` (or ``json``) and of a results dataset do. A row names the
-design whose parameters all lie within ``TOLERANCE`` of its own (SI units; design ids
-round to 1e-6 too, DESIGN.md §1). Design ids alone are accepted
+design whose parameters all lie within ``TOLERANCE`` of its own (SI units, relative above
+1; design ids round to 1e-6 too, DESIGN.md §1). Design ids alone are accepted
 too, but they only match a config with the same model settings: a design's id depends on
 the resolution, its parameters do not. That is what makes a two-stage study work: rank a
 coarse sweep, then sweep the study's own config on the coarse winners. The rows that
@@ -22,8 +22,9 @@ from .sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS, Design
 
 __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 
-#: Largest difference (m, rad or the parameter's SI unit) between a listed parameter and
-#: the design's: far above the rounding of a CSV or JSON, far below any sampled spacing.
+#: Largest difference between a listed parameter and the design's, in its SI unit (m,
+#: rad), relative for values above 1 (stiffnesses, forces): far above the rounding of a
+#: CSV or a 15-digit JSON, far below any sampled spacing.
 TOLERANCE = 1e-6
 
 _PARAMS = {"serial": SERIAL_PARAM_COLUMNS, "fractal": FRACTAL_PARAM_COLUMNS}
@@ -124,7 +125,8 @@ def select_designs(designs: list[Design], table: pd.DataFrame, source: str = "de
         if by_params:
             key = _row_key(row, needed, where)
             if key[2] is not None:
-                gap = np.abs(values[key[:2]] - np.array([v for _, v in key[2]])).max(axis=1)
+                want = np.array([v for _, v in key[2]])
+                gap = (np.abs(values[key[:2]] - want) / np.maximum(1.0, np.abs(want))).max(axis=1)
                 best = int(np.argmin(gap))
                 d = groups[key[:2]][best] if gap[best] <= TOLERANCE else None
         else:
