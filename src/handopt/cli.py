@@ -159,28 +159,24 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         # and a mistyped config should not wait for them.
         from .sweep.backends import BackendError
         from .sweep.runner import SweepError, parse_size, run_sweep
+        from .sweep.selection import SelectionError, read_design_list, select_designs
         from .sweep.store import StoreError
 
         try:
             limit_bytes = parse_size(max_memory)
         except ValueError as exc:
             _fail(f"--max-memory: {exc}")
-        only = None
+        select = None
         if designs_file is not None:
-            from .sweep.sampling import sample_designs
-            from .sweep.selection import SelectionError, read_design_list, select_designs
-
             try:
                 table, first_line = read_design_list(designs_file)
             except SelectionError as exc:
                 _fail(f"--designs {exc}")
-            all_designs = sample_designs(cfg)
-            try:
-                chosen = select_designs(all_designs, table, f"--designs {designs_file}", first_line)
-            except SelectionError as exc:
-                _fail(str(exc))
-            only = {d.design_id for d in chosen}
-            click.echo(f"handopt: --designs {designs_file}: {len(chosen)} of {len(all_designs)} designs", err=True)
+
+            def select(ds):
+                chosen = select_designs(ds, table, f"--designs {designs_file}", first_line)
+                click.echo(f"handopt: --designs {designs_file}: {len(chosen)} of {len(ds)} designs", err=True)
+                return chosen
         jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE
         if backend == "dask":
             if scheduler and scheduler_file:
@@ -193,8 +189,8 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         try:
             s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress,
                           backend=backend, max_memory=limit_bytes, scheduler=scheduler,
-                          scheduler_file=scheduler_file, only=only)
-        except (StoreError, SweepError, BackendError) as exc:
+                          scheduler_file=scheduler_file, select=select)
+        except (StoreError, SweepError, BackendError, SelectionError) as exc:
             _fail(str(exc))
     except KeyboardInterrupt:  # before or after the sweep proper: nothing half-done
         click.echo("handopt: interrupted (SIGINT)", err=True)

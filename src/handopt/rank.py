@@ -4,19 +4,18 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .sweep.sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
+from .sweep.sampling import PARAM_COLUMNS
 from .sweep.tasks import FRACTAL_METRICS, SERIAL_METRICS
 
 __all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "FAMILY_METRIC", "family_columns"]
 
 #: The metric each family ranks by when none is asked for.
 FAMILY_METRIC = {"serial": "H", "fractal": "stable_fraction"}
-_PARAMS = {"serial": SERIAL_PARAM_COLUMNS, "fractal": FRACTAL_PARAM_COLUMNS}
 _METRICS = {"serial": SERIAL_METRICS, "fractal": FRACTAL_METRICS}
 
 
 def family_columns(family: str) -> tuple[tuple, tuple]:
-    return _PARAMS[family], _METRICS[family]
+    return PARAM_COLUMNS[family], _METRICS[family]
 
 
 def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:

@@ -235,13 +235,13 @@ class _Signals:
 def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool = False,
               progress: bool | None = None, backend: str = "loky", log=None,
               max_memory: int | None = DEFAULT_MAX_MEMORY, scheduler: str | None = None,
-              scheduler_file: str | None = None, client=None, only=None) -> SweepSummary:
+              scheduler_file: str | None = None, client=None, select=None) -> SweepSummary:
     """Evaluate every (design, object) pair of ``cfg`` into the results directory ``out``.
 
-    ``only`` (design ids, e.g. from :func:`~handopt.sweep.selection.select_designs`) keeps
-    those of the config's designs, in the config's order; ``limit`` then keeps the first
-    ``limit``. Neither changes a row, so a later run without them completes the same
-    dataset. Finished pairs already in ``out`` are skipped (resume). ``backend`` is ``"loky"``
+    ``select`` maps the config's designs (in order) to those to evaluate, e.g. a design
+    list's (:func:`~handopt.sweep.selection.select_designs`); ``limit`` then keeps the
+    first ``limit``. Neither changes a row, so a later run without them completes the
+    same dataset. Finished pairs already in ``out`` are skipped (resume). ``backend`` is ``"loky"``
     (local worker processes, ``jobs`` of them) or ``"dask"`` (a running Dask cluster:
     ``client``, or ``scheduler`` address / ``scheduler_file`` / ``DASK_SCHEDULER_ADDRESS``).
 
@@ -258,9 +258,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
         raise SweepError(f"unknown backend {backend!r} (loky or dask)")
     designs = sample_designs(cfg)
     n_designs = len(designs)
-    if only is not None:
-        only = set(only)
-        designs = [d for d in designs if d.design_id in only]
+    if select is not None:
+        designs = select(designs)
     if limit is not None:
         designs = designs[:limit]
     objects = resolve_objects(cfg)

@@ -11,10 +11,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["Design", "sample_designs", "design_id", "allocate", "SERIAL_PARAM_COLUMNS",
-           "FRACTAL_PARAM_COLUMNS", "serial_design_from_params"]
+           "FRACTAL_PARAM_COLUMNS", "PARAM_COLUMNS", "serial_design_from_params"]
 
 SERIAL_PARAM_COLUMNS = ("palm", "d_1", "d_2", "d_3", "phi_1", "phi_2", "phi_3")
 FRACTAL_PARAM_COLUMNS = ("n", "d_w", "d_p", "level_scale", "r", "rho", "k_s", "k_c", "F_a", "theta_lim")
+#: Each family's parameter columns, in result-column order.
+PARAM_COLUMNS = {"serial": SERIAL_PARAM_COLUMNS, "fractal": FRACTAL_PARAM_COLUMNS}
 
 
 @dataclass(frozen=True)

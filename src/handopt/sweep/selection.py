@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS, Design
+from .sampling import PARAM_COLUMNS, Design
 
 __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 
@@ -26,9 +26,6 @@ __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 #: rad), relative for values above 1 (stiffnesses, forces): far above the rounding of a
 #: CSV or a 15-digit JSON, far below any sampled spacing.
 TOLERANCE = 1e-6
-
-_PARAMS = {"serial": SERIAL_PARAM_COLUMNS, "fractal": FRACTAL_PARAM_COLUMNS}
-
 
 class SelectionError(ValueError):
     """An unreadable or unmatched design list (its ``str()`` names the file and row)."""
@@ -66,7 +63,7 @@ def _row_key(row: dict, needed: dict, where: str) -> tuple:
     topo = str(row["topology"]).strip()
     fam = row.get("family")
     fam = _family_of(topo) if fam is None or (isinstance(fam, float) and math.isnan(fam)) else str(fam).strip()
-    if fam not in _PARAMS:
+    if fam not in PARAM_COLUMNS:
         raise SelectionError(f"{where}: family {fam!r} is not serial or fractal")
     names = needed.get((fam, topo))
     if names is None:
@@ -110,7 +107,7 @@ def select_designs(designs: list[Design], table: pd.DataFrame, source: str = "de
         groups = {}
         for d in designs:
             groups.setdefault((d.family, d.topology), []).append(d)
-        needed = {key: tuple(c for c in _PARAMS[key[0]] if c in ds[0].params) for key, ds in groups.items()}
+        needed = {key: tuple(c for c in PARAM_COLUMNS[key[0]] if c in ds[0].params) for key, ds in groups.items()}
         values = {key: np.array([[d.params[c] for c in needed[key]] for d in ds], float)
                   for key, ds in groups.items()}
     else:
