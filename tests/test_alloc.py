@@ -20,7 +20,8 @@ GLIBC = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
 
 def probe(**env):
     full = {k: v for k, v in os.environ.items() if not (k.startswith("MALLOC_") and k.endswith("_"))}
-    full.pop("HANDOPT_MALLOC_TUNE", None)
+    for k in ("HANDOPT_MALLOC_TUNE", "GLIBC_TUNABLES"):
+        full.pop(k, None)
     full.update(env)
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=full, check=True)
     return json.loads(out.stdout)
@@ -37,6 +38,7 @@ def test_an_environment_policy_or_the_switch_leaves_the_allocator_alone():
     assert probe(MALLOC_TRIM_THRESHOLD_="65536") == [{}, True]  # as Dask's nanny sets it
     assert probe(MALLOC_ARENA_MAX="2")[0] == ({"mmap_threshold": 32 * 2**20, "trim_threshold": 2**30,
                                                 "top_pad": 256 * 2**20} if GLIBC else {})  # not a MALLOC_*_ variable
+    assert probe(GLIBC_TUNABLES="glibc.malloc.trim_threshold=65536") == [{}, True]
     assert probe(HANDOPT_MALLOC_TUNE="0") == [{}, True]
 
 

@@ -17,9 +17,10 @@ page faults from 1.7-2.0 million to 0.1 million and the kernel time from 5.4-6.0
 because untouched heap pages are not resident. Results are bit for bit the same: only
 where the memory comes from changes.
 
-If the environment already sets an allocator policy (any ``MALLOC_*_`` variable, e.g.
-the low trim threshold that Dask's nanny gives its workers on purpose), nothing is
-changed. ``HANDOPT_MALLOC_TUNE=0`` also turns the tuning off.
+If the environment already sets an allocator policy (any ``MALLOC_*_`` variable, such
+as the low trim threshold that Dask's nanny gives its workers on purpose, or a
+``glibc.malloc`` entry of ``GLIBC_TUNABLES``), nothing is changed.
+``HANDOPT_MALLOC_TUNE=0`` also turns the tuning off.
 """
 from __future__ import annotations
 
@@ -39,6 +40,13 @@ TOP_PAD = 256 * 2**20
 _applied: dict | None = None
 
 
+def _env_policy() -> bool:
+    """Does the environment set glibc's allocator (``MALLOC_*_`` or a ``glibc.malloc``
+    tunable)?"""
+    return (any(k.startswith("MALLOC_") and k.endswith("_") for k in os.environ)
+            or "glibc.malloc." in os.environ.get("GLIBC_TUNABLES", ""))
+
+
 def tune_allocator() -> dict:
     """Apply the settings once per process (they last for the process's life); returns
     what was set, ``{"mmap_threshold": 33554432, "trim_threshold": 1073741824,
@@ -47,8 +55,7 @@ def tune_allocator() -> dict:
     if _applied is not None:
         return _applied
     _applied = applied = {}
-    if (os.environ.get("HANDOPT_MALLOC_TUNE", "1") == "0" or not sys.platform.startswith("linux")
-            or any(k.startswith("MALLOC_") and k.endswith("_") for k in os.environ)):
+    if os.environ.get("HANDOPT_MALLOC_TUNE", "1") == "0" or not sys.platform.startswith("linux") or _env_policy():
         return applied
     try:
         libc = ctypes.CDLL(None)  # the process's own symbols, libc's among them
