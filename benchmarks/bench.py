@@ -121,7 +121,9 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     wrenches at the test poses; hulls and scores = the scoring pass minus its wrench part),
     then its share of writing a part file. The sweep writes one part per task, a finger
     group on every object (``len(group) · n_objects`` rows), so the benchmark writes a
-    part of that many copies of the row and counts 1/rows of the time."""
+    part of that many copies of the row and counts 1/rows of the time. The finger models
+    and sampled commands do not depend on the object, and the sweep makes them once per
+    task, so a pair's share of them is 1/rows as well."""
     from handopt.evaluate import _commands
     from handopt.metrics import fastscore as fs
     from handopt.metrics.manipulability import aggregate_arrays
@@ -136,13 +138,13 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     shape = builtin(key)
     t = [time.perf_counter()]
     fms = [finger_model(serial_design_from_params(d.topology, d.params), const, res.joint_samples) for d in group]
+    live = [i for i, fm in enumerate(fms) if fm.valid]
+    cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
     t.append(time.perf_counter())
     me = [d.design_id for d in group].index(design.design_id)
     if not fms[me].valid:
         return {"valid": False}
-    live = [i for i, fm in enumerate(fms) if fm.valid]
     grid = pose_grid(res, shape.symmetry_order)
-    cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
     fields = list(iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, const, res, parts=False))
     field = fields[live.index(me)]
     t.append(time.perf_counter())
@@ -168,7 +170,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     store.write_part([{**{f.name: None for f in SCHEMA}, **row}] * n_rows)
     t.append(time.perf_counter())
     d = np.diff(t)
-    out = {"finger_model": d[0] * share, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
+    out = {"finger_model": d[0] / n_rows, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
            "hulls_scores": d[4] - d[3], "io": d[5] / n_rows}
     out["total"] = sum(out.values())
     out["group_tables"] = d[1]
@@ -309,8 +311,10 @@ def _peak_mib() -> float:
 
 def _group_seconds(group, keys, st):
     from handopt.objects import builtin
+    from handopt.sweep.alloc import tune_allocator
     from handopt.sweep.tasks import evaluate_group_rows
 
+    tune_allocator()  # as the sweep's workers do
     t0 = time.perf_counter()
     evaluate_group_rows(group, [(k, builtin(k)) for k in keys], st)
     # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them
@@ -379,8 +383,10 @@ def main(argv=None):
                     help="skip the machine probe (1 vs 2 processes: CPU loop, memory copy, random reads)")
     args = ap.parse_args(argv)
 
+    from handopt.sweep.alloc import tune_allocator
     from handopt.sweep.tasks import settings_from_config
 
+    tune_allocator()  # the phases run here as in a sweep worker
     print(f"# machine: {os.cpu_count()} cores; python {sys.version.split()[0]}")
     if not args.skip_probe:
         one, two = machine_probe(1)[0], machine_probe(2)
@@ -416,7 +422,7 @@ def main(argv=None):
              f"resolution joint_samples={rz.joint_samples}, pose_step={rz.pose_step * 1e3:g} mm, "
              f"angle_step={math.degrees(rz.angle_step):g} deg, commands={rz.commands}")
     print(f"\nphases per (design, object), {label}, 1 worker, {len(valid)} valid of {len(rows)} pairs "
-          "(finger model and tables: the pair's share of its finger group's):")
+          "(finger model and commands: the pair's share of its task's; tables: of its finger group's):")
     print(f"{'phase':14s} {'mean s':>9s} {'median s':>9s} {'share':>6s}")
     tot = np.mean([r["total"] for r in valid])
     for n in names:
