@@ -311,10 +311,8 @@ def _peak_mib() -> float:
 
 def _group_seconds(group, keys, st):
     from handopt.objects import builtin
-    from handopt.sweep.alloc import tune_allocator
     from handopt.sweep.tasks import evaluate_group_rows
 
-    tune_allocator()  # as the sweep's workers do
     t0 = time.perf_counter()
     evaluate_group_rows(group, [(k, builtin(k)) for k in keys], st)
     # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them

@@ -8,8 +8,9 @@ each array's pages are faulted in, and zeroed by the kernel, anew every time. On
 Model W study that is 142 million minor page faults, and 4 % of the CPU time is spent
 in the kernel.
 
-:func:`tune_allocator` raises the mmap threshold to glibc's maximum (32 MB), the trim
-threshold to 1 GiB and the top pad (what the heap grows by beyond a request) to 256 MB,
+:func:`tune_allocator`, called by every sweep task (``tasks.evaluate_group_rows``),
+raises the mmap threshold to glibc's maximum (32 MB), the trim threshold to 1 GiB and
+the top pad (what the heap grows by beyond a request) to 256 MB,
 so freed memory is reused by the next array instead of being faulted in again. On 14
 Model W finger groups at the default resolution (700 pairs, one process) this cut the
 page faults from 1.7-2.0 million to 0.1 million and the kernel time from 5.4-6.0 s to

@@ -20,7 +20,6 @@ import uuid
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from .alloc import tune_allocator
 from .tasks import ALL_METRICS, evaluate_group_rows
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
@@ -55,7 +54,6 @@ def worker_task(i: int, designs: tuple, keys: tuple, objects: dict, st) -> tuple
     # Test-only hook (tests/test_robustness.py): simulate a worker dying on one design.
     if any(os.environ.get("HANDOPT_TEST_KILL_DESIGN") == d.design_id for d in designs):
         os._exit(1)
-    tune_allocator()
     return i, evaluate_group_rows(list(designs), [(k, objects[k]) for k in keys], st)
 
 

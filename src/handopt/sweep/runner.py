@@ -11,7 +11,6 @@ import time
 from dataclasses import dataclass, field
 
 from .. import __version__
-from .alloc import tune_allocator
 from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
 from ..model.grids import orientations
 from .progress import progress_display
@@ -56,7 +55,6 @@ class SweepSummary:
 
 
 def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
-    tune_allocator()
     return evaluate_group_rows(list(designs), objects, st)
 
 

@@ -27,6 +27,7 @@ __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 #: CSV or a 15-digit JSON, far below any sampled spacing.
 TOLERANCE = 1e-6
 
+
 class SelectionError(ValueError):
     """An unreadable or unmatched design list (its ``str()`` names the file and row)."""
 

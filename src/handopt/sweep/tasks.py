@@ -10,6 +10,7 @@ from ..evaluate import evaluate_serial
 from ..hands.serial import Constants
 from ..metrics.manipulability import METRICS as SERIAL_METRICS
 from ..model.grids import Resolution
+from .alloc import tune_allocator
 from .sampling import Design, serial_design_from_params
 
 __all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows", "evaluate_group_rows",
@@ -146,8 +147,10 @@ def evaluate_group_rows(designs: list[Design], objects: list, st: ModelSettings)
     """Rows of every (design, object) of a finger group; shared tables for serial groups.
 
     Falls back to one design at a time if the shared evaluation raises, so that an error
-    is recorded against the pair that caused it.
+    is recorded against the pair that caused it. Every backend runs its tasks through
+    here, so this is where a worker process tunes its allocator (:mod:`.alloc`).
     """
+    tune_allocator()
     if len(designs) == 1 or designs[0].family != "serial":
         return [r for d in designs for r in evaluate_rows(d, objects, st)]
     rows = []
