@@ -213,6 +213,12 @@ def test_ellipse_segment_tangent_parallel_minimum():
     q0, q1 = np.array([[-0.09, 0.01]]), np.array([[0.05, 0.06]])
     brute, _ = _brute_segment_ellipse(s.ellipses[0], q0[0], q1[0])
     assert s.segment_distance(q0, q1)[0] == pytest.approx(brute, abs=1e-12)
+    # on lines that meet the ellipse beyond the segment the nearer end decides, either way round
+    for a, b in (([0.04, 0.0], [0.06, 0.0]), ([0.06, 0.0], [0.04, 0.0])):
+        assert s.segment_distance(np.array([a]), np.array([b]))[0] == pytest.approx(0.005, abs=1e-15)
+    r0, r1 = np.array([[0.0, 0.024]]), np.array([[0.0, 0.05]])  # along the minor axis
+    assert s.segment_distance(r0, r1)[0] == pytest.approx(0.004, abs=1e-15)
+    assert s.segment_distance(r1, r0)[0] == pytest.approx(0.004, abs=1e-15)
 
 
 # ------------------------------------------------------------------- all built-ins
@@ -575,9 +581,10 @@ def test_polygon_segment_distance_with_skipped_edges(oid):
 
 @pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
 def test_ellipse_segment_distance_with_skipped_ends(name, shape):
-    """seg_ellipse_dist skips an end's root finding when a bound puts it beyond the
-    minimum so far: the exact distance must equal, bit for bit, the minimum over both ends
-    and the interior candidates (a bound that is not one would skip the nearest end)."""
+    """seg_ellipse_dist measures one candidate, chosen by convexity (an interior
+    tangent-parallel point, or one end): the exact distance must equal, bit for bit, the
+    minimum over both ends and both interior candidates (a wrong choice would return a
+    farther candidate, or a near-side tangent point of a line that meets the ellipse)."""
     from handopt.model.geometry import point_ellipse_dist, seg_ellipse_dist
     s = _ellipse_shape(name, shape)
     cx, cy, a, b, ang = s.ellipses[0]

@@ -244,45 +244,43 @@ def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
         hi = (rho - 1.0) * max(a, b)
         if hi < decide_at * (1.0 - 1e-9) - 1e-18:
             return hi
-    m = np.inf
+    # The distance to a convex set is convex along the segment, so one candidate decides:
+    # the point of the ellipse nearest the segment's line when the line misses the
+    # ellipse and that point's foot lies on the segment, else the end toward that foot
+    # (or toward the chord, when the line meets the ellipse beyond the segment).
     dx = x1 - x0
     dy = y1 - y0
     dd = dx * dx + dy * dy
-    if dd > 0.0:
-        # interior minimum: the ellipse point whose tangent is parallel to the segment
-        base = math.atan2(-b * dx, a * dy)
-        for k in range(2):
-            t_ang = base + k * math.pi
-            ex = a * math.cos(t_ang)
-            ey = b * math.sin(t_ang)
-            t = ((ex - x0) * dx + (ey - y0) * dy) / dd
-            if 0.0 <= t <= 1.0:
-                v = math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
-                if v < m:
-                    m = v
-    # An end at affine radius ρ' is at least (ρ' − 1)·min(a, b) from the ellipse (as
-    # above), so an end that bound puts beyond the minimum so far cannot lower it and its
-    # root finding is skipped; the margin keeps the minimum bit for bit the same. The
-    # nearer end (by the bound) goes first.
-    emin = min(a, b)
-    u0 = x0 / a
-    v0 = y0 / b
-    u1 = x1 / a
-    v1 = y1 / b
-    # (sqrt, not hypot: these only decide skips, with a margin far above its rounding)
-    lb0 = (math.sqrt(u0 * u0 + v0 * v0) - 1.0) * emin
-    lb1 = (math.sqrt(u1 * u1 + v1 * v1) - 1.0) * emin
-    if lb1 < lb0:
-        x0, y0, x1, y1, lb0, lb1 = x1, y1, x0, y0, lb1, lb0
-    if lb0 <= m * (1.0 + 1e-9) + 1e-15:
-        v = point_ellipse_dist(x0, y0, a, b)
-        if v < m:
-            m = v
-    if lb1 <= m * (1.0 + 1e-9) + 1e-15:
-        v = point_ellipse_dist(x1, y1, a, b)
-        if v < m:
-            m = v
-    return m
+    if dd == 0.0:
+        return point_ellipse_dist(x0, y0, a, b)
+    du = (x1 - x0) / a
+    dv = (y1 - y0) / b
+    # parameter of the affine line's point nearest the centre: inside the chord when the
+    # line meets the disc, so beyond [0, 1] (the segment itself misses it)
+    tc = -((x0 / a) * du + (y0 / b) * dv) / (du * du + dv * dv)
+    nx = -dy
+    ny = dx
+    off = nx * x0 + ny * y0  # the line is {p : n·p = off}
+    flip = off < 0.0
+    if flip:
+        nx = -nx
+        ny = -ny
+        off = -off
+    # support of the ellipse toward n: h = max n·e = sqrt(a² nx² + b² ny²), at e below
+    h = math.sqrt(a * a * nx * nx + b * b * ny * ny)
+    if off > h:  # the line misses the ellipse; e is its nearest point to the line
+        # e = (a² nx, b² ny)/h, in the parametrisation (a cos u, b sin u) of the exhaustive
+        # form this replaced, so that the distances are the same floats
+        u = math.atan2(-b * dx, a * dy) + (0.0 if flip else math.pi)
+        ex = a * math.cos(u)
+        ey = b * math.sin(u)
+        t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+        if 0.0 <= t <= 1.0:
+            return math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
+        tc = t
+    if tc > 1.0:
+        return point_ellipse_dist(x1, y1, a, b)
+    return point_ellipse_dist(x0, y0, a, b)
 
 
 @nrt_free
