@@ -615,6 +615,27 @@ def test_ellipse_segment_distance_with_skipped_ends(name, shape):
     assert skipped > 10
 
 
+@pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
+def test_ellipse_segment_distance_near_tangent(name, shape):
+    """Long segments that graze the ellipse (within 0–1e-15 m of a tangent line, touching
+    point inside the segment) are that close to it. Rounding sways the test of whether
+    such a line meets the ellipse; a wrong choice returns an end's distance (mm)."""
+    from handopt.model.geometry import seg_ellipse_dist
+    s = _ellipse_shape(name, shape)
+    cx, cy, a, b, ang = s.ellipses[0]
+    c, sn = math.cos(ang), math.sin(ang)
+    for u0 in rng(29).uniform(0.0, 2.0 * math.pi, 3000):
+        p = np.array([a * math.cos(u0), b * math.sin(u0)])
+        t = np.array([-a * math.sin(u0), b * math.cos(u0)])
+        t /= np.linalg.norm(t)
+        nrm = np.array([t[1], -t[0]]) * (1.0 if t[1] * p[0] - t[0] * p[1] >= 0.0 else -1.0)
+        for gap in (0.0, 1e-17, 1e-16, 1e-15):
+            ends = [p + gap * nrm - 0.03 * t, p + gap * nrm + 0.05 * t]
+            w = [(cx + c * q[0] - sn * q[1], cy + sn * q[0] + c * q[1]) for q in ends]
+            d = seg_ellipse_dist(w[0][0], w[0][1], w[1][0], w[1][1], cx, cy, a, b, ang)
+            assert d <= gap + 1e-13, (u0, gap, d)
+
+
 # ------------------------------------------------------- axis-parallel polygons as boxes
 @pytest.mark.parametrize("oid,n_boxes", [("T3", 1), ("T4", 1), ("T9", 2), ("T10", 2), ("T5", 0), ("T6", 0)])
 @pytest.mark.parametrize("mirror", [False, True])

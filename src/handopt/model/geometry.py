@@ -247,14 +247,16 @@ def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
     # The distance to a convex set is convex along the segment, so one candidate decides:
     # the point of the ellipse nearest the segment's line when the line misses the
     # ellipse and that point's foot lies on the segment, else the end toward that foot
-    # (or toward the chord, when the line meets the ellipse beyond the segment).
+    # (or toward the chord, when the line meets the ellipse beyond the segment). Where
+    # rounding could sway that choice (a line within 1e-9 of tangent, a foot or chord
+    # within 1e-9 of an end) the exhaustive minimum over all candidates decides instead.
     dx = x1 - x0
     dy = y1 - y0
     dd = dx * dx + dy * dy
     if dd == 0.0:
         return point_ellipse_dist(x0, y0, a, b)
-    du = (x1 - x0) / a
-    dv = (y1 - y0) / b
+    du = dx / a
+    dv = dy / b
     # parameter of the affine line's point nearest the centre: inside the chord when the
     # line meets the disc, so beyond [0, 1] (the segment itself misses it)
     tc = -((x0 / a) * du + (y0 / b) * dv) / (du * du + dv * dv)
@@ -263,24 +265,57 @@ def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
     off = nx * x0 + ny * y0  # the line is {p : n·p = off}
     flip = off < 0.0
     if flip:
-        nx = -nx
-        ny = -ny
         off = -off
-    # support of the ellipse toward n: h = max n·e = sqrt(a² nx² + b² ny²), at e below
+    # support of the ellipse toward ±n: h = max n·e = sqrt(a² nx² + b² ny²)
     h = math.sqrt(a * a * nx * nx + b * b * ny * ny)
-    if off > h:  # the line misses the ellipse; e is its nearest point to the line
-        # e = (a² nx, b² ny)/h, in the parametrisation (a cos u, b sin u) of the exhaustive
-        # form this replaced, so that the distances are the same floats
+    margin = 1e-9
+    if off > h * (1.0 + margin):  # the line misses the ellipse
+        # its nearest point e = (a² nx, b² ny)/h, in the parametrisation (a cos u, b sin u)
+        # of the exhaustive form, so that the distances are the same floats
         u = math.atan2(-b * dx, a * dy) + (0.0 if flip else math.pi)
         ex = a * math.cos(u)
         ey = b * math.sin(u)
         t = ((ex - x0) * dx + (ey - y0) * dy) / dd
-        if 0.0 <= t <= 1.0:
+        if margin < t < 1.0 - margin:
             return math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
-        tc = t
-    if tc > 1.0:
-        return point_ellipse_dist(x1, y1, a, b)
-    return point_ellipse_dist(x0, y0, a, b)
+        if t < -margin:
+            return point_ellipse_dist(x0, y0, a, b)
+        if t > 1.0 + margin:
+            return point_ellipse_dist(x1, y1, a, b)
+    elif off < h * (1.0 - margin):  # the line meets it, beyond one end
+        if tc < -margin:
+            return point_ellipse_dist(x0, y0, a, b)
+        if tc > 1.0 + margin:
+            return point_ellipse_dist(x1, y1, a, b)
+    return _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b)
+
+
+@nrt_free
+def _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b):
+    """Distance from segment (x0, y0)–(x1, y1) to the axis-aligned ellipse it misses: the
+    minimum over both ends and both tangent-parallel interior points."""
+    m = np.inf
+    dx = x1 - x0
+    dy = y1 - y0
+    dd = dx * dx + dy * dy
+    if dd > 0.0:
+        base = math.atan2(-b * dx, a * dy)
+        for k in range(2):
+            t_ang = base + k * math.pi
+            ex = a * math.cos(t_ang)
+            ey = b * math.sin(t_ang)
+            t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+            if 0.0 <= t <= 1.0:
+                v = math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
+                if v < m:
+                    m = v
+    v = point_ellipse_dist(x0, y0, a, b)
+    if v < m:
+        m = v
+    v = point_ellipse_dist(x1, y1, a, b)
+    if v < m:
+        m = v
+    return m
 
 
 @nrt_free
