@@ -270,24 +270,27 @@ def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
     h = math.sqrt(a * a * nx * nx + b * b * ny * ny)
     margin = 1e-9
     if off > h * (1.0 + margin):  # the line misses the ellipse
-        # its nearest point e = (a² nx, b² ny)/h, in the parametrisation (a cos u, b sin u)
-        # of the exhaustive form, so that the distances are the same floats
-        u = math.atan2(-b * dx, a * dy) + (0.0 if flip else math.pi)
-        ex = a * math.cos(u)
-        ey = b * math.sin(u)
-        t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+        # its nearest point e = (a² nx, b² ny)/h is the tangent point on the line's side
+        t, ex, ey = _tangent_foot(x0, y0, dx, dy, dd, a, b, math.atan2(-b * dx, a * dy) + (0.0 if flip else math.pi))
         if margin < t < 1.0 - margin:
             return math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
-        if t < -margin:
-            return point_ellipse_dist(x0, y0, a, b)
-        if t > 1.0 + margin:
-            return point_ellipse_dist(x1, y1, a, b)
-    elif off < h * (1.0 - margin):  # the line meets it, beyond one end
-        if tc < -margin:
-            return point_ellipse_dist(x0, y0, a, b)
-        if tc > 1.0 + margin:
-            return point_ellipse_dist(x1, y1, a, b)
+        tc = t  # the minimum along the line lies beyond an end, as the chord does below
+    elif not off < h * (1.0 - margin):  # tangent within rounding
+        return _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b)
+    if tc < -margin:
+        return point_ellipse_dist(x0, y0, a, b)
+    if tc > 1.0 + margin:
+        return point_ellipse_dist(x1, y1, a, b)
     return _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b)
+
+
+@njit(cache=True, inline="always")
+def _tangent_foot(x0, y0, dx, dy, dd, a, b, u):
+    """(t, ex, ey): the ellipse point (a cos u, b sin u) and the parameter of its foot on
+    the line (x0, y0) + t·(dx, dy); an interior candidate when 0 ≤ t ≤ 1."""
+    ex = a * math.cos(u)
+    ey = b * math.sin(u)
+    return ((ex - x0) * dx + (ey - y0) * dy) / dd, ex, ey
 
 
 @nrt_free
@@ -301,10 +304,7 @@ def _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b):
     if dd > 0.0:
         base = math.atan2(-b * dx, a * dy)
         for k in range(2):
-            t_ang = base + k * math.pi
-            ex = a * math.cos(t_ang)
-            ey = b * math.sin(t_ang)
-            t = ((ex - x0) * dx + (ey - y0) * dy) / dd
+            t, ex, ey = _tangent_foot(x0, y0, dx, dy, dd, a, b, base + k * math.pi)
             if 0.0 <= t <= 1.0:
                 v = math.hypot(x0 + t * dx - ex, y0 + t * dy - ey)
                 if v < m:
