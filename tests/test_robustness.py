@@ -67,7 +67,8 @@ def reference(tmp_path_factory):
 def test_interrupt_keeps_parts_stops_workers_and_resumes(reference, tmp_path, sig, code):
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "int.parquet"
-    proc = sweep_proc(out, "-j", "2")
+    # each worker's tasks after its first wait, so the signal lands part-way for sure
+    proc = sweep_proc(out, "-j", "2", env=dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1"))
     wait_for(lambda: len(parts(out)) >= 1 or proc.poll() is not None)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(sig)

@@ -1,6 +1,7 @@
 """Design lists (``handopt sweep --designs``): matching across resolutions, identical rows,
 resume to the whole study, and the errors a bad list gets."""
 import json
+import os
 import re
 import subprocess
 import sys
@@ -125,11 +126,15 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     import time
 
     listed = tmp_path / "all.csv"
-    pd.DataFrame([d.row() for d in sample_designs(load_config(TINY))][1:]).to_csv(listed, index=False)
+    designs = sample_designs(load_config(TINY))
+    pd.DataFrame([d.row() for d in designs][1:]).to_csv(listed, index=False)
     out = tmp_path / "int.parquet"
+    # the tasks after the first wait, so the signal finds the sweep running (a 10-pair
+    # sweep can otherwise finish between the first part and the signal)
+    env = dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1")
     proc = subprocess.Popen([sys.executable, "-m", "handopt.cli", "sweep", str(TINY), "-o", str(out), "-j", "1",
                              "--designs", str(listed), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 300
     while not list(out.glob("part-*.parquet")) and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)

@@ -16,6 +16,7 @@ import math
 import os
 import signal
 import threading
+import time
 import uuid
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -23,7 +24,7 @@ from concurrent.futures import FIRST_COMPLETED, wait
 from .tasks import ALL_METRICS, evaluate_group_rows
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
-           "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky"]
+           "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky", "hold_for_tests"]
 
 DASK_MISSING = "the dask backend needs dask[distributed]: pip install 'handopt[dask]'"
 WORKER_DIED = "WorkerDied: the worker process died while evaluating this design (retried once)"
@@ -54,7 +55,22 @@ def worker_task(i: int, designs: tuple, keys: tuple, objects: dict, st) -> tuple
     # Test-only hook (tests/test_robustness.py): simulate a worker dying on one design.
     if any(os.environ.get("HANDOPT_TEST_KILL_DESIGN") == d.design_id for d in designs):
         os._exit(1)
+    hold_for_tests(designs)
     return i, evaluate_group_rows(list(designs), [(k, objects[k]) for k in keys], st)
+
+
+_TASKS_RUN = [0]
+
+
+def hold_for_tests(designs) -> None:
+    """Test-only hook: with ``HANDOPT_TEST_HOLD_AFTER=n``, every task after the first n
+    that this process runs waits (up to 5 min) before it starts, so that a test's signal
+    is sure to find the sweep running with n tasks finished."""
+    hold = os.environ.get("HANDOPT_TEST_HOLD_AFTER")
+    if hold is not None:
+        _TASKS_RUN[0] += 1
+        if _TASKS_RUN[0] > int(hold):
+            time.sleep(300)
 
 
 def dead_rows(designs, keys, reason: str = WORKER_DIED) -> list[dict]:

@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass, field
 
 from .. import __version__
-from .backends import BackendError, death_types, isolated_retry, parallel_round, shutdown_loky
+from .backends import BackendError, death_types, hold_for_tests, isolated_retry, parallel_round, shutdown_loky
 from ..model.grids import orientations
 from .progress import progress_display
 from .sampling import sample_designs
@@ -55,6 +55,7 @@ class SweepSummary:
 
 
 def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
+    hold_for_tests(designs)
     return evaluate_group_rows(list(designs), objects, st)
 
 
