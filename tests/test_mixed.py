@@ -1,7 +1,9 @@
 """Both families in one sweep: stored together, ranked family by family (DESIGN.md §7–8)."""
+import io
 import json
 
 import numpy as np
+import pandas as pd
 from click.testing import CliRunner
 
 from handopt.cli import main
@@ -43,3 +45,15 @@ def test_mixed_families_sweep_and_rank(tmp_path):
     r = CliRunner().invoke(main, ["rank", str(out), "--family", "fractal", "--by-topology", "--format", "json"])
     summary = json.loads(r.output)
     assert {row["topology"] for row in summary} == {"n1", "n2"}
+    # machine formats: one parseable document for both families, each ranked by its own metric
+    r = CliRunner().invoke(main, ["rank", str(out), "--format", "json"])
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output)
+    assert [row["family"] for row in rows] == ["fractal"] * 2 + ["serial"]
+    assert rows[0]["stable_fraction"] >= rows[1]["stable_fraction"]
+    r = CliRunner().invoke(main, ["rank", str(out), "--format", "csv", "--by-topology"])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("family,topology") == 1
+    table = pd.read_csv(io.StringIO(r.output))
+    assert table["family"].tolist() == ["fractal", "fractal", "serial"] and table["count"].tolist() == [1, 1, 1]
+    assert set(table["topology"][:2]) == {"n1", "n2"} and table["best"][0] >= table["best"][1]

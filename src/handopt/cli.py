@@ -229,7 +229,13 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
 @click.option("--pareto", help="Comma-separated metrics: mark designs on their Pareto front.")
 @click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
 def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
-    """Rank the designs of a RESULTS dataset (per-design means over objects)."""
+    """Rank the designs of a RESULTS dataset (per-design means over objects).
+
+    With both families, each is ranked by its own metric: a table per family, or one CSV
+    (the union of their columns) or one JSON array with the families one after the other.
+    """
+    import pandas as pd
+
     from . import rank as rk
     from .sweep.store import read_results
 
@@ -249,6 +255,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         designs = designs[designs["topology"].str.upper() == topology.upper()]
         if designs.empty:
             _fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
+    docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam in sorted(designs["family"].unique()):  # each non-empty: filtered above
         sub = designs[designs["family"] == fam].dropna(axis=1, how="all")
         m = metric or rk.FAMILY_METRIC[fam]
@@ -257,7 +264,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         if fmt == "table":
             click.echo(f"# {fam} family, ranked by {m}" + ("" if metric else " (the family's default metric)"))
         if by_topology:
-            _emit(rk.by_topology(sub, m), fmt)
+            _emit_part(rk.by_topology(sub, m), fmt, docs)
             continue
         ranked = rk.rank(sub, m)
         if pareto:
@@ -269,7 +276,19 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         shown = ranked.head(top)
         if fmt == "table":  # the header already names the family; keep the table narrow
             shown = shown.drop(columns=[c for c in ("family", "valid", "n_objects") if c in shown.columns])
-        _emit(shown, fmt)
+        _emit_part(shown, fmt, docs)
+    if docs:
+        # one CSV header (the union of the families' columns, blank where a family has
+        # none) or one JSON array: two documents in a row would not parse
+        _emit(pd.concat(docs, ignore_index=True, sort=False) if len(docs) > 1 else docs[0], fmt)
+
+
+def _emit_part(df, fmt: str, docs: list):
+    """A table prints at once under its family's header; csv/json parts wait in ``docs``."""
+    if fmt == "table":
+        _emit(df, fmt)
+    else:
+        docs.append(df)
 
 
 def _parse_json(text, what):
