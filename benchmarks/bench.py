@@ -100,7 +100,7 @@ def sample_pairs(n_pairs: int, seed: int = 0, config=ROOT / "configs" / "modelw.
     return cfg, pairs, counts
 
 
-@njit
+@njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
 def _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D):
     """The wrenches of every command at every test pose, as the scoring pass computes them
     (into one reused buffer: this only times the wrench phase)."""
@@ -178,7 +178,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     return out
 
 
-@njit
+@njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
 def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link, palm, poses,
                      rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
     """The collision tests of :func:`handopt.model.freeset.finger_energy_tables` alone, on

@@ -11,7 +11,8 @@ The check needs an empty numba cache (kernels loaded from the cache never compil
 callees), so it runs in a fresh process and takes as long as a first run's compile.
 
 Kernels compiled without the runtime (:mod:`handopt.jit`) must not return arrays: the
-caller would release a reference it was never given.
+caller would release a reference it was never given. Every kernel is compiled by
+:mod:`handopt.jit` (cached, numpy error model).
 """
 import json
 import os
@@ -35,12 +36,15 @@ ds = [SerialDesign("RPR", p, (0.04, 0.03, 0.03), (0.1, 0.0, -0.2)) for p in (0.0
 for obj in ("T1", "T7", "T9"):  # 2-D and 3-D wrench spaces, one- and two-set tables
     evaluate_serial(ds[0], builtin(obj), res)
     evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
-seen, literal, nrt_off, returns_array = 0, {}, set(), []
+seen, literal, nrt_off, returns_array, options = 0, {}, set(), [], {}
 for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
     mod = importlib.import_module(info.name)
     for name, obj in vars(mod).items():
         if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name:
             seen += len(obj.signatures)
+            cached = type(obj._cache).__name__ != "NullCache"
+            if not cached or obj.targetoptions.get("error_model") != "numpy":
+                options[info.name + "." + name] = [cached, str(obj.targetoptions.get("error_model"))]
             bad = [str(s) for s in obj.signatures if any(isinstance(t, types.IntegerLiteral) for t in s)]
             if bad:
                 literal[info.name + "." + name] = bad
@@ -52,7 +56,7 @@ for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
                                                           for t in getattr(rt, "types", ())):
                         returns_array.append(name)
 print(json.dumps({"seen": seen, "literal": literal, "nrt_off": sorted(nrt_off),
-                  "returns_array": returns_array}))
+                  "returns_array": returns_array, "options": options}))
 """
 
 
@@ -70,3 +74,5 @@ def test_kernels_compile_once_and_the_hot_ones_without_refcounts(tmp_path):
            "_seg_ellipse_dist", "point_ellipse_dist", "seg_box_dist"}
     assert hot <= set(got["nrt_off"])
     assert got["returns_array"] == []
+    # every kernel caches its compile and skips the divisor tests (handopt.jit.kernel)
+    assert got["options"] == {}

@@ -1,4 +1,15 @@
-"""The numba decorator of the kernels that only borrow arrays.
+"""The numba decorators of handopt's kernels: :func:`kernel` and :func:`nrt_free`.
+
+Every kernel compiles with ``cache=True`` and numba's numpy error model. Under numba's
+default (the Python error model) each float and integer division first tests its divisor
+for zero, to raise ``ZeroDivisionError``: a branch in the innermost loops of the
+clearance and boundary kernels. No kernel divides by zero (every division that could is
+guarded) and nothing catches the exception, so the numpy model gives the same floats,
+bit for bit, and the energy tables about 7 % faster (the captured kernel calls of the
+benchmark, replayed). A division by zero, were one to happen, gives inf or nan (float) or
+0 (integer), as numpy does.
+
+**Kernels that only borrow arrays.**
 
 numba's runtime counts references to every array atomically: each call of a compiled
 function increments and decrements the count of each array argument (a locked
@@ -24,12 +35,22 @@ from numba.core import cpu
 _NRT_OPTION = hasattr(cpu.CPUTargetOptions, "_nrt")
 
 
+def kernel(signature=None, **options):
+    """``njit(cache=True, error_model="numpy")``; use as ``@kernel``, ``@kernel(inline=...)``
+    or ``@kernel("sig")``."""
+    return _compile(signature, dict(cache=True, error_model="numpy", **options))
+
+
 def nrt_free(signature=None, **options):
-    """``njit(cache=True)`` without reference counting; use as ``@nrt_free`` or
+    """:func:`kernel` without reference counting; use as ``@nrt_free`` or
     ``@nrt_free("sig", inline=...)``. See the module docstring for what such a kernel may do."""
-    opts = dict(cache=True, **options)
+    opts = dict(cache=True, error_model="numpy", **options)
     if _NRT_OPTION:
         opts["_nrt"] = False
+    return _compile(signature, opts)
+
+
+def _compile(signature, opts):
     if callable(signature):
         return njit(**opts)(signature)
     if signature is None:

@@ -11,9 +11,8 @@ first touches the border), kept as :func:`_barrier_unionfind` for the tests.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 
 __all__ = ["escape_barrier", "cage_depth"]
 
@@ -30,7 +29,7 @@ def _find(parent, i):
     return root
 
 
-@njit(cache=True)
+@kernel
 def _barrier_one(E, feas, nx, ny, nt, B, parent, escaped, head, tail, nxt, added):
     P = nx * ny * nt
     for i in range(P):
@@ -105,7 +104,7 @@ def _barrier_one(E, feas, nx, ny, nt, B, parent, escaped, head, tail, nxt, added
             B[i] = e
 
 
-@njit(cache=True)
+@kernel
 def _barrier_all(E, feas, nx, ny, nt):
     C = E.shape[0]
     P = E.shape[1]
@@ -123,7 +122,7 @@ def _barrier_all(E, feas, nx, ny, nt):
     return out
 
 
-@njit(cache=True)
+@kernel
 def _neighbours(feas, nx, ny, nt):
     """Feasible 6-neighbours of every pose, (P·6,) int32 padded with −1 (the same graph as
     the union–find: θ wraps, one θ neighbour when nt = 2, none when nt = 1)."""
@@ -155,7 +154,7 @@ def _neighbours(feas, nx, ny, nt):
     return nbr
 
 
-@njit(cache=True)
+@kernel
 def _border(feas, nx, ny, nt):
     """Flat indices of the feasible poses on the x/y border (the escape set)."""
     out = []
@@ -247,7 +246,7 @@ def _flood(e, nbr, border, B, seen, queue, hk, hv):
     return nrest
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _push(hk, hv, n, key, val):
     i = n
     while i > 0:
@@ -262,7 +261,7 @@ def _push(hk, hv, n, key, val):
     return n + 1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _pop(hk, hv, n):
     n -= 1
     key = hk[n]
@@ -284,7 +283,7 @@ def _pop(hk, hv, n):
     return n
 
 
-@njit(cache=True)
+@kernel
 def _flood_all(E, feas, nx, ny, nt):
     C, P = E.shape
     nbr = _neighbours(feas, nx, ny, nt)

@@ -19,9 +19,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 from .ball import ball_radius
 from .caging import _border, _flood, _neighbours
 from .hull import EPS, _radius2, _radius3, hull_work
@@ -78,7 +77,7 @@ def _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok):
             W[c, a] = -g * (inv_L if a == 2 else 1.0)
 
 
-@njit(cache=True)
+@kernel
 def _jacobi_min(S, D):
     """Smallest eigenvalue of the symmetric D×D matrix S (D = 2, 3), backward stable."""
     if D == 2:
@@ -105,7 +104,7 @@ def _jacobi_min(S, D):
     return min(A[0, 0], A[1, 1], A[2, 2])
 
 
-@njit(cache=True)
+@kernel
 def _flat(X, m, D, scale, rel_tol):
     """ball_radius's flatness rule, σ_min(X − mean) ≤ rel_tol·scale·√m: 1 flat, 0 not,
     2 too close to call (numpy's own rounding could go either way)."""
@@ -171,7 +170,7 @@ def _gather(W, ok, caged, p, which, D, X):
     return m, any_caged
 
 
-@njit(cache=True)
+@kernel
 def _radius(X, m, D, rel_tol, Y, work):
     """ball_radius of X[:m] (no NaN rows) → (fallback, r): fallback True means "ask
     ball_radius", r is final otherwise. Y is a work buffer like X."""
@@ -219,7 +218,7 @@ def _radius(X, m, D, rel_tol, Y, work):
     return True, 0.0
 
 
-@njit(cache=True)
+@kernel
 def _caged_at(E, feas, nx, ny, nt, tidx, eps):
     """Caged flags (C, P) at the flat pose indices ``tidx``: feasible and B − E ≥ eps."""
     C, Pall = E.shape
@@ -251,7 +250,7 @@ def _caged_at(E, feas, nx, ny, nt, tidx, eps):
     return out
 
 
-@njit(cache=True)
+@kernel
 def _score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
     """Per test pose: radius, caged radius (N), cageable, feasible, fallback bits
     (1: radius, 2: caged radius must come from ball_radius)."""

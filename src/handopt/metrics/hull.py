@@ -23,9 +23,8 @@ assumed.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 
 EPS = 2.220446049250313e-16
 
@@ -48,7 +47,7 @@ def _edge(X, v, w, ux, uy, ed, ee):
     return True
 
 
-@njit(cache=True)
+@kernel
 def _radius2(X, m, tol):
     """Nearest edge line of conv(X[:m]) (D = 2), by an expanding polygon → (ok, r, lo, hi).
 
@@ -190,12 +189,12 @@ def _offset_error(X, fv, fe, f):
     return EPS * (8.0 * np.sqrt(fe[f]) + 16.0) * np.sqrt(c2) / 3.0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _dist(X, fn, fd, f, i):
     return fn[f, 0] * X[i, 0] + fn[f, 1] * X[i, 1] + fn[f, 2] * X[i, 2] - fd[f]
 
 
-@njit(cache=True)
+@kernel
 def hull_work(mmax):
     """Work arrays of :func:`_radius3` for up to ``mmax`` points (allocate once, reuse)."""
     FM = 8 * mmax + 64  # facet slots (dead ones are recycled); overflow = failure

@@ -15,9 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 from .geometry import pt_seg_dist, shape_segment_distance
 
 R_JOINT = 0
@@ -116,7 +115,7 @@ def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, l
     return best
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _edge_setup(seg0, a, k, rot, step, lip):
     """(ux, uy, lmax) of the edge along joint a: link a's unit direction (P joints), and
     ``lip[l]``, how far a point of moving link l moves per unit of the edge parameter:
@@ -144,7 +143,7 @@ def _edge_setup(seg0, a, k, rot, step, lip):
     return ux, uy, lmax * (1.0 + 1e-9)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _edge_step(gvals, stride, n, i, a, dirn):
     """(joint a's value at node i, signed grid step toward the neighbour)."""
     ia = (i // stride[a]) % n
@@ -152,7 +151,7 @@ def _edge_step(gvals, stride, n, i, a, dirn):
     return base, gvals[a, ia + dirn] - base
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
              bound, r_link, iters, seg, active, lip):
     """The bisection steps of :func:`_bisect`: returns (lo, hi, glo, ghi, ux, uy), the
@@ -219,7 +218,7 @@ def _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
     return lo, hi, glo, ghi, ux, uy
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
             bound, r_link, iters, seg, active, lip, lo, hi, glo, ghi, ux, uy):
     """The regula falsi steps of :func:`_bisect` from what :func:`_isolate` returned and
@@ -291,14 +290,14 @@ def _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
                    bound, r_link, iters, seg, active, lip, lo, hi, glo, ghi, ux, uy)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _edge_into(nb, j, e):
     """(i, a, dirn): the edge into node j from its neighbour ``nb[j, e]``, along axis a in
     direction dirn (``nb[j, 2a + 1]`` is j + stride, so that edge runs down)."""
     return nb[j, e], e // 2, -1 if e % 2 else 1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _lower(V, nl, bits, j, val):
     """V[g, j] ← min(V[g, j], val) for the sets g < nl whose bit is set in ``bits``."""
     for g in range(nl):

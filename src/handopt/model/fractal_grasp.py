@@ -44,10 +44,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
 from scipy.optimize import minimize
 
 from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
+from handopt.jit import kernel
 from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
 
@@ -68,7 +68,7 @@ def contact_law(spec: FractalSpec, delta):
     return 0.5 * k * d * d, k * d, np.where(d > 0, k, 0.0)
 
 
-@njit(cache=True)
+@kernel
 def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
     """World joint positions (2, nj, 2) and tip centres (2nt, 2) of both fingers."""
     a = Theta[-1]
@@ -104,7 +104,7 @@ def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
     return P, C
 
 
-@njit(cache=True)
+@kernel
 def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
     """Potential, gradient, Hessian and K¹ over u = (q, Θ) (see ``potential``)."""
     nT = Theta.shape[0]
@@ -264,7 +264,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     return out
 
 
-@njit(cache=True)
+@kernel
 def _eigh(A):
     # compiled LAPACK call: numpy's threaded BLAS costs ~5 ms per small eigh on a loaded host
     return np.linalg.eigh(A)

@@ -28,9 +28,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 from .boundary import P_JOINT, R_JOINT, _bisect, _boundary_value, _sources_at
 from .geometry import pt_seg_dist, shape_segment_distance
 from .gridgraph import _component, _component_edges, _neighbours, _sources, _transform
@@ -73,7 +72,7 @@ def _seg_penetrates(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, bou
     return shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, r, True) < r
 
 
-@njit(cache=True)
+@kernel
 def _prepare(types, d, phi, gvals):
     k = types.shape[0]
     n = gvals.shape[1]
@@ -154,7 +153,7 @@ def _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y,
     return False
 
 
-@njit(cache=True)
+@kernel
 def _live_prefixes(live_nodes, k, n, N, stride):
     """(k, N) bool: entry (lev, pre) tells whether a node whose first lev+1 joint indices
     are those of prefix ``pre`` is in ``live_nodes`` (N,) bool."""
@@ -166,7 +165,7 @@ def _live_prefixes(live_nodes, k, n, N, stride):
     return live
 
 
-@njit(cache=True)
+@kernel
 def _reachable(adms, opens, nb, N):
     """(N,) bool: nodes in some set's component of θ_open with no object. Only these can
     join a component or end a boundary edge at any pose (the object only removes nodes)."""
@@ -181,7 +180,7 @@ def _reachable(adms, opens, nb, N):
     return out
 
 
-@njit(cache=True)
+@kernel
 def finger_energy_tables(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
                          palm, poses, rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
     """Energy tables of one finger geometry for several palm-admissible sets at once.
@@ -438,7 +437,7 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     return E.reshape(P, C), feas
 
 
-@njit(cache=True)
+@kernel
 def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
                    palm, pose, iters):
     """The configurations a finger can settle in at one pose (finger frame).
@@ -494,7 +493,7 @@ def finger_sources(types, d, phi, gvals, adm, open_idx, circ, ell, cap, verts, o
     return True, out
 
 
-@njit(cache=True)
+@kernel
 def open_clear(types, d, phi, th_open, circ, ell, cap, verts, offs, L, r_link, poses):
     """Whether the object at each finger-frame pose (P, 3) keeps off the finger in its
     open configuration ``th_open`` (k,) — the finger's own feasibility test."""
@@ -516,7 +515,7 @@ def open_clear(types, d, phi, th_open, circ, ell, cap, verts, offs, L, r_link, p
     return out
 
 
-@njit(cache=True)
+@kernel
 def palm_clear(circ, ell, cap, verts, offs, L, r_link, palm, poses):
     """Whether the object at each world pose (P, 3) keeps off the palm capsule
     (−palm/2, 0)–(palm/2, 0) of radius r_link."""

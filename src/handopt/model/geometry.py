@@ -11,9 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 
 __all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist", "seg_box_dist"]
 
@@ -83,7 +82,7 @@ def _rectilinear_pieces(verts, offs):
     return np.ascontiguousarray(np.concatenate(out)), np.array(starts, dtype=np.int64)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _pt_seg_dist2(px, py, ax, ay, bx, by):
     """Squared distance from P to segment AB (minima are taken on squares, one sqrt last)."""
     dx = bx - ax
@@ -101,17 +100,17 @@ def _pt_seg_dist2(px, py, ax, ay, bx, by):
     return ex * ex + ey * ey
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def pt_seg_dist(px, py, ax, ay, bx, by):
     return math.sqrt(_pt_seg_dist2(px, py, ax, ay, bx, by))
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _cross(ox, oy, ax, ay, bx, by):
     return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _seg_seg_dist2(ax, ay, bx, by, cx, cy, dx, dy):
     d1 = _cross(cx, cy, dx, dy, ax, ay)
     d2 = _cross(cx, cy, dx, dy, bx, by)
@@ -284,7 +283,7 @@ def _seg_ellipse_dist(ax, ay, bx, by, cx, cy, a, b, c, s, decide_at):
     return _seg_ellipse_exhaustive(x0, y0, x1, y1, a, b)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _tangent_foot(x0, y0, dx, dy, dd, a, b, u):
     """(t, ex, ey): the ellipse point (a cos u, b sin u) and the parameter of its foot on
     the line (x0, y0) + t·(dx, dy); an interior candidate when 0 ≤ t ≤ 1."""
@@ -443,7 +442,7 @@ def seg_box_dist(ax, ay, bx, by, x0, y0, x1, y1, skip_above=np.inf):
     return math.sqrt(m)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _corners(cx, y0, y1, below, above, ax, ay, bx, by, m):
     """m lowered to the squared distances from AB to the corners (cx, y0) when ``below``
     and (cx, y1) when ``above``."""
@@ -458,7 +457,7 @@ def _corners(cx, y0, y1, below, above, ax, ay, bx, by, m):
     return m
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _is_box(verts, start, end):
     """Whether polygon ``verts[start:end]`` is an axis-aligned box: four vertices whose
     edges alternate horizontal, vertical, starting with a horizontal one."""

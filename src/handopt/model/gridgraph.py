@@ -8,9 +8,8 @@ U(θ; c) = Σ_j w_j |θ_j − c_j| — the settled energy of every command node 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 
 
 @nrt_free
@@ -65,7 +64,7 @@ def _sources(comp, N, v):
         v[i] = 0.0 if comp[i] else np.inf
 
 
-@njit(cache=True)
+@kernel
 def _neighbours(n, k, N, stride):
     """(N, 2k) neighbour table: node ± one step along each axis, −1 off the grid."""
     nb = np.full((N, 2 * k), -1, dtype=np.int64)

@@ -11,16 +11,15 @@ calls it, so the tables are the same bit for bit.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 from .boundary import _sources_at
 from .gridgraph import _pass
 
 __all__ = ["LANES"]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _row_span(g, r, cmd_off, out_off):
     """(first command, command count, flat offset) of row r of set g's table in the output."""
     c0 = cmd_off[g]
@@ -28,7 +27,7 @@ def _row_span(g, r, cmd_off, out_off):
     return c0, C, out_off[g] + r * C
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _touched(j, cmask, adm_j, nb):
     """Does some set's component (bits of ``cmask``, ``adm_j`` those admitting j) reach a
     neighbour of node j? Most penetrating nodes are inside the object's region, and the
@@ -42,7 +41,7 @@ def _touched(j, cmask, adm_j, nb):
     return False
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _same_row(V, g, N):
     """Does row g of V equal row g − 1 (every value, bit for bit)?"""
     for i in range(N):

@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..hands.serial import Constants
+from ..jit import kernel
 from ..objects.primitives import FIELDS
 from .freeset import finger_energy_tables, open_clear, palm_clear
 from .geometry import pack_shape
@@ -204,7 +204,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
                         el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)
 
 
-@njit(cache=True)
+@kernel
 def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
     """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
     the pose is infeasible (row by row: the tables are (poses, nodes), row-major);

@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..jit import nrt_free
+from ..jit import kernel, nrt_free
 
 __all__ = ["wrench_field"]
 
@@ -40,7 +39,7 @@ def _diff(E, feas, c, i, j, t, axis, h, nx, ny, nt):
     return np.nan
 
 
-@njit(cache=True)
+@kernel
 def _field(E, feas, hx, hy, ht, inv_L, D):
     C, nx, ny, nt = E.shape
     W = np.full((C, nx, ny, nt, D), np.nan)

@@ -12,12 +12,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ..jit import kernel
 
 __all__ = ["object_sdf2"]
 
 
-@njit(cache=True)
+@kernel
 def _ell_closest(y0, y1, e0, e1):
     # Eberly, "Distance from a point to an ellipse" (2013); y ≥ 0, e0 ≥ e1 > 0
     if y1 > 0.0:
@@ -51,7 +52,7 @@ def _ell_closest(y0, y1, e0, e1):
     return e0, 0.0
 
 
-@njit(cache=True)
+@kernel
 def _seg(px, py, ax, ay, bx, by):
     # distance to a segment, closest point, and whether the closest point is an end
     ex, ey = bx - ax, by - ay
@@ -63,7 +64,7 @@ def _seg(px, py, ax, ay, bx, by):
     return math.hypot(px - qx, py - qy), qx, qy, end
 
 
-@njit(cache=True)
+@kernel
 def _sdf2_kernel(P, C, E, K, V, offs, out_s, out_g, out_S):
     for i in range(P.shape[0]):
         px, py = P[i, 0], P[i, 1]
