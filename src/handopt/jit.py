@@ -5,8 +5,8 @@ default (the Python error model) each float and integer division first tests its
 for zero, to raise ``ZeroDivisionError``: a branch in the innermost loops of the
 clearance and boundary kernels. No kernel divides by zero (every division that could is
 guarded) and nothing catches the exception, so the numpy model gives the same floats,
-bit for bit, and the energy tables about 7 % faster (the captured kernel calls of the
-benchmark, replayed). A division by zero, were one to happen, gives inf or nan (float) or
+bit for bit, and an energy-table kernel about 7 % faster (paired replays of captured
+sweep calls). A division by zero, were one to happen, gives inf or nan (float) or
 0 (integer), as numpy does.
 
 **Kernels that only borrow arrays.**
@@ -33,18 +33,19 @@ from numba.core import cpu
 # An internal option of numba (stable since 0.19, used by its own tests). Without it the
 # kernels compile with the runtime: the same results, only slower.
 _NRT_OPTION = hasattr(cpu.CPUTargetOptions, "_nrt")
+_OPTIONS = {"cache": True, "error_model": "numpy"}
 
 
 def kernel(signature=None, **options):
     """``njit(cache=True, error_model="numpy")``; use as ``@kernel``, ``@kernel(inline=...)``
     or ``@kernel("sig")``."""
-    return _compile(signature, dict(cache=True, error_model="numpy", **options))
+    return _compile(signature, dict(_OPTIONS, **options))
 
 
 def nrt_free(signature=None, **options):
     """:func:`kernel` without reference counting; use as ``@nrt_free`` or
     ``@nrt_free("sig", inline=...)``. See the module docstring for what such a kernel may do."""
-    opts = dict(cache=True, error_model="numpy", **options)
+    opts = dict(_OPTIONS, **options)
     if _NRT_OPTION:
         opts["_nrt"] = False
     return _compile(signature, opts)

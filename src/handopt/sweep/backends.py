@@ -55,14 +55,14 @@ def worker_task(i: int, designs: tuple, keys: tuple, objects: dict, st) -> tuple
     # Test-only hook (tests/test_robustness.py): simulate a worker dying on one design.
     if any(os.environ.get("HANDOPT_TEST_KILL_DESIGN") == d.design_id for d in designs):
         os._exit(1)
-    hold_for_tests(designs)
+    hold_for_tests()
     return i, evaluate_group_rows(list(designs), [(k, objects[k]) for k in keys], st)
 
 
 _TASKS_RUN = [0]
 
 
-def hold_for_tests(designs) -> None:
+def hold_for_tests() -> None:
     """Test-only hook: with ``HANDOPT_TEST_HOLD_AFTER=n``, every task after the first n
     that this process runs waits (up to 5 min) before it starts, so that a test's signal
     is sure to find the sweep running with n tasks finished."""

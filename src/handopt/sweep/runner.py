@@ -55,7 +55,7 @@ class SweepSummary:
 
 
 def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
-    hold_for_tests(designs)
+    hold_for_tests()
     return evaluate_group_rows(list(designs), objects, st)
 
 
