@@ -147,7 +147,7 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     full = comparable(read_results(tiny_serial))
-    want = full[full["design_id"] != sample_designs(load_config(TINY))[0].design_id].reset_index(drop=True)
+    want = full[full["design_id"] != designs[0].design_id].reset_index(drop=True)
     pd.testing.assert_frame_equal(comparable(read_results(out)), want)
 
 
