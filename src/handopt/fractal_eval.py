@@ -57,7 +57,7 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
     dict
         ``stable_fraction`` (share of poses with a settled grasp and λ_min(K_q) > 0),
         ``mean_min_stiffness`` (mean λ_min over poses, 0 for unstable ones; N/m with the
-        torque rows scaled by 1/L), ``mean_contacts`` (touching tips after settling),
+        torque rows scaled by 1/L), ``mean_contacts`` (contacts after settling; a tip in a concave corner makes one per wall),
         ``mean_displacement`` (m, object travel from the test pose), ``settled_fraction``,
         ``n_poses`` and ``eval_seconds`` (wall time).  A failed solve counts as unstable,
         0 contacts and displacement L.
@@ -110,7 +110,7 @@ def grasp_report(spec: FractalSpec, r: GraspResult) -> dict:
         "rotation": float(r.rotation),
         "n_contacts": int(r.n_contacts),
         "contacts": {
-            "tip": np.flatnonzero(act).tolist(),
+            "tip": r.tips[act].tolist(),
             "points": _lst(r.points[act]),
             "normals": _lst(r.normals[act]),
             "overlaps": _lst(r.delta[act]),

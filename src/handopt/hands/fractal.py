@@ -38,7 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..objects.sdf2 import object_sdf2
+from ..objects.contacts import object_contacts
 
 __all__ = [
     "FractalSpec",
@@ -325,18 +325,21 @@ def tip_contacts(spec: FractalSpec, shape, Theta, q) -> dict:
 
     Returns
     -------
-    dict with ``delta`` (2nt,) overlap ρ − sdf, m (contact when > 0); ``normal`` (2nt, 2)
-    world outward object normal at the nearest boundary point; ``point`` (2nt, 2) that
-    boundary point (the contact point), m; ``sdf``, ``p_obj`` (tip centres in the object
-    frame) and the ``hand_fk`` dict under ``fk``.
+    dict with, per contact (one per tip at its nearest boundary point, and one more for
+    every further wall a tip is within ρ of in a concave corner,
+    :func:`handopt.objects.contacts.object_contacts`): ``tip`` (m,) its tip, ascending;
+    ``delta`` (m,) overlap ρ − distance, m (touching when > 0); ``normal`` (m, 2) world
+    outward object normal; ``point`` (m, 2) the boundary point (the contact point), m;
+    ``sdf``, ``grad_obj``; and ``p_obj`` (2nt, 2), the tip centres in the object frame,
+    and the ``hand_fk`` dict under ``fk``.  For a convex object m = 2nt, in tip order.
     """
     q = np.asarray(q, dtype=float)
     fk = hand_fk(spec, Theta)
     p = _world_to_object(q, fk["centres"])
-    s, g, _ = object_sdf2(shape, p, hessian=False)
+    tip, s, g, _ = object_contacts(shape, p, spec.rho, hessian=False)
     c, sn = math.cos(q[2]), math.sin(q[2])
     nw = np.stack([c * g[:, 0] - sn * g[:, 1], sn * g[:, 0] + c * g[:, 1]], axis=1)
-    return {"delta": spec.rho - s, "normal": nw, "point": fk["centres"] - s[:, None] * nw,
+    return {"tip": tip, "delta": spec.rho - s, "normal": nw, "point": fk["centres"][tip] - s[:, None] * nw,
             "sdf": s, "p_obj": p, "grad_obj": g, "fk": fk}
 
 
@@ -344,12 +347,13 @@ def grasp_map(spec: FractalSpec, shape, Theta, q) -> np.ndarray:
     """Frictionless grasp map G = [G₁ G₂] (paper eq. 7) for every fingertip.
 
     Column k is the wrench (F_x, F_y, M_z) on the object from a unit compressive normal
-    force at tip k's contact point, in hybrid coordinates: world-aligned axes, moment
-    about the object's reference point (x, y).  Equivalently Gᵀ = −∂δ/∂q.
+    force at contact k's point (:func:`tip_contacts`' order), in hybrid coordinates:
+    world-aligned axes, moment about the object's reference point (x, y).  Equivalently
+    Gᵀ = −∂δ/∂q.
 
     Returns
     -------
-    ndarray, shape (3, 2^n)
+    ndarray, shape (3, m): m = 2^n for a convex object, one column per tip
     """
     tc = tip_contacts(spec, shape, Theta, q)
     w = -tc["normal"]
@@ -360,12 +364,12 @@ def grasp_map(spec: FractalSpec, shape, Theta, q) -> np.ndarray:
 def hand_jacobian(spec: FractalSpec, shape, Theta, q) -> np.ndarray:
     """Frictionless fractal hand Jacobian J_H (paper §III-B), actuator column included.
 
-    Row k maps Θ̇ to the velocity of tip k's contact point along −n (into the object), i.e.
+    Row k maps Θ̇ to the velocity of contact k's tip along −n (into the object), i.e.
     W̃ᵀ T_{CB} J_F^C per finger plus the actuator column; J_H = ∂δ/∂Θ.
 
     Returns
     -------
-    ndarray, shape (2^n, 2^{n+1} − 1)
+    ndarray, shape (m, 2^{n+1} − 1): m contacts as in :func:`grasp_map`
     """
     tc = tip_contacts(spec, shape, Theta, q)
-    return -np.einsum("ki,kij->kj", tc["normal"], tc["fk"]["dc"])
+    return -np.einsum("ki,kij->kj", tc["normal"], tc["fk"]["dc"][tc["tip"]])

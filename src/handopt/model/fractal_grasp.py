@@ -4,7 +4,9 @@ Model (DESIGN.md §7; paper §VI)
 -------------------------------
 Generalised coordinates u = (q, Θ) = (x, y, θ_o, θ₁, θ₂, a): the object pose (m, m, rad)
 then the hand joint vector (rad…, m).  Tip k overlaps the object by
-δ_k = ρ − sdf(R(−θ_o)(c_k − x)), c_k the tip disc centre.  Total potential
+δ_k = ρ − sdf(R(−θ_o)(c_k − x)), c_k the tip disc centre; in a concave corner of a polygon
+a tip touches each wall, with one overlap per wall (:mod:`handopt.objects.contacts`), so
+the sum below runs over contacts.  Total potential
 
     U(u) = Σ_k φ(δ_k) + ½ k_s Σ θ² + F_a·a,
     φ = (2/5) k_c δ^{5/2} ("hertz", f = k_c δ^{3/2})  or  ½ k_c δ² ("linear", f = k_c δ),
@@ -48,6 +50,7 @@ from scipy.optimize import minimize
 
 from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
 from handopt.jit import kernel
+from handopt.objects.contacts import object_contacts
 from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
 
@@ -105,7 +108,7 @@ def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
 
 
 @kernel
-def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
+def _assemble(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
     """Potential, gradient, Hessian and K¹ over u = (q, Θ) (see ``potential``)."""
     nT = Theta.shape[0]
     nj = (nT - 1) // 2
@@ -119,14 +122,16 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
     grad = np.zeros(nu)
     H = np.zeros((nu, nu))
     K1 = np.zeros((nu, nu))
-    force = np.zeros(nt2)
-    normal = np.zeros((nt2, 2))
+    nc = tip.shape[0]
+    force = np.zeros(nc)
+    normal = np.zeros((nc, 2))
     m = n + 4
     idx = np.zeros(m, np.int64)
     A = np.zeros((2, m))
     Dl = np.zeros(m)
     Hs = np.zeros((m, m))
-    for k in range(nt2):
+    for k in range(nc):  # contact k, on tip kt
+        kt = tip[k]
         gx, gy = gobj[k, 0], gobj[k, 1]
         nx, ny = c0 * gx - s0 * gy, s0 * gx + c0 * gy
         normal[k, 0], normal[k, 1] = nx, ny
@@ -143,9 +148,9 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
         force[k] = f
         if order == 0:
             continue
-        fi, kl = k // nt, k % nt
+        fi, kl = kt // nt, kt % nt
         sx = 1.0 if fi == 0 else -1.0
-        vx, vy = C[k, 0] - q[0], C[k, 1] - q[1]
+        vx, vy = C[kt, 0] - q[0], C[kt, 1] - q[1]
         # local coordinates: x, y, θ_o, the tip's n chain joints, a
         idx[0], idx[1], idx[2] = 0, 1, 2
         A[:, :] = 0.0
@@ -154,7 +159,7 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
         for l in range(n):
             g = chain[kl, l]
             idx[3 + l] = 3 + fi * nj + g
-            wx, wy = C[k, 0] - P[fi, g, 0], C[k, 1] - P[fi, g, 1]
+            wx, wy = C[kt, 0] - P[fi, g, 0], C[kt, 1] - P[fi, g, 1]
             A[0, 3 + l], A[1, 3 + l] = -sx * wy, sx * wx   # ∂c/∂θ_g = sx·M(c − P_g)
         idx[m - 1] = 3 + nT - 1
         A[0, m - 1] = -0.5 * sx                          # ∂c/∂a
@@ -190,7 +195,7 @@ def _assemble(order, q, Theta, P, C, chain, sdf, gobj, Sobj, rho, k_c, hertz, k_
         for l1 in range(n):
             for l2 in range(l1, n):
                 g = chain[kl, l2]
-                Hs[3 + l1, 3 + l2] -= nx * (C[k, 0] - P[fi, g, 0]) + ny * (C[k, 1] - P[fi, g, 1])
+                Hs[3 + l1, 3 + l2] -= nx * (C[kt, 0] - P[fi, g, 0]) + ny * (C[kt, 1] - P[fi, g, 1])
         for i in range(m):
             for j in range(i, m):
                 k1 = fp * Dl[i] * Dl[j]
@@ -232,9 +237,11 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
 
     Returns
     -------
-    dict with ``U`` (J); ``delta`` (2^n,) overlaps, m; ``force`` (2^n,) N; ``normal``
-    (2^n, 2) world outward object normals; ``point`` (2^n, 2) contact points (object
-    boundary), m; ``active`` (2^n,) bool; for order ≥ 1 ``grad`` (3 + nΘ,); for order 2
+    dict with ``U`` (J); per contact (m of them: one per tip, and one more for every
+    further wall a tip touches in a concave corner, see :mod:`handopt.objects.contacts`)
+    ``tip`` (m,) its tip, ascending; ``delta`` (m,) overlaps, m; ``force`` (m,) N;
+    ``normal`` (m, 2) world outward object normals; ``point`` (m, 2) contact points (object
+    boundary), m; ``active`` (m,) bool; for order ≥ 1 ``grad`` (3 + nΘ,); for order 2
     ``hess``, ``K1``, ``K2`` (3 + nΘ, 3 + nΘ), mixed SI units (N/m, N, N·m per rad).
     """
     q = np.ascontiguousarray(q, dtype=float)
@@ -247,14 +254,14 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     c0, s0 = math.cos(q[2]), math.sin(q[2])
     v = C - q[:2]
     p = np.stack([c0 * v[:, 0] + s0 * v[:, 1], -s0 * v[:, 0] + c0 * v[:, 1]], axis=1)
-    sdf, g, S = object_sdf2(shape, p, hessian=order >= 2)
+    tip, sdf, g, S = object_contacts(shape, p, spec.rho, hessian=order >= 2)
     if S is None:
-        S = np.zeros((p.shape[0], 2, 2))
-    U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, sdf, g, S, spec.rho,
+        S = np.zeros((sdf.shape[0], 2, 2))
+    U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, tip, sdf, g, S, spec.rho,
                                               spec.k_c, spec.contact == "hertz", spec.k_s, spec.F_a)
     delta = spec.rho - sdf
     out = {"U": float(U), "delta": delta, "force": force, "active": delta > 0, "normal": normal,
-           "point": C - sdf[:, None] * normal}
+           "point": C[tip] - sdf[:, None] * normal, "tip": tip}
     if order >= 1:
         out["grad"] = grad
     if order >= 2:
@@ -404,8 +411,10 @@ class GraspResult:
     Theta : (2^{n+1} − 1,) settled hand joints (θ₁, θ₂, a).
     converged : both stages converged.  settled : converged, ≥ 1 contact, small displacement.
     displacement : |Δ(x, y)|, m.  rotation : Δθ_o, rad.
-    n_contacts : touching tips.  delta, force : (2^n,) overlaps (m) and forces (N).
-    points, normals : (2^n, 2) contact points (m) and outward object normals.
+    n_contacts : contacts made (a tip in a concave corner makes one per wall).
+    tips : (m,) the tip of each contact (m = 2^n, plus one per further wall touched).
+    delta, force : (m,) overlaps (m) and forces (N).
+    points, normals : (m, 2) contact points (m) and outward object normals.
     K_q, K1, K2 : (3, 3) object stiffness (Schur complement) and the q-blocks of the
         eq. 17 parts, θ row/column scaled by 1/L (all entries N/m).
     eigenvalues : (3,) of K_q, ascending, N/m.  lambda_min : the stability measure
@@ -420,6 +429,7 @@ class GraspResult:
     displacement: float
     rotation: float
     n_contacts: int
+    tips: np.ndarray
     delta: np.ndarray
     force: np.ndarray
     points: np.ndarray
@@ -518,7 +528,7 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     ro = lambda x: np.array(x, dtype=float).copy()
     return GraspResult(q0=ro(q0), q=ro(q), Theta=ro(Theta), converged=converged, settled=settled,
                        displacement=disp, rotation=float(q[2] - q0[2]), n_contacts=n_c,
-                       delta=ro(r["delta"]), force=ro(r["force"]), points=ro(r["point"]),
+                       tips=np.array(r["tip"], dtype=np.int64), delta=ro(r["delta"]), force=ro(r["force"]), points=ro(r["point"]),
                        normals=ro(r["normal"]), K_q=st["K_q"], K1=st["K1"], K2=st["K2"],
                        eigenvalues=st["eigenvalues"], lambda_min=st["lambda_min"],
                        stable=bool(settled and st["stable"]), iterations=it_total)
