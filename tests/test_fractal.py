@@ -214,7 +214,10 @@ def test_first_order_stiffness_singular_for_n1(obj):
         assert r.n_contacts <= 2
         w = np.linalg.eigvalsh(r.K1)
         assert w[0] <= 1e-9 * max(w[-1], 1e-30)
-        assert not r.stable or r.n_contacts == 2  # K¹ is singular; stability needs K²/joints
+        # K¹ = Σ f' ∇δ∇δᵀ: rank at most the number of contacts
+        assert int(np.sum(w > 1e-9 * max(w[-1], 1e-30))) <= r.n_contacts
+        # and two frictionless contacts never hold these shapes (the depth trend below)
+        assert not r.stable, (obj, pose, r.eigenvalues)
         seen += 1
     assert seen >= 1
 

@@ -57,3 +57,35 @@ def test_mixed_families_sweep_and_rank(tmp_path):
     table = pd.read_csv(io.StringIO(r.output))
     assert table["family"].tolist() == ["fractal", "fractal", "serial"] and table["count"].tolist() == [1, 1, 1]
     assert set(table["topology"][:2]) == {"n1", "n2"} and table["best"][0] >= table["best"][1]
+
+
+def test_results_of_an_older_model_are_not_resumed(tmp_path):
+    """The manifest keeps each family's model revision; a resume that would mix rows of
+    two models is refused (a manifest from before revisions holds revision 1)."""
+    import pytest
+
+    from handopt.sweep.store import StoreError
+    from handopt.sweep.tasks import MODEL_REVISION
+
+    mixed = load_config_text(MIXED, str(tmp_path / "mixed.yaml"))
+    serial = load_config_text(MIXED.replace("  fractal: {n: {values: [1, 2]}}\n", "").replace("count: 1", "count: 2"),
+                              str(tmp_path / "s.yaml"))
+    for cfg, families, total in ((mixed, ("serial", "fractal"), 6), (serial, ("serial",), 4)):
+        out = tmp_path / f"{len(families)}.parquet"
+        first = run_sweep(cfg, out, jobs=1, limit=1, progress=False).done
+        assert 0 < first < total
+        man = json.loads((out / "_manifest.json").read_text())
+        assert man["model_revision"] == {f: MODEL_REVISION[f] for f in families}
+        del man["model_revision"]          # as written before revisions were kept
+        (out / "_manifest.json").write_text(json.dumps(man))
+        if families == ("serial",):        # its model is still revision 1: resumed
+            assert MODEL_REVISION["serial"] == 1
+            s = run_sweep(cfg, out, jobs=1, progress=False)
+            assert (s.skipped, s.done) == (first, total - first)
+            continue
+        parts = sorted(out.glob("part-*.parquet"))
+        with pytest.raises(StoreError, match="older model .*fractal model revision 1, now 2.*--overwrite"):
+            run_sweep(cfg, out, jobs=1, progress=False)
+        assert sorted(out.glob("part-*.parquet")) == parts          # nothing lost on refusal
+        s = run_sweep(cfg, out, jobs=1, progress=False, overwrite=True)
+        assert (s.skipped, s.done) == (0, total)

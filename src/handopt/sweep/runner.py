@@ -16,7 +16,8 @@ from ..model.grids import orientations
 from .progress import progress_display
 from .sampling import sample_designs
 from .store import ResultStore
-from .tasks import ModelSettings, evaluate_group_rows, finger_groups, resolve_objects, settings_from_config
+from .tasks import (ModelSettings, evaluate_group_rows, finger_groups, model_revisions, resolve_objects,
+                    settings_from_config)
 
 __all__ = ["SweepSummary", "run_sweep", "Terminated", "SweepError", "MemoryLimitError",
            "BackendError", "estimate_memory", "parse_size", "format_size", "DEFAULT_MAX_MEMORY"]
@@ -279,7 +280,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
         client = connect_dask(scheduler, scheduler_file)
         own_client = True
     manifest = {"config": cfg.canonical(), "config_hash": cfg.hash(), "handopt_version": __version__,
-                "seed": cfg.seed, "objects": list(objects), "designs_total": n_designs}
+                "seed": cfg.seed, "objects": list(objects), "designs_total": n_designs,
+                "model_revision": model_revisions(cfg)}
     store = ResultStore(out)
     summary = SweepSummary(len(designs) * len(objects), 0, 0, 0, 0.0, [])
     sig = _Signals(store)

@@ -15,7 +15,12 @@ from .sampling import Design, serial_design_from_params
 
 __all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows", "evaluate_group_rows",
            "finger_groups",
-           "SERIAL_METRICS", "FRACTAL_METRICS", "ALL_METRICS"]
+           "SERIAL_METRICS", "FRACTAL_METRICS", "ALL_METRICS", "MODEL_REVISION", "model_revisions"]
+
+#: Revision of each family's model, kept in a results manifest so that a resume never
+#: mixes rows of two models. Raise it when the same config gives different scores.
+#: fractal 2: a fingertip in a concave corner touches both walls (objects/contacts.py).
+MODEL_REVISION = {"serial": 1, "fractal": 2}
 
 FRACTAL_METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement",
                    "settled_fraction")
@@ -33,6 +38,11 @@ class ModelSettings:
     fractal_angle_step: float = math.radians(15)
     opening_max: float = 0.3
     contact: str = "hertz"
+
+
+def model_revisions(cfg) -> dict:
+    """{family: revision} of the families ``cfg`` sweeps."""
+    return {fam: MODEL_REVISION[fam] for fam in MODEL_REVISION if getattr(cfg.families, fam, None) is not None}
 
 
 def settings_from_config(cfg) -> ModelSettings:
