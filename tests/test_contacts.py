@@ -140,3 +140,17 @@ def test_depth2_grasps_of_the_concave_shapes_all_converge(obj):
     assert all(r.converged for r in results), [tuple(p) for p, r in zip(poses, results) if not r.converged]
     corner = sum(len(r.tips[r.delta > 0]) > len(set(r.tips[r.delta > 0].tolist())) for r in results)
     assert corner >= 3
+
+
+def test_a_solve_converges_where_U_cannot_resolve_the_last_decrease():
+    """Depth 3, T10 at 30°: the actuator term F_a·a ≈ 0.8 J hides decreases below ~1e-16 J,
+    so the trust region used to collapse at 128× the gradient tolerance; judged by the
+    projected gradient, the last steps go through and the grasp converges."""
+    spec = FractalSpec.from_params(n=3)
+    shape = builtin("T10")
+    res = solve_grasp(spec, shape, (0.0, -0.01, math.radians(30)))
+    assert res.converged and res.settled
+    r = potential(spec, shape, res.q, res.Theta, order=1)
+    free = 3 + np.flatnonzero(np.abs(res.Theta[:-1]) < spec.theta_lim - 1e-9)
+    scale = spec.F_a * shape.L
+    assert np.abs(r["grad"][:3]).max() <= 1e-7 * scale and np.abs(r["grad"][free]).max() <= 1e-7 * scale

@@ -33,7 +33,9 @@ fingertip link is an inverted pendulum — its rotational stiffness is
 k_s − f (r − ρ)(1 + (r − ρ)/(ρ + r_O)) — so such saddles are common.)  L-BFGS-B turned
 out far slower on this stiff, non-convex problem (condition numbers ~1e5), so it is only
 a fallback, bounded to a few trust boxes, if the trust region collapses short of
-convergence; Newton then polishes again.  A stage that has not converged after
+convergence; Newton then polishes again.  Near a minimum the decrease a step promises can
+fall below the rounding of U (≈ 1e-16·F_a·a); such a step is judged by the projected
+gradient instead, so the solve converges rather than stalling.  A stage that has not converged after
 ``_MAX_ITER`` steps (the object is still sliding out) is reported as not converged.
 
 Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
@@ -59,6 +61,7 @@ __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOU
 SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
 _MAX_ITER = 1000          # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
+_RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost in its rounding
 
 
 def contact_law(spec: FractalSpec, delta):
@@ -306,6 +309,11 @@ def _tr_step(w, c, delta):
     return -c / (w + hi)
 
 
+def _proj_gmax(z, g, lo, hi):
+    fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
+    return float(np.max(np.abs(np.where(fixed, 0.0, g))))
+
+
 def _newton(fun, z0, lo, hi, box, gtol, maxit=_MAX_ITER, stop=None):
     """Projected trust-region Newton (exact subproblem via the eigen-decomposition).
 
@@ -353,6 +361,14 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=_MAX_ITER, stop=None):
                 z = zn
                 U, g, H = fun(z, 2)
                 break
+            if 0.0 < pred < _RESOLVE * abs(U):
+                # U cannot resolve this decrease (F_a·a dwarfs it): judge the step by the
+                # projected gradient instead, which still falls towards the minimum
+                r_n = fun(zn, 2)
+                if _proj_gmax(zn, r_n[1], lo, hi) < _proj_gmax(z, g, lo, hi):
+                    z = zn
+                    U, g, H = r_n
+                    break
             if delta < 1e-12:
                 conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
                 return z, conv, it
