@@ -25,7 +25,7 @@ Grasp (two stages)
    held).
 
 Both stages use a projected trust-region Newton method with the exact subproblem solved
-in the Hessian's eigenbasis (``_newton``).  The trust region never lets a tip move more
+in the Hessian's eigenbasis (:mod:`handopt.model.trust_region`).  The trust region never lets a tip move more
 than 2 mm per step, so no tip can tunnel through the object (whose potential is a barrier
 ≫ F_a·opening), and it follows negative curvature, so the result is a local minimum and
 not the saddle a symmetric start would otherwise sit on.  (With the default r > ρ each
@@ -36,7 +36,7 @@ a fallback, bounded to a few trust boxes, if the trust region collapses short of
 convergence; Newton then polishes again.  Near a minimum the decrease a step promises can
 fall below the rounding of U (≈ 1e-16·F_a·a); such a step is judged by the projected
 gradient instead, so the solve converges rather than stalling.  A stage that has not converged after
-``_MAX_ITER`` steps (the object is still sliding out) is reported as not converged.
+``trust_region.MAX_ITER`` steps (the object is still sliding out) is reported as not converged.
 
 Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
 test pose < ``SETTLE_BOUND``·L (stage 2 stops as soon as that bound is crossed: ejected).
@@ -48,20 +48,17 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize
 
 from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
 from handopt.jit import kernel
 from handopt.objects.contacts import object_contacts
 from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
+from handopt.model.trust_region import minimise
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
 SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
-_MAX_ITER = 1000          # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
-_NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
-_RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost in its rounding
 
 
 def contact_law(spec: FractalSpec, delta):
@@ -274,127 +271,6 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     return out
 
 
-@kernel
-def _eigh(A):
-    # compiled LAPACK call: numpy's threaded BLAS costs ~5 ms per small eigh on a loaded host
-    return np.linalg.eigh(A)
-
-
-def _tr_step(w, c, delta):
-    """Minimiser of cᵀs + ½ sᵀ diag(w) s over |s| ≤ delta (eigen-coordinates; Moré–Sorensen)."""
-    lo = max(0.0, -float(w[0]))
-    if lo == 0.0:
-        s = -c / np.maximum(w, 1e-300)
-        if w[0] > 0 and np.linalg.norm(s) <= delta:
-            return s
-    def norm(lam):
-        return float(np.linalg.norm(c / np.maximum(w + lam, 1e-300)))
-    # hard case: the negative mode is (nearly) orthogonal to the gradient
-    eps = 1e-12 * max(1.0, abs(float(w[-1])))
-    if norm(lo + eps) <= delta:
-        s = -c / np.maximum(w + lo + eps, 1e-300)
-        s[0] = 0.0
-        s[0] = math.sqrt(max(delta * delta - float(s @ s), 0.0))
-        return s
-    hi = lo + float(np.linalg.norm(c)) / delta + abs(float(w[-1])) + 1.0
-    lam_lo = lo + eps
-    for _ in range(100):  # |s(λ)| is monotone decreasing in λ: bisect
-        lam = 0.5 * (lam_lo + hi)
-        if norm(lam) > delta:
-            lam_lo = lam
-        else:
-            hi = lam
-        if hi - lam_lo <= 1e-10 * hi:
-            break
-    return -c / (w + hi)
-
-
-def _proj_gmax(z, g, lo, hi):
-    fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-    return float(np.max(np.abs(np.where(fixed, 0.0, g))))
-
-
-def _newton(fun, z0, lo, hi, box, gtol, maxit=_MAX_ITER, stop=None):
-    """Projected trust-region Newton (exact subproblem via the eigen-decomposition).
-
-    ``fun(z, order)`` returns (U,) for order 0 and (U, g, H) for order 2, in scaled
-    variables z.  The trust region is an ellipsoid with semi-axes Δ·``box`` (Δ ≤ 1), so no
-    step moves a tip more than a few mm: a tip can never tunnel through the object.
-    Exact trust-region steps follow negative curvature, so the result is a local minimum,
-    not a saddle (a symmetric start would otherwise stay on the symmetric saddle).
-    Variables on a bound whose gradient points outward are held; steps are clipped to the
-    bounds and judged by the ratio of actual to predicted decrease.  Converged when the
-    projected gradient is ≤ gtol and the free Hessian has no eigenvalue below
-    −NEG_CURV·max|λ|.  Returns (z, converged, iterations); ``stop(z)`` may end it early.
-    """
-    z = np.clip(np.asarray(z0, dtype=float), lo, hi)
-    delta = 1.0
-    U, g, H = fun(z, 2)
-    it = 0
-    while it < maxit:
-        if stop is not None and stop(z):
-            return z, False, it
-        fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-        fr = np.flatnonzero(~fixed)
-        B = box[fr]
-        gy = g[fr] * B
-        w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
-        wmax = max(float(np.max(np.abs(w))), 1e-30)
-        if np.max(np.abs(g[fr])) <= gtol and w[0] >= -_NEG_CURV * wmax:
-            return z, True, it
-        c = V.T @ gy
-        while it < maxit:
-            it += 1
-            sy = _tr_step(w, c, delta)
-            dz = np.zeros_like(z)
-            dz[fr] = (V @ sy) * B
-            zn = np.clip(z + dz, lo, hi)
-            dz = zn - z
-            pred = -(g @ dz + 0.5 * dz @ (H @ dz))
-            Un = fun(zn, 0)[0]
-            rho = (U - Un) / pred if pred > 0 else -1.0
-            if rho < 0.25:
-                delta = 0.25 * float(np.linalg.norm(sy)) if rho < 0 or pred <= 0 else 0.5 * delta
-            elif rho > 0.75 and np.linalg.norm(sy) > 0.9 * delta:
-                delta = min(2.0 * delta, 1.0)
-            if rho > 1e-4 and Un < U:
-                z = zn
-                U, g, H = fun(z, 2)
-                break
-            if 0.0 < pred < _RESOLVE * abs(U):
-                # U cannot resolve this decrease (F_a·a dwarfs it): judge the step by the
-                # projected gradient instead, which still falls towards the minimum
-                r_n = fun(zn, 2)
-                if _proj_gmax(zn, r_n[1], lo, hi) < _proj_gmax(z, g, lo, hi):
-                    z = zn
-                    U, g, H = r_n
-                    break
-            if delta < 1e-12:
-                conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
-                return z, conv, it
-    fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-    return z, bool(np.max(np.abs(np.where(fixed, 0.0, g))) <= gtol), it
-
-
-def _lbfgsb(fun, z0, lo, hi, box):
-    # bounded to a few trust boxes around z0: an unbounded quasi-Newton line search can
-    # carry a free object far along a flat (frictionless) direction or a tip through it
-    lo_b, hi_b = np.maximum(lo, z0 - 10 * box), np.minimum(hi, z0 + 10 * box)
-    res = minimize(lambda z: fun(z, 1)[:2], z0, jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lo_b, hi_b)), options={"maxiter": 500, "ftol": 1e-15, "gtol": 1e-12})
-    return np.clip(res.x, lo, hi)
-
-
-def _minimise(fun, z0, lo, hi, box, gtol, stop=None):
-    """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again."""
-    z, conv, it = _newton(fun, z0, lo, hi, box, gtol, stop=stop)
-    if not conv and it < _MAX_ITER and not (stop is not None and stop(z)):
-        z = _lbfgsb(fun, z, lo, hi, box)
-        z, conv, it2 = _newton(fun, z, lo, hi, box, gtol, stop=stop)
-        it += it2
-    return z, conv, it
-
-
 def _first_contact_opening(spec, shape, q, nj):
     """Largest a on a fine scan at which a straight (θ = 0) hand does not yet touch.
 
@@ -493,7 +369,7 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
             return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][3:, 3:] * np.outer(sc1, sc1))
 
         box1 = np.concatenate([np.full(2 * nj, box_ang), [box_len]])
-        z, conv1, it = _minimise(f1, Theta / sc1, lo1, hi1, box1, gtol)
+        z, conv1, it = minimise(f1, Theta / sc1, lo1, hi1, box1, gtol)
         Theta = z * sc1
         it_total += it
     # stage 2: lock a, release the object; a circle's rotation is a symmetry and is held
@@ -528,7 +404,7 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     z0 = np.concatenate([q0[free_q] / sc2[:nq], Theta[:-1]])
     conv2 = False
     if a_start is not None:
-        z, conv2, it = _minimise(f2, z0, lo2, hi2, box2, gtol, stop=escaped)
+        z, conv2, it = minimise(f2, z0, lo2, hi2, box2, gtol, stop=escaped)
         it_total += it
     else:
         z = z0
