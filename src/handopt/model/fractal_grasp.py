@@ -24,19 +24,20 @@ Grasp (two stages)
 2. a locked; U is minimised over (q, θ₁, θ₂) (for a circle θ_o is a symmetry and is
    held).
 
-Both stages use a projected trust-region Newton method with the exact subproblem solved
-in the Hessian's eigenbasis (:mod:`handopt.model.trust_region`).  The trust region never lets a tip move more
-than 2 mm per step, so no tip can tunnel through the object (whose potential is a barrier
-≫ F_a·opening), and it follows negative curvature, so the result is a local minimum and
-not the saddle a symmetric start would otherwise sit on.  (With the default r > ρ each
-fingertip link is an inverted pendulum — its rotational stiffness is
-k_s − f (r − ρ)(1 + (r − ρ)/(ρ + r_O)) — so such saddles are common.)  L-BFGS-B turned
-out far slower on this stiff, non-convex problem (condition numbers ~1e5), so it is only
-a fallback, bounded to a few trust boxes, if the trust region collapses short of
-convergence; Newton then polishes again.  Near a minimum the decrease a step promises can
+Both stages use a projected trust-region Newton method with the exact subproblem solved in
+the Hessian's eigenbasis (:mod:`handopt.model.trust_region`). The trust region never lets
+a tip move more than 2 mm per step, so no tip can tunnel through the object (whose
+potential is a barrier ≫ F_a·opening), and it follows negative curvature, so the result is
+a local minimum and not the saddle a symmetric start would otherwise sit on. (With the
+default r > ρ each fingertip link is an inverted pendulum — its rotational stiffness is
+k_s − f (r − ρ)(1 + (r − ρ)/(ρ + r_O)) — so such saddles are common.) L-BFGS-B turned out
+far slower on this stiff, non-convex problem (condition numbers ~1e5), so it is only a
+fallback, bounded to a few trust boxes, if the trust region collapses short of
+convergence; Newton then polishes again. Near a minimum the decrease a step promises can
 fall below the rounding of U (≈ 1e-16·F_a·a); such a step is judged by the projected
-gradient instead, so the solve converges rather than stalling.  A stage that has not converged after
-``trust_region.MAX_ITER`` steps (the object is still sliding out) is reported as not converged.
+gradient instead, so the solve converges rather than stalling. A stage that has not
+converged after ``trust_region.MAX_ITER`` steps (the object is still sliding out) is
+reported as not converged.
 
 Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
 test pose < ``SETTLE_BOUND``·L (stage 2 stops as soon as that bound is crossed: ejected).
@@ -420,7 +421,8 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     ro = lambda x: np.array(x, dtype=float).copy()
     return GraspResult(q0=ro(q0), q=ro(q), Theta=ro(Theta), converged=converged, settled=settled,
                        displacement=disp, rotation=float(q[2] - q0[2]), n_contacts=n_c,
-                       tips=np.array(r["tip"], dtype=np.int64), delta=ro(r["delta"]), force=ro(r["force"]), points=ro(r["point"]),
+                       tips=np.array(r["tip"], dtype=np.int64), delta=ro(r["delta"]), force=ro(r["force"]),
+                       points=ro(r["point"]),
                        normals=ro(r["normal"]), K_q=st["K_q"], K1=st["K1"], K2=st["K2"],
                        eigenvalues=st["eigenvalues"], lambda_min=st["lambda_min"],
                        stable=bool(settled and st["stable"]), iterations=it_total)
