@@ -29,33 +29,53 @@ def _eigh(A):
     return np.linalg.eigh(A)
 
 
+@kernel
+def _step_norm(w, c, lam):
+    t = 0.0
+    for i in range(w.shape[0]):
+        x = c[i] / max(w[i] + lam, 1e-300)
+        t += x * x
+    return math.sqrt(t)
+
+
+@kernel
 def _tr_step(w, c, delta):
-    """Minimiser of cᵀs + ½ sᵀ diag(w) s over |s| ≤ delta (eigen-coordinates; Moré–Sorensen)."""
-    lo = max(0.0, -float(w[0]))
-    if lo == 0.0:
-        s = -c / np.maximum(w, 1e-300)
-        if w[0] > 0 and np.linalg.norm(s) <= delta:
-            return s
-    def norm(lam):
-        return float(np.linalg.norm(c / np.maximum(w + lam, 1e-300)))
-    # hard case: the negative mode is (nearly) orthogonal to the gradient
-    eps = 1e-12 * max(1.0, abs(float(w[-1])))
-    if norm(lo + eps) <= delta:
-        s = -c / np.maximum(w + lo + eps, 1e-300)
-        s[0] = 0.0
-        s[0] = math.sqrt(max(delta * delta - float(s @ s), 0.0))
+    """Minimiser of cᵀs + ½ sᵀ diag(w) s over |s| ≤ delta (eigen-coordinates; Moré–Sorensen).
+
+    Compiled: the bisection on λ evaluates |s(λ)| some 40 times per step, which in numpy
+    took 40 % of a grasp solve."""
+    m = w.shape[0]
+    s = np.empty(m)
+    lo = max(0.0, -w[0])
+    if lo == 0.0 and w[0] > 0.0 and _step_norm(w, c, 0.0) <= delta:
+        for i in range(m):
+            s[i] = -c[i] / max(w[i], 1e-300)
         return s
-    hi = lo + float(np.linalg.norm(c)) / delta + abs(float(w[-1])) + 1.0
+    # hard case: the negative mode is (nearly) orthogonal to the gradient
+    eps = 1e-12 * max(1.0, abs(w[m - 1]))
+    if _step_norm(w, c, lo + eps) <= delta:
+        t = 0.0
+        for i in range(1, m):
+            s[i] = -c[i] / max(w[i] + lo + eps, 1e-300)
+            t += s[i] * s[i]
+        s[0] = math.sqrt(max(delta * delta - t, 0.0))
+        return s
+    cn = 0.0
+    for i in range(m):
+        cn += c[i] * c[i]
+    hi = lo + math.sqrt(cn) / delta + abs(w[m - 1]) + 1.0
     lam_lo = lo + eps
     for _ in range(100):  # |s(λ)| is monotone decreasing in λ: bisect
         lam = 0.5 * (lam_lo + hi)
-        if norm(lam) > delta:
+        if _step_norm(w, c, lam) > delta:
             lam_lo = lam
         else:
             hi = lam
         if hi - lam_lo <= 1e-10 * hi:
             break
-    return -c / (w + hi)
+    for i in range(m):
+        s[i] = -c[i] / (w[i] + hi)
+    return s
 
 
 def _proj_gmax(z, g, lo, hi):
