@@ -53,7 +53,7 @@ import numpy as np
 from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
 from handopt.jit import kernel
 from handopt.objects.contacts import object_contacts
-from handopt.objects.sdf2 import object_sdf2
+from handopt.objects.sdf2 import identity_cache, object_sdf2
 from handopt.metrics.stiffness import object_stiffness
 from handopt.model.trust_region import minimise
 
@@ -224,6 +224,13 @@ def _tables(n):
     return np.ascontiguousarray(t.parent.astype(np.int64)), np.ascontiguousarray(t.side.astype(np.float64)), chain
 
 
+@identity_cache
+def _hand_arrays(spec):
+    parent, side, chain = _tables(spec.n)
+    return (n_finger_joints(spec), n_tips(spec), parent, side, chain,
+            np.asarray(spec.d_w + (0.0,), dtype=float), np.asarray(spec.d_p + (0.0,), dtype=float))
+
+
 def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     """Total potential and its derivatives over u = (q, Θ).
 
@@ -247,10 +254,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     """
     q = np.ascontiguousarray(q, dtype=float)
     Theta = np.ascontiguousarray(Theta, dtype=float)
-    nj, nt = n_finger_joints(spec), n_tips(spec)
-    parent, side, chain = _tables(spec.n)
-    dw = np.asarray(spec.d_w + (0.0,), dtype=float)
-    dp = np.asarray(spec.d_p + (0.0,), dtype=float)
+    nj, nt, parent, side, chain, dw, dp = _hand_arrays(spec)
     P, C = _fk_kernel(Theta, nj, nt, spec.n, dw, dp, spec.r, spec.rho, parent, side)
     c0, s0 = math.cos(q[2]), math.sin(q[2])
     v = C - q[:2]

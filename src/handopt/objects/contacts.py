@@ -25,30 +25,15 @@ import math
 import numpy as np
 
 from ..jit import kernel
-from .sdf2 import object_sdf2
+from .sdf2 import identity_cache, object_sdf2
 
 __all__ = ["object_contacts", "concave_polygon"]
 
 
-_SEEN: dict = {}
-
-
+@identity_cache
 def concave_polygon(shape) -> np.ndarray | None:
     """The vertices (V, 2), counter-clockwise, of ``shape`` when it is one polygon with a
     reflex vertex and nothing else; None otherwise (its contacts are those of the sdf)."""
-    # remembered per shape object (shapes are immutable): a grasp solve asks thousands of
-    # times, and the test costs several times the contacts themselves
-    hit = _SEEN.get(id(shape))
-    if hit is not None and hit[0] is shape:
-        return hit[1]
-    if len(_SEEN) >= 64:
-        _SEEN.clear()
-    V = _concave_polygon(shape)
-    _SEEN[id(shape)] = (shape, V)
-    return V
-
-
-def _concave_polygon(shape):
     if not (hasattr(shape, "poly_offsets") and hasattr(shape, "circles")):
         return None
     for name in ("circles", "ellipses", "capsules"):

@@ -9,13 +9,37 @@ tangent (polygon vertices and capsule ends are κ = ∞). Conventions as in
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from ..jit import kernel
 
-__all__ = ["object_sdf2"]
+__all__ = ["object_sdf2", "identity_cache"]
+
+
+def identity_cache(fn):
+    """Memoise ``fn(obj)`` on the identity of an immutable ``obj`` (a frozen Shape or spec).
+
+    A grasp solve asks for the same shape's packed arrays thousands of times; packing costs
+    more than the compiled evaluation it feeds. The object itself is kept with its value,
+    so a recycled ``id`` never returns another object's value.
+    """
+    seen: dict = {}
+
+    @functools.wraps(fn)
+    def cached(obj):
+        hit = seen.get(id(obj))
+        if hit is not None and hit[0] is obj:
+            return hit[1]
+        if len(seen) >= 64:
+            seen.clear()
+        val = fn(obj)
+        seen[id(obj)] = (obj, val)
+        return val
+
+    return cached
 
 
 @kernel
@@ -156,6 +180,18 @@ def _prim(shape, name, ncol):
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, ncol))
 
 
+@identity_cache
+def _packed(shape):
+    """The kernel's primitive arrays of ``shape``, or None when it has none."""
+    if not (hasattr(shape, "poly_offsets") and hasattr(shape, "circles")):
+        return None
+    offs = getattr(shape, "poly_offsets")
+    offs = np.zeros(1, np.int64) if offs is None or np.size(offs) == 0 else \
+        np.ascontiguousarray(np.asarray(offs, dtype=np.int64).ravel())
+    return (_prim(shape, "circles", 3), _prim(shape, "ellipses", 5), _prim(shape, "capsules", 5),
+            _prim(shape, "poly_vertices", 2), offs)
+
+
 def object_sdf2(shape, p, *, hessian: bool = True, fd_step: float = 1e-6):
     """Signed distance, unit outward gradient and Hessian of ``shape`` at object-frame points.
 
@@ -174,14 +210,11 @@ def object_sdf2(shape, p, *, hessian: bool = True, fd_step: float = 1e-6):
     fallback path).
     """
     p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 2))
-    if hasattr(shape, "poly_offsets") and hasattr(shape, "circles"):
-        offs = getattr(shape, "poly_offsets")
-        offs = np.zeros(1, np.int64) if offs is None or np.size(offs) == 0 else \
-            np.ascontiguousarray(np.asarray(offs, dtype=np.int64).ravel())
+    packed = _packed(shape)
+    if packed is not None:
         m = p.shape[0]
         s, g, S = np.empty(m), np.empty((m, 2)), np.empty((m, 2, 2))
-        _sdf2_kernel(p, _prim(shape, "circles", 3), _prim(shape, "ellipses", 5),
-                     _prim(shape, "capsules", 5), _prim(shape, "poly_vertices", 2), offs, s, g, S)
+        _sdf2_kernel(p, *packed, s, g, S)
         return s, g, S
     s = np.asarray(shape.sdf(p), dtype=float)
     g = np.asarray(shape.sdf_grad(p), dtype=float)
