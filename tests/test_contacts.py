@@ -102,21 +102,15 @@ def test_a_disc_in_the_corner_of_the_ell_touches_both_walls():
     assert object_sdf2(shape, p)[0][0] == pytest.approx(0.9 * RHO, rel=1e-12)  # the sdf sees one
 
 
-def test_potential_derivatives_with_a_tip_in_a_corner():
+def test_potential_derivatives_with_a_tip_in_a_corner(check_potential_derivatives):
     spec = FractalSpec.from_params(n=2)
     shape = builtin("T9")
     res = solve_grasp(spec, shape, (0.0, 0.0, 2.0944))
     u = np.concatenate([res.q, res.Theta])
     f = lambda u_, o: potential(spec, shape, u_[:3], u_[3:], order=o)
-    r = f(u, 2)
+    r, _ = check_potential_derivatives(f, u, 1e-8, 1e-5)
     tips = r["tip"][r["active"]]
     assert len(tips) > len(set(tips.tolist()))      # a tip touches two walls here
-    h = 1e-8
-    E = h * np.eye(u.size)
-    gn = np.array([(f(u + e, 0)["U"] - f(u - e, 0)["U"]) / (2 * h) for e in E])
-    Hn = np.stack([(f(u + e, 1)["grad"] - f(u - e, 1)["grad"]) / (2 * h) for e in E], axis=1)
-    np.testing.assert_allclose(r["grad"], gn, atol=1e-5 * np.abs(gn).max())
-    np.testing.assert_allclose(r["hess"], Hn, atol=1e-5 * np.abs(Hn).max())
     # the grasp map and hand Jacobian have a column / row per contact, = −∂δ/∂q, ∂δ/∂Θ
     tc = tip_contacts(spec, shape, res.Theta, res.q)
     G, JH = grasp_map(spec, shape, res.Theta, res.q), hand_jacobian(spec, shape, res.Theta, res.q)

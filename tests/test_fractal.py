@@ -71,7 +71,7 @@ def test_jacobians_match_finite_differences(n):
 
 
 @pytest.mark.parametrize("n,contact", [(1, "hertz"), (2, "linear"), (3, "hertz"), (4, "hertz")])
-def test_potential_gradient_and_hessian(n, contact):
+def test_potential_gradient_and_hessian(n, contact, check_potential_derivatives):
     rng = np.random.default_rng(10 + n)
     spec = FractalSpec.from_params(n=n, contact=contact)
     for obj in ("T3", "T7", "T9"):
@@ -80,14 +80,8 @@ def test_potential_gradient_and_hessian(n, contact):
         Theta = _touching_config(spec, shape, q, rng, min_contacts=3)
         u = np.concatenate([q, Theta])
         f = lambda u_, o: potential(spec, shape, u_[:3], u_[3:], order=o)
-        r = f(u, 2)
-        assert r["active"].sum() >= 2
-        h = 1e-7
-        E = h * np.eye(u.size)
-        gn = np.array([(f(u + e, 0)["U"] - f(u - e, 0)["U"]) / (2 * h) for e in E])
-        Hn = np.stack([(f(u + e, 1)["grad"] - f(u - e, 1)["grad"]) / (2 * h) for e in E], axis=1)
-        np.testing.assert_allclose(r["grad"], gn, atol=1e-6 * np.abs(gn).max())
-        np.testing.assert_allclose(r["hess"], Hn, atol=1e-5 * np.abs(Hn).max())
+        assert f(u, 0)["active"].sum() >= 2
+        r, Hn = check_potential_derivatives(f, u, 1e-7, 1e-6)
         np.testing.assert_allclose(r["K1"] + r["K2"] + spec.k_s * np.diag(
             np.r_[0, 0, 0, np.ones(Theta.size - 1), 0]), r["hess"], atol=1e-9 * np.abs(Hn).max())
 
