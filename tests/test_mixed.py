@@ -59,7 +59,7 @@ def test_mixed_families_sweep_and_rank(tmp_path):
     assert set(table["topology"][:2]) == {"n1", "n2"} and table["best"][0] >= table["best"][1]
 
 
-def test_results_of_an_older_model_are_not_resumed(tmp_path):
+def test_results_of_another_model_revision_are_not_resumed(tmp_path):
     """The manifest keeps each family's model revision; a resume that would mix rows of
     two models is refused (a manifest from before revisions holds revision 1)."""
     import pytest
@@ -84,7 +84,7 @@ def test_results_of_an_older_model_are_not_resumed(tmp_path):
             assert (s.skipped, s.done) == (first, total - first)
             continue
         parts = sorted(out.glob("part-*.parquet"))
-        with pytest.raises(StoreError, match="older model .*fractal model revision 1, now 2.*--overwrite"):
+        with pytest.raises(StoreError, match="another model .*fractal model revision 1 there, 2 here.*--overwrite"):
             run_sweep(cfg, out, jobs=1, progress=False)
         assert sorted(out.glob("part-*.parquet")) == parts          # nothing lost on refusal
         s = run_sweep(cfg, out, jobs=1, progress=False, overwrite=True)

@@ -344,7 +344,7 @@ def tip_contacts(spec: FractalSpec, shape, Theta, q) -> dict:
 
 
 def grasp_map(spec: FractalSpec, shape, Theta, q) -> np.ndarray:
-    """Frictionless grasp map G = [G₁ G₂] (paper eq. 7) for every fingertip.
+    """Frictionless grasp map G = [G₁ G₂] (paper eq. 7) for every contact.
 
     Column k is the wrench (F_x, F_y, M_z) on the object from a unit compressive normal
     force at contact k's point (:func:`tip_contacts`' order), in hybrid coordinates:

@@ -57,13 +57,13 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _older_models(old: dict | None, new: dict) -> str:
+def _other_models(old: dict | None, new: dict) -> str:
     """The families whose model revision differs between two manifests, as text ('' if
     none). A manifest from before revisions were kept holds revision 1 of every family."""
     if old is None:
         return ""
     was = old.get("model_revision") or {}
-    diff = [f"{fam} model revision {was.get(fam, 1)}, now {rev}"
+    diff = [f"{fam} model revision {was.get(fam, 1)} there, {rev} here"
             for fam, rev in (new.get("model_revision") or {}).items() if was.get(fam, 1) != rev]
     return "; ".join(diff)
 
@@ -92,14 +92,14 @@ class ResultStore:
                 raise StoreError(
                     f"{self.path} holds results of a different config (hash {old.get('config_hash', '?')[:12]}, "
                     f"this one {manifest['config_hash'][:12]}); use --overwrite to replace them or choose another -o")
-            older = _older_models(old, manifest)
-            if older and not overwrite:
+            other = _other_models(old, manifest)
+            if other and not overwrite:
                 raise StoreError(
-                    f"{self.path} holds results of an older model ({older}); this handopt scores the same "
-                    f"config differently, so they cannot be resumed: use --overwrite to recompute them or "
+                    f"{self.path} holds results of another model ({other}): this handopt scores the same "
+                    f"config differently, so they cannot be resumed; use --overwrite to recompute them or "
                     f"choose another -o")
             try:
-                if old is None or stale or older:
+                if old is None or stale or other:
                     for p in self.path.glob("part-*.parquet"):
                         p.unlink()
                 for p in self.path.glob(".tmp-*"):
