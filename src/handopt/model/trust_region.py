@@ -79,6 +79,7 @@ def _tr_step(w, c, delta):
 
 
 def _proj_gmax(z, g, lo, hi):
+    """max |g| over the variables not held at a bound by an outward gradient."""
     fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
     return float(np.max(np.abs(np.where(fixed, 0.0, g))))
 
@@ -141,8 +142,7 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
             if delta < 1e-12:
                 conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
                 return z, conv, it
-    fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-    return z, bool(np.max(np.abs(np.where(fixed, 0.0, g))) <= gtol), it
+    return z, _proj_gmax(z, g, lo, hi) <= gtol, it
 
 
 def _lbfgsb(fun, z0, lo, hi, box):
