@@ -59,8 +59,8 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
         ``mean_min_stiffness`` (mean λ_min over poses, 0 for unstable ones; N/m with the
         torque rows scaled by 1/L), ``mean_contacts`` (contacts after settling; a tip in a
         concave corner makes one per wall), ``mean_displacement`` (m, object travel from
-        the test pose), ``settled_fraction``, ``n_poses`` and ``eval_seconds`` (wall time).  A failed solve counts as unstable,
-        0 contacts and displacement L.
+        the test pose), ``settled_fraction``, ``n_poses`` and ``eval_seconds`` (wall time).
+        A failed solve counts as unstable, 0 contacts and displacement L.
     """
     t0 = time.perf_counter()
     poses = grasp_test_poses(shape, offsets, angle_step)

@@ -19,7 +19,8 @@ __all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate
 
 #: Revision of each family's model, kept in a results manifest so that a resume never
 #: mixes rows of two models. Raise it when the same config gives different scores.
-#: fractal 2: a fingertip in a concave corner touches both walls (objects/contacts.py).
+#: fractal 2: a fingertip in a concave corner touches both walls (objects/contacts.py),
+#: and the grasp solver no longer stops where U cannot resolve a step's decrease.
 MODEL_REVISION = {"serial": 1, "fractal": 2}
 
 FRACTAL_METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement",
