@@ -121,7 +121,10 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
             zn = np.clip(z + dz, lo, hi)
             dz = zn - z
             pred = -(g @ dz + 0.5 * dz @ (H @ dz))
-            Un = fun(zn, 0)[0]
+            # the trial with its derivatives: most trials are accepted, and one call costs
+            # less than two (the value is the same as order 0's)
+            trial = fun(zn, 2)
+            Un = trial[0]
             rho = (U - Un) / pred if pred > 0 else -1.0
             if rho < 0.25:
                 delta = 0.25 * float(np.linalg.norm(sy)) if rho < 0 or pred <= 0 else 0.5 * delta
@@ -129,15 +132,14 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
                 delta = min(2.0 * delta, 1.0)
             if rho > 1e-4 and Un < U:
                 z = zn
-                U, g, H = fun(z, 2)
+                U, g, H = trial
                 break
             if 0.0 < pred < _RESOLVE * abs(U):
                 # U cannot resolve this decrease (F_a·a dwarfs it): judge the step by the
                 # projected gradient instead, which still falls towards the minimum
-                r_n = fun(zn, 2)
-                if _proj_gmax(zn, r_n[1], lo, hi) < _proj_gmax(z, g, lo, hi):
+                if _proj_gmax(zn, trial[1], lo, hi) < _proj_gmax(z, g, lo, hi):
                     z = zn
-                    U, g, H = r_n
+                    U, g, H = trial
                     break
             if delta < 1e-12:
                 conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
