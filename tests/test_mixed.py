@@ -4,13 +4,15 @@ import json
 
 import numpy as np
 import pandas as pd
+import pytest
 from click.testing import CliRunner
 
 from handopt.cli import main
 from handopt.config import load_config_text
 from handopt.rank import aggregate_designs
 from handopt.sweep.runner import run_sweep
-from handopt.sweep.store import read_results
+from handopt.sweep.store import StoreError, read_results
+from handopt.sweep.tasks import MODEL_REVISION
 
 MIXED = """\
 seed: 3
@@ -62,11 +64,6 @@ def test_mixed_families_sweep_and_rank(tmp_path):
 def test_results_of_another_model_revision_are_not_resumed(tmp_path):
     """The manifest keeps each family's model revision; a resume that would mix rows of
     two models is refused (a manifest from before revisions holds revision 1)."""
-    import pytest
-
-    from handopt.sweep.store import StoreError
-    from handopt.sweep.tasks import MODEL_REVISION
-
     mixed = load_config_text(MIXED, str(tmp_path / "mixed.yaml"))
     serial = load_config_text(MIXED.replace("  fractal: {n: {values: [1, 2]}}\n", "").replace("count: 1", "count: 2"),
                               str(tmp_path / "s.yaml"))

@@ -368,8 +368,6 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
         def f1(z, order):
             th = z * sc1
             r = potential(spec, shape, q0, th, order=order)
-            if order == 0:
-                return (r["U"],)
             g = r["grad"][3:] * sc1
             return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][3:, 3:] * np.outer(sc1, sc1))
 
@@ -396,8 +394,6 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     def f2(z, order):
         q, th = unpack(z)
         r = potential(spec, shape, q, th, order=order)
-        if order == 0:
-            return (r["U"],)
         g = r["grad"][cols] * sc2
         return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc2, sc2))
 

@@ -78,17 +78,21 @@ def _tr_step(w, c, delta):
     return s
 
 
+def _held(z, g, lo, hi):
+    """The variables on a bound whose gradient points outward (held by the bound)."""
+    return ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
+
+
 def _proj_gmax(z, g, lo, hi):
-    """max |g| over the variables not held at a bound by an outward gradient."""
-    fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-    return float(np.max(np.abs(np.where(fixed, 0.0, g))))
+    """max |g| over the variables not held at a bound."""
+    return float(np.max(np.abs(np.where(_held(z, g, lo, hi), 0.0, g))))
 
 
 def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
     """Projected trust-region Newton (exact subproblem via the eigen-decomposition).
 
-    ``fun(z, order)`` returns (U,) for order 0 and (U, g, H) for order 2, in scaled
-    variables z.  The trust region is an ellipsoid with semi-axes Δ·``box`` (Δ ≤ 1), so no
+    ``fun(z, order)`` returns (U, g) for order 1 (L-BFGS-B's) and (U, g, H) for order 2,
+    in scaled variables z.  The trust region is an ellipsoid with semi-axes Δ·``box`` (Δ ≤ 1), so no
     step moves a tip more than a few mm: a tip can never tunnel through the object.
     Exact trust-region steps follow negative curvature, so the result is a local minimum,
     not a saddle (a symmetric start would otherwise stay on the symmetric saddle).
@@ -104,8 +108,7 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
     while it < maxit:
         if stop is not None and stop(z):
             return z, False, it
-        fixed = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-        fr = np.flatnonzero(~fixed)
+        fr = np.flatnonzero(~_held(z, g, lo, hi))
         B = box[fr]
         gy = g[fr] * B
         w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
