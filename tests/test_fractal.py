@@ -112,6 +112,54 @@ def test_settled_grasp_is_an_equilibrium_and_K_q_the_schur_complement(obj, pose)
     assert res.stable == (res.settled and res.lambda_min > STABLE_REL_TOL * np.abs(res.eigenvalues).max())
 
 
+@pytest.mark.parametrize("n,contact", [(1, "hertz"), (2, "linear"), (3, "hertz"), (4, "hertz")])
+def test_fused_potential_equals_the_composed_one(n, contact):
+    """The one-kernel potential (what the solver calls) gives the floats of the kernels
+    composed from Python, on convex, circular and concave objects, touching or not."""
+    rng = np.random.default_rng(40 + n)
+    spec = FractalSpec.from_params(n=n, contact=contact)
+    touching = 0
+    for obj in ("T1", "T3", "T6", "T9", "T10"):
+        shape = builtin(obj)
+        for _ in range(3):
+            q = np.array([rng.uniform(-0.01, 0.01), rng.uniform(0.0, 0.02), rng.uniform(-3, 3)])
+            Theta = _touching_config(spec, shape, q, rng, min_contacts=2)
+            for order in (0, 1, 2):
+                a = potential(spec, shape, q, Theta, order=order)
+                b = potential(spec, shape, q, Theta, order=order, reference=True)
+                assert a.keys() == b.keys()
+                for key in a:
+                    assert np.array_equal(a[key], b[key]), (obj, order, key)
+            touching += int(a["active"].any())
+    assert touching >= 12
+
+
+# (n, object, every 5th test pose from): converged grasps, corner grasps of the L and the T,
+# and solves stopped where the object slid SETTLE_BOUND·L away
+SOLVER_CASES = [(2, "T9", 10), (3, "T3", 5), (3, "T3", 10), (3, "T10", 20), (4, "T4", 20)]
+
+
+def test_compiled_grasp_solver_takes_the_reference_solvers_steps():
+    """The compiled trust-region Newton (model.trust_region.newton_grasp) against the
+    Python one over the composed potential: the same iterations and the same end state."""
+    from handopt.model.fractal_grasp import SETTLE_BOUND
+
+    kinds = set()
+    for n, obj, k in SOLVER_CASES:
+        spec, shape = FractalSpec.from_params(n=n), builtin(obj)
+        pose = grasp_test_poses(shape)[k]
+        a = solve_grasp(spec, shape, pose)
+        b = solve_grasp(spec, shape, pose, reference=True)
+        assert (a.converged, a.settled, a.stable, a.n_contacts) == (b.converged, b.settled, b.stable, b.n_contacts)
+        assert a.iterations == b.iterations > 50
+        np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.Theta, b.Theta, rtol=0, atol=1e-12)
+        assert a.lambda_min == pytest.approx(b.lambda_min, rel=1e-9, abs=1e-9)
+        moved = a.displacement >= 0.999 * SETTLE_BOUND * shape.L
+        kinds.add("moved" if moved else "stable" if a.stable else "converged" if a.converged else "other")
+    assert {"moved", "stable"} <= kinds
+
+
 def test_object_sdf_kernel_matches_objects():
     rng = np.random.default_rng(0)
     for i in range(1, 11):

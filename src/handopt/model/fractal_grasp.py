@@ -25,7 +25,8 @@ Grasp (two stages)
    held).
 
 Both stages use a projected trust-region Newton method with the exact subproblem solved in
-the Hessian's eigenbasis (:mod:`handopt.model.trust_region`). The trust region never lets
+the Hessian's eigenbasis (:mod:`handopt.model.trust_region`, compiled together with
+the potential: :mod:`handopt.model.grasp_potential`). The trust region never lets
 a tip move more than 2 mm per step, so no tip can tunnel through the object (whose
 potential is a barrier ≫ F_a·opening), and it follows negative curvature, so the result is
 a local minimum and not the saddle a symmetric start would otherwise sit on. (With the
@@ -46,16 +47,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
-from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, n_tips, reach, tree
-from handopt.jit import kernel
+from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, reach
 from handopt.objects.contacts import object_contacts
-from handopt.objects.sdf2 import identity_cache, object_sdf2
+from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
-from handopt.model.trust_region import minimise
+from handopt.model.grasp_potential import _assemble, _fk_kernel, hand_arrays, potential_u, shape_arrays
+from handopt.model.trust_region import minimise, minimise_grasp
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
@@ -72,166 +72,7 @@ def contact_law(spec: FractalSpec, delta):
     return 0.5 * k * d * d, k * d, np.where(d > 0, k, 0.0)
 
 
-@kernel
-def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
-    """World joint positions (2, nj, 2) and tip centres (2nt, 2) of both fingers."""
-    a = Theta[-1]
-    P = np.zeros((2, nj, 2))
-    C = np.zeros((2 * nt, 2))
-    phi = np.zeros(nj)
-    for f in range(2):
-        sx = 1.0 if f == 0 else -1.0
-        bx = -0.5 * a if f == 0 else 0.5 * a
-        th = Theta[f * nj:(f + 1) * nj]
-        px = np.zeros(nj)
-        py = np.zeros(nj)
-        phi[0] = th[0]
-        for g in range(1, nj):
-            pa = parent[g]
-            lv = 0
-            m = g + 1
-            while m > 1:  # level of joint g (1-based) minus 1 = level of its parent link
-                m //= 2
-                lv += 1
-            ox, oy = dp[lv - 1], side[g] * 0.5 * dw[lv - 1]
-            c, s = math.cos(phi[pa]), math.sin(phi[pa])
-            px[g] = px[pa] + c * ox - s * oy
-            py[g] = py[pa] + s * ox + c * oy
-            phi[g] = phi[pa] + th[g]
-        for g in range(nj):
-            P[f, g, 0] = sx * px[g] + bx
-            P[f, g, 1] = py[g]
-        for k in range(nt):
-            g = nj - nt + k
-            C[f * nt + k, 0] = sx * (px[g] + (r - rho) * math.cos(phi[g])) + bx
-            C[f * nt + k, 1] = py[g] + (r - rho) * math.sin(phi[g])
-    return P, C
-
-
-@kernel
-def _assemble(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
-    """Potential, gradient, Hessian and K¹ over u = (q, Θ) (see ``potential``)."""
-    nT = Theta.shape[0]
-    nj = (nT - 1) // 2
-    nt2, n = chain.shape[0] * 2, chain.shape[1]
-    nt = nt2 // 2
-    nu = 3 + nT
-    c0, s0 = math.cos(q[2]), math.sin(q[2])
-    U = F_a * Theta[-1]
-    for j in range(2 * nj):
-        U += 0.5 * k_s * Theta[j] * Theta[j]
-    grad = np.zeros(nu)
-    H = np.zeros((nu, nu))
-    K1 = np.zeros((nu, nu))
-    nc = tip.shape[0]
-    force = np.zeros(nc)
-    normal = np.zeros((nc, 2))
-    m = n + 4
-    idx = np.zeros(m, np.int64)
-    A = np.zeros((2, m))
-    Dl = np.zeros(m)
-    Hs = np.zeros((m, m))
-    for k in range(nc):  # contact k, on tip kt
-        kt = tip[k]
-        gx, gy = gobj[k, 0], gobj[k, 1]
-        nx, ny = c0 * gx - s0 * gy, s0 * gx + c0 * gy
-        normal[k, 0], normal[k, 1] = nx, ny
-        d = rho - sdf[k]
-        if d <= 0.0:
-            continue
-        if hertz:
-            sq = math.sqrt(d)
-            U += 0.4 * k_c * d * d * sq
-            f, fp = k_c * d * sq, 1.5 * k_c * sq
-        else:
-            U += 0.5 * k_c * d * d
-            f, fp = k_c * d, k_c
-        force[k] = f
-        if order == 0:
-            continue
-        fi, kl = kt // nt, kt % nt
-        sx = 1.0 if fi == 0 else -1.0
-        vx, vy = C[kt, 0] - q[0], C[kt, 1] - q[1]
-        # local coordinates: x, y, θ_o, the tip's n chain joints, a
-        idx[0], idx[1], idx[2] = 0, 1, 2
-        A[:, :] = 0.0
-        A[0, 0] = -1.0
-        A[1, 1] = -1.0
-        for l in range(n):
-            g = chain[kl, l]
-            idx[3 + l] = 3 + fi * nj + g
-            wx, wy = C[kt, 0] - P[fi, g, 0], C[kt, 1] - P[fi, g, 1]
-            A[0, 3 + l], A[1, 3 + l] = -sx * wy, sx * wx   # ∂c/∂θ_g = sx·M(c − P_g)
-        idx[m - 1] = 3 + nT - 1
-        A[0, m - 1] = -0.5 * sx                          # ∂c/∂a
-        for i in range(m):
-            Dl[i] = -(A[0, i] * nx + A[1, i] * ny)
-        Dl[2] = vx * ny - vy * nx
-        for i in range(m):
-            grad[idx[i]] += f * Dl[i]
-        if order == 1:
-            continue
-        # world sdf Hessian S = R S_o Rᵀ
-        a00, a01, a11 = Sobj[k, 0, 0], 0.5 * (Sobj[k, 0, 1] + Sobj[k, 1, 0]), Sobj[k, 1, 1]
-        S00 = c0 * c0 * a00 - 2 * c0 * s0 * a01 + s0 * s0 * a11
-        S11 = s0 * s0 * a00 + 2 * c0 * s0 * a01 + c0 * c0 * a11
-        S01 = c0 * s0 * (a00 - a11) + (c0 * c0 - s0 * s0) * a01
-        mvx, mvy = -vy, vx
-        bx = -ny - (S00 * mvx + S01 * mvy)               # b = M n − S M v
-        by = nx - (S01 * mvx + S11 * mvy)
-        stt = -(nx * vx + ny * vy) + mvx * (S00 * mvx + S01 * mvy) + mvy * (S01 * mvx + S11 * mvy)
-        for i in range(m):
-            sa0 = S00 * A[0, i] + S01 * A[1, i]
-            sa1 = S01 * A[0, i] + S11 * A[1, i]
-            for j in range(i, m):
-                Hs[i, j] = sa0 * A[0, j] + sa1 * A[1, j]
-        for j in range(m):
-            bA = bx * A[0, j] + by * A[1, j]
-            if j >= 2:
-                Hs[2, j] += bA
-            else:
-                Hs[j, 2] += bA
-        Hs[2, 2] += stt
-        # ∂²c/∂θ_g∂θ_h = −(c − P_{deeper}) on the chain (deeper = larger level l)
-        for l1 in range(n):
-            for l2 in range(l1, n):
-                g = chain[kl, l2]
-                Hs[3 + l1, 3 + l2] -= nx * (C[kt, 0] - P[fi, g, 0]) + ny * (C[kt, 1] - P[fi, g, 1])
-        for i in range(m):
-            for j in range(i, m):
-                k1 = fp * Dl[i] * Dl[j]
-                h = k1 - f * Hs[i, j]
-                H[idx[i], idx[j]] += h
-                K1[idx[i], idx[j]] += k1
-                if i != j:
-                    H[idx[j], idx[i]] += h
-                    K1[idx[j], idx[i]] += k1
-    if order >= 1:
-        for j in range(2 * nj):
-            grad[3 + j] += k_s * Theta[j]
-        grad[nu - 1] += F_a
-    if order >= 2:
-        for j in range(2 * nj):
-            H[3 + j, 3 + j] += k_s
-    return U, grad, H, K1, force, normal
-
-
-@lru_cache(maxsize=None)
-def _tables(n):
-    t = tree(n)
-    nt = 2 ** (n - 1)
-    chain = np.array([np.flatnonzero(t.anc[k]) for k in range(nt)], dtype=np.int64).reshape(nt, n)
-    return np.ascontiguousarray(t.parent.astype(np.int64)), np.ascontiguousarray(t.side.astype(np.float64)), chain
-
-
-@identity_cache
-def _hand_arrays(spec):
-    parent, side, chain = _tables(spec.n)
-    return (n_finger_joints(spec), n_tips(spec), parent, side, chain,
-            np.asarray(spec.d_w + (0.0,), dtype=float), np.asarray(spec.d_p + (0.0,), dtype=float))
-
-
-def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
+def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: bool = False) -> dict:
     """Total potential and its derivatives over u = (q, Θ).
 
     Parameters
@@ -242,6 +83,10 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
         Hand joints (θ₁, θ₂, a).
     order : {0, 1, 2}
         0: value only; 1: plus gradient; 2: plus Hessian and its parts K¹, K².
+    reference : bool
+        Compose the kernels from Python (the path of a shape known only by its sdf) rather
+        than call the fused one (:func:`handopt.model.grasp_potential.potential_u`); the
+        same floats, for checking it.
 
     Returns
     -------
@@ -254,16 +99,21 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
     """
     q = np.ascontiguousarray(q, dtype=float)
     Theta = np.ascontiguousarray(Theta, dtype=float)
-    nj, nt, parent, side, chain, dw, dp = _hand_arrays(spec)
-    P, C = _fk_kernel(Theta, nj, nt, spec.n, dw, dp, spec.r, spec.rho, parent, side)
-    c0, s0 = math.cos(q[2]), math.sin(q[2])
-    v = C - q[:2]
-    p = np.stack([c0 * v[:, 0] + s0 * v[:, 1], -s0 * v[:, 0] + c0 * v[:, 1]], axis=1)
-    tip, sdf, g, S = object_contacts(shape, p, spec.rho, hessian=order >= 2)
-    if S is None:
-        S = np.zeros((sdf.shape[0], 2, 2))
-    U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, tip, sdf, g, S, spec.rho,
-                                              spec.k_c, spec.contact == "hertz", spec.k_s, spec.F_a)
+    hand = hand_arrays(spec)
+    shp = shape_arrays(shape)
+    if shp is not None and not reference:
+        U, grad, H, K1, force, normal, tip, sdf, C = potential_u(order, q, Theta, hand, shp)
+    else:  # the same steps composed here (a shape known only by its sdf needs this path)
+        P, C = _fk_kernel(Theta, *hand[:9])
+        chain = hand[9]
+        c0, s0 = math.cos(q[2]), math.sin(q[2])
+        v = C - q[:2]
+        p = np.stack([c0 * v[:, 0] + s0 * v[:, 1], -s0 * v[:, 0] + c0 * v[:, 1]], axis=1)
+        tip, sdf, g, S = object_contacts(shape, p, spec.rho, hessian=order >= 2)
+        if S is None:
+            S = np.zeros((sdf.shape[0], 2, 2))
+        U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, tip, sdf, g, S, spec.rho,
+                                                  spec.k_c, spec.contact == "hertz", spec.k_s, spec.F_a)
     delta = spec.rho - sdf
     out = {"U": float(U), "delta": delta, "force": force, "active": delta > 0, "normal": normal,
            "point": C[tip] - sdf[:, None] * normal, "tip": tip}
@@ -271,6 +121,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2) -> dict:
         out["grad"] = grad
     if order >= 2:
         K2 = H - K1
+        nj = hand[0]
         K2[np.arange(3, 3 + 2 * nj), np.arange(3, 3 + 2 * nj)] -= spec.k_s
         out.update(hess=H, K1=K1, K2=K2)
     return out
@@ -340,13 +191,37 @@ class GraspResult:
     iterations: int
 
 
-def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
+def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at=-1.0):
+    """One solve stage over u = u0 with u[cols] = z·sc (``stage`` = (u0, cols, sc)): the
+    compiled solver, or with ``reference`` (or a shape known only by its sdf) the Python
+    one over :func:`potential`, which takes the same steps."""
+    u0, cols, sc = stage
+    if shp is not None and not reference:
+        return minimise_grasp(z0, lo, hi, box, gtol, (u0, cols, sc, hand_arrays(spec), shp), stop_at)
+
+    def fun(z, order):
+        u = u0.copy()
+        u[cols] = z * sc
+        r = potential(spec, shape, u[:3], u[3:], order=order, reference=reference)
+        g = r["grad"][cols] * sc
+        return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc, sc))
+
+    def stop(z):
+        return stop_at > 0 and np.hypot(*(z[:2] * sc[:2] - u0[:2])) >= stop_at
+
+    return minimise(fun, z0, lo, hi, box, gtol, stop=stop)
+
+
+def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> GraspResult:
     """Close the hand on ``shape`` held at ``pose``, release it, and analyse the result.
 
     Parameters
     ----------
     pose : array_like, shape (3,)
         Test pose (x, y, θ_o) of the object's centroid, m and rad.
+    reference : bool
+        Solve with the Python trust-region solver instead of the compiled one (the same
+        method and steps; for checking the compiled one).
     """
     q0 = np.asarray(pose, dtype=float).copy()
     nj = n_finger_joints(spec)
@@ -359,20 +234,15 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     a_start = _first_contact_opening(spec, shape, q0, nj)
     it_total = 0
     conv1 = False
+    shp = shape_arrays(shape)
     if a_start is not None:
         Theta[-1] = a_start
         lo1 = np.concatenate([np.full(2 * nj, -lim), [0.0]])
         hi1 = np.concatenate([np.full(2 * nj, lim), [spec.opening_max / ell]])
         sc1 = np.concatenate([np.ones(2 * nj), [ell]])
-
-        def f1(z, order):
-            th = z * sc1
-            r = potential(spec, shape, q0, th, order=order)
-            g = r["grad"][3:] * sc1
-            return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][3:, 3:] * np.outer(sc1, sc1))
-
         box1 = np.concatenate([np.full(2 * nj, box_ang), [box_len]])
-        z, conv1, it = minimise(f1, Theta / sc1, lo1, hi1, box1, gtol)
+        stage1 = (np.concatenate([q0, Theta]), np.arange(3, 3 + nT), sc1)
+        z, conv1, it = _minimise(spec, shape, shp, stage1, Theta / sc1, lo1, hi1, box1, gtol, reference)
         Theta = z * sc1
         it_total += it
     # stage 2: lock a, release the object; a circle's rotation is a symmetry and is held
@@ -383,7 +253,7 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
     sc2 = np.concatenate([np.full(2, ell), np.ones(nq - 2), np.ones(2 * nj)])
     lo2 = np.concatenate([np.full(nq, -np.inf), np.full(2 * nj, -lim)])
     hi2 = np.concatenate([np.full(nq, np.inf), np.full(2 * nj, lim)])
-    cols = np.array(free_q + list(range(3, 3 + 2 * nj)))
+    cols = np.array(free_q + list(range(3, 3 + 2 * nj)), dtype=np.int64)
 
     def unpack(z):
         x = z * sc2
@@ -391,21 +261,14 @@ def solve_grasp(spec: FractalSpec, shape, pose) -> GraspResult:
         q[free_q] = x[:nq]
         return q, np.concatenate([x[nq:], [a_lock]])
 
-    def f2(z, order):
-        q, th = unpack(z)
-        r = potential(spec, shape, q, th, order=order)
-        g = r["grad"][cols] * sc2
-        return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc2, sc2))
-
-    def escaped(z):
-        # beyond the settle bound the pose counts as ejected whatever happens next
-        return np.hypot(*(z[:2] * ell - q0[:2])) >= SETTLE_BOUND * shape.L
-
     box2 = np.concatenate([np.full(2, box_len), np.full(nq - 2, box_ang), np.full(2 * nj, box_ang)])
     z0 = np.concatenate([q0[free_q] / sc2[:nq], Theta[:-1]])
     conv2 = False
     if a_start is not None:
-        z, conv2, it = minimise(f2, z0, lo2, hi2, box2, gtol, stop=escaped)
+        # beyond the settle bound the pose counts as ejected whatever happens next
+        stage2 = (np.concatenate([q0, np.zeros(2 * nj), [a_lock]]), cols, sc2)
+        z, conv2, it = _minimise(spec, shape, shp, stage2, z0, lo2, hi2, box2, gtol, reference,
+                                 stop_at=SETTLE_BOUND * shape.L)
         it_total += it
     else:
         z = z0

@@ -6,6 +6,14 @@ ellipsoid with semi-axes Δ·``box`` in the caller's scaled variables, so that n
 a fingertip more than a few mm (see :mod:`handopt.model.fractal_grasp`). L-BFGS-B is a
 fallback, bounded to a few trust boxes, for when the trust region collapses short of
 convergence.
+
+Two implementations of the Newton iteration: :func:`_newton`, in Python over any
+objective, and :func:`newton_grasp`, compiled, over the grasp potential only
+(:func:`handopt.model.grasp_potential.objective`). A solve makes hundreds of small steps
+(some 30 variables at depth 4), where the Python one spent 80 % of its time around the
+arithmetic; the compiled one takes the same steps with the same floats (its products go
+through the same BLAS calls; ``tests/test_fractal.py`` checks that they agree) and is
+about 4× faster. The grasp solver uses the compiled one; the Python one is its reference.
 """
 from __future__ import annotations
 
@@ -15,8 +23,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from handopt.jit import kernel
+from handopt.model.grasp_potential import objective
 
-__all__ = ["minimise", "MAX_ITER"]
+__all__ = ["minimise", "minimise_grasp", "newton_grasp", "MAX_ITER"]
 
 MAX_ITER = 1000           # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
@@ -159,11 +168,125 @@ def _lbfgsb(fun, z0, lo, hi, box):
     return np.clip(res.x, lo, hi)
 
 
-def minimise(fun, z0, lo, hi, box, gtol, stop=None):
-    """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again."""
-    z, conv, it = _newton(fun, z0, lo, hi, box, gtol, stop=stop)
+def minimise(fun, z0, lo, hi, box, gtol, stop=None, newton=None):
+    """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again.
+
+    ``newton(z)`` → (z, converged, iterations) replaces :func:`_newton` (the compiled
+    solver of :func:`minimise_grasp`); ``fun`` then serves L-BFGS-B only."""
+    if newton is None:
+        newton = lambda z_: _newton(fun, z_, lo, hi, box, gtol, stop=stop)  # noqa: E731
+    z, conv, it = newton(z0)
     if not conv and it < MAX_ITER and not (stop is not None and stop(z)):
         z = _lbfgsb(fun, z, lo, hi, box)
-        z, conv, it2 = _newton(fun, z, lo, hi, box, gtol, stop=stop)
+        z, conv, it2 = newton(z)
         it += it2
     return z, conv, it
+
+
+# ------------------------------------------------------------------ the compiled solver
+@kernel(inline="always")
+def _held_one(z, g, lo, hi):
+    return (z <= lo + 1e-12 and g > 0) or (z >= hi - 1e-12 and g < 0)
+
+
+@kernel
+def _proj_gmax_c(z, g, lo, hi):
+    t = 0.0
+    for i in range(z.shape[0]):
+        if not _held_one(z[i], g[i], lo[i], hi[i]):
+            t = max(t, abs(g[i]))
+    return t
+
+
+@kernel
+def _escaped(z, sc, q0, stop_at):
+    """Has the object (z's first two variables, scaled by sc) gone ``stop_at`` from q0?"""
+    return stop_at > 0.0 and math.hypot(z[0] * sc[0] - q0[0], z[1] * sc[1] - q0[1]) >= stop_at
+
+
+@kernel
+def _clip(z, lo, hi):
+    out = np.empty(z.shape[0])
+    for i in range(z.shape[0]):
+        out[i] = min(max(z[i], lo[i]), hi[i])
+    return out
+
+
+@kernel
+def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp):
+    """:func:`_newton` on the grasp objective (:func:`handopt.model.grasp_potential.objective`
+    with u0, cols, sc, hand, shp), compiled: the same steps and floats (the products and
+    sums go through the same BLAS calls); ``stop_at`` > 0 ends it when the object has moved
+    that far from u0's pose. Returns (z, converged, iterations)."""
+    m = z0.shape[0]
+    q0 = u0[:3]
+    z = _clip(z0, lo, hi)
+    delta = 1.0
+    U, g, H = objective(2, z, u0, cols, sc, hand, shp)
+    it = 0
+    fr = np.empty(m, dtype=np.int64)
+    while it < maxit:
+        if _escaped(z, sc, q0, stop_at):
+            return z, False, it
+        nf = 0
+        for i in range(m):
+            if not _held_one(z[i], g[i], lo[i], hi[i]):
+                fr[nf] = i
+                nf += 1
+        B = np.empty(nf)
+        gy = np.empty(nf)
+        A = np.empty((nf, nf))
+        gfree = 0.0
+        for i in range(nf):
+            B[i] = box[fr[i]]
+            gy[i] = g[fr[i]] * B[i]
+            gfree = max(gfree, abs(g[fr[i]]))
+        for i in range(nf):
+            for j in range(nf):
+                A[i, j] = H[fr[i], fr[j]] * (B[i] * B[j])
+        w, V = np.linalg.eigh(A)
+        wmax = 1e-30
+        for i in range(nf):
+            wmax = max(wmax, abs(w[i]))
+        if gfree <= gtol and w[0] >= -_NEG_CURV * wmax:
+            return z, True, it
+        c = np.dot(V.T, gy)
+        while it < maxit:
+            it += 1
+            sy = _tr_step(w, c, delta)
+            Vs = np.dot(V, sy)
+            dz = np.zeros(m)
+            for i in range(nf):
+                dz[fr[i]] = Vs[i] * B[i]
+            zn = _clip(z + dz, lo, hi)
+            dz = zn - z
+            pred = -(np.dot(g, dz) + 0.5 * np.dot(dz, np.dot(H, dz)))
+            Un, gn, Hn = objective(2, zn, u0, cols, sc, hand, shp)
+            rho = (U - Un) / pred if pred > 0 else -1.0
+            nsy = math.sqrt(np.dot(sy, sy))  # as np.linalg.norm computes it
+            if rho < 0.25:
+                delta = 0.25 * nsy if rho < 0 or pred <= 0 else 0.5 * delta
+            elif rho > 0.75 and nsy > 0.9 * delta:
+                delta = min(2.0 * delta, 1.0)
+            if rho > 1e-4 and Un < U:
+                z, U, g, H = zn, Un, gn, Hn
+                break
+            if 0.0 < pred < _RESOLVE * abs(U):
+                if _proj_gmax_c(zn, gn, lo, hi) < _proj_gmax_c(z, g, lo, hi):
+                    z, U, g, H = zn, Un, gn, Hn
+                    break
+            if delta < 1e-12:
+                return z, gfree <= 100 * gtol, it
+    return z, _proj_gmax_c(z, g, lo, hi) <= gtol, it
+
+
+def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0):
+    """:func:`minimise` of the grasp potential in one stage's variables, with the compiled
+    Newton (:func:`newton_grasp`). ``problem`` is (u0, cols, sc, hand, shp) of
+    :func:`handopt.model.grasp_potential.objective`; ``stop_at`` as :func:`newton_grasp`'s."""
+    u0, cols, sc, hand, shp = problem
+    fun = lambda z, order: objective(order, z, u0, cols, sc, hand, shp)[:order + 1]  # noqa: E731
+    stop = lambda z: bool(_escaped(z, sc, u0[:3], stop_at))  # noqa: E731
+    newton = lambda z: newton_grasp(np.ascontiguousarray(z, dtype=float), lo, hi, box, gtol, MAX_ITER,  # noqa: E731
+                                    float(stop_at), u0, cols, sc, hand, shp)
+    return minimise(fun, z0, lo, hi, box, gtol, stop=stop, newton=newton)
