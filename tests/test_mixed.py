@@ -61,6 +61,21 @@ def test_mixed_families_sweep_and_rank(tmp_path):
     assert set(table["topology"][:2]) == {"n1", "n2"} and table["best"][0] >= table["best"][1]
 
 
+def test_mixed_sweep_is_the_same_on_one_and_two_workers(tmp_path):
+    """Two fractal designs, fewer than 8 per worker: a task, so a part file, per
+    (design, object) pair, and the same rows whatever the number of workers."""
+    cfg = load_config_text(MIXED, str(tmp_path / "mixed.yaml"))
+    frames = []
+    for jobs in (1, 2):
+        out = tmp_path / f"j{jobs}.parquet"
+        s = run_sweep(cfg, out, jobs=jobs, progress=False)
+        assert (s.done, s.errors) == (6, 0)
+        assert len(list(out.glob("part-*.parquet"))) == 1 + 2 * 2  # the serial group, the fractal pairs
+        df = read_results(out).drop(columns=["eval_seconds"])
+        frames.append(df.sort_values(["design_id", "object"]).reset_index(drop=True))
+    pd.testing.assert_frame_equal(frames[0], frames[1])
+
+
 def test_results_of_another_model_revision_are_not_resumed(tmp_path):
     """The manifest keeps each family's model revision; a resume that would mix rows of
     two models is refused (a manifest from before revisions holds revision 1)."""

@@ -12,13 +12,14 @@ import pytest
 from click.testing import CliRunner
 
 from handopt.cli import main
-from handopt.config import load_config
+from handopt.config import load_config, load_config_text
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
 from handopt.sweep.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.yaml"
+FRACTAL = ROOT / "configs" / "fractal.yaml"
 METRIC_COLS = ["manipulability", "manipulability_free", "manipulability_caged", "cageable_fraction",
                "feasible_fraction", "max_radius"]
 
@@ -88,6 +89,100 @@ def test_tasks_cover_every_pair_once_longest_first():
     assert joints == sorted(joints, reverse=True) and joints[0] == 3 and joints[-1] == 1
     assert all(len({(d.topology,) + tuple(v for n, v in sorted(d.params.items()) if n != "palm")
                     for d in group}) == 1 for group, _ in tasks)  # a task is one finger geometry
+
+
+def _pairs(tasks):
+    return [(d.design_id, k) for group, ks in tasks for d in group for k in ks]
+
+
+def _depths(tasks):
+    return [int(group[0].params["n"]) for group, _ in tasks]
+
+
+def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
+    """Four fractal designs on two workers: a task per (design, object), so that the
+    depth-4 design's pairs (ten times a depth-1 design's) spread over both workers."""
+    from handopt.sweep.runner import plan_tasks
+
+    cfg = load_config(FRACTAL)
+    ds = sample_designs(cfg)
+    keys = [o.key for o in cfg.objects]
+    deep = next(d for d in ds if d.params["n"] == 4)
+    done = {(deep.design_id, "T3"), (next(d for d in ds if d.params["n"] == 1).design_id, "T10")}
+    tasks, skipped = plan_tasks(ds, keys, done, jobs=2)
+    pairs = _pairs(tasks)
+    assert skipped == 2 and len(pairs) == len(set(pairs)) == 4 * 10 - 2 and set(pairs).isdisjoint(done)
+    assert all(len(group) == 1 and len(ks) == 1 for group, ks in tasks)
+    assert _depths(tasks) == [4] * 9 + [3] * 10 + [2] * 10 + [1] * 9  # deepest first
+    assert [ks[0] for _, ks in tasks[:9]] == [k for k in keys if k != "T3"]  # a stable sort
+
+
+def test_many_fractal_designs_run_a_task_per_design():
+    """From 8 fractal designs per worker on, a task per design: splitting would only
+    multiply the part files. The count is of the designs left to run."""
+    from handopt.sweep.runner import FRACTAL_SPLIT_PER_WORKER, plan_tasks
+
+    text = FRACTAL.read_text().replace("d_w: {values: [40 mm]}", "d_w: {values: [30 mm, 40 mm, 50 mm, 60 mm]}")
+    cfg = load_config_text(text, str(FRACTAL))
+    ds = sample_designs(cfg)
+    keys = [o.key for o in cfg.objects]
+    assert len(ds) == 16 == 2 * FRACTAL_SPLIT_PER_WORKER
+    done = {(ds[5].design_id, "T1"), (ds[9].design_id, "T7")}
+    tasks, skipped = plan_tasks(ds, keys, done, jobs=2)
+    pairs = _pairs(tasks)
+    assert skipped == 2 and len(pairs) == len(set(pairs)) == 160 - 2 and set(pairs).isdisjoint(done)
+    assert sorted(d.design_id for group, _ in tasks for d in group) == sorted(d.design_id for d in ds)
+    assert dict((g[0].design_id, len(ks)) for g, ks in tasks)[ds[5].design_id] == 9
+    assert _depths(tasks) == [4] * 4 + [3] * 4 + [2] * 4 + [1] * 4
+    # three workers, or one design fully done: fewer designs than 8 per worker
+    assert len(plan_tasks(ds, keys, done, jobs=3)[0]) == 160 - 2
+    all_done = done | {(ds[0].design_id, k) for k in keys}
+    tasks, skipped = plan_tasks(ds, keys, all_done, jobs=2)
+    assert skipped == 12 and len(tasks) == len(set(_pairs(tasks))) == 150 - 2
+
+
+def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
+    """With both families, serial tasks keep the order they have alone (by joint count)
+    and fractal ones theirs (by depth), merged by estimated seconds: three-joint finger
+    groups (~12 s), depth-4 pairs (~3.8 s), two-joint groups, depth-3 pairs (~1.9 s),
+    one-joint groups (~1.7 s), depth-2 and depth-1 pairs (~0.4 s)."""
+    from itertools import groupby
+
+    from handopt.sweep.cost import object_orientations
+    from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.tasks import finger_groups, resolve_objects
+
+    cfg = load_config(ROOT / "configs" / "modelw.yaml")
+    by_joints = {}
+    for g in finger_groups(sample_designs(cfg)):
+        by_joints.setdefault(len(g[0].topology), []).append(g)
+    serial = [d for j in (1, 3, 2) for g in by_joints[j][::37] for d in g]
+    fractal = sample_designs(load_config(FRACTAL))
+    keys = [o.key for o in cfg.objects]
+    counts = object_orientations(resolve_objects(cfg), cfg.resolution.angle_step)
+    tasks, _ = plan_tasks(serial + fractal, keys, set(), 2, counts)
+    assert [t for t in tasks if t[0][0].family == "serial"] == plan_tasks(serial, keys, set(), 2, counts)[0]
+    assert [t for t in tasks if t[0][0].family == "fractal"] == plan_tasks(fractal, keys, set(), 2, counts)[0]
+    kind = lambda t: f"{len(t[0][0].topology)}j" if t[0][0].family == "serial" else t[0][0].topology  # noqa: E731
+    assert [k for k, _ in groupby(tasks, kind)] == ["3j", "n4", "2j", "n3", "1j", "n2", "n1"]
+
+
+def test_progress_counts_fractal_pairs_by_depth(monkeypatch):
+    """A depth-4 pair is ten times the work of a depth-1 pair on the display."""
+    import io
+    from types import SimpleNamespace as NS
+
+    from handopt.sweep.progress import progress_display
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    deep, shallow = (NS(family="fractal", topology=f"n{n}", design_id=f"n{n}", params={"n": n}) for n in (4, 1))
+    now = [0.0]
+    lines = []
+    disp = progress_display([((deep,), ["T1"]), ((shallow,), ["T1"])], {"T1": NS(symmetry_order=0)}, 0.26,
+                            None, lines.append, clock=lambda: now[0])
+    now[0] = 240.0
+    disp.advance([{"family": "fractal", "topology": "n4", "design_id": "n4", "object": "T1"}])
+    assert lines[-1].startswith("handopt: 1/2 pairs, 90 % of the work")  # 10 / 11
 
 
 def test_design_ids_are_stable_and_model_dependent(tmp_path):
@@ -319,12 +414,20 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert pair_cost("serial", "RRR", 24) == 24 * SERIAL_TOPOLOGY_COST["RRR"]
     assert min(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) == 3) > \
         max(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) < 3)
-    assert pair_cost("fractal", "fractal", 24) == 1.0
     # a design alone in its task computes the finger tables a group of five shares
     assert pair_cost("serial", "RRR", 24, group_size=1) > 4 * pair_cost("serial", "RRR", 24)
     assert pair_cost("serial", "R", 1, group_size=1) == pytest.approx(2.04)
     assert pair_cost("serial", "R", 1, group_size=5) == pytest.approx(1.0)
-    assert pair_cost("fractal", "fractal", 24, group_size=1) == 1.0
+    # a fractal pair costs by depth alone (0.38, 0.77, 1.85, 3.79 s for depths 1-4, then
+    # twice per level), in the serial unit: a depth-1 pair is 0.38 / 0.034 = 11 times a
+    # mean R pair over T1-T10 (not 11 units: a unit is one orientation of an R pair)
+    mean_r = np.mean([pair_cost("serial", "R", orientations(builtin(f"T{i}").symmetry_order, math.radians(15)))
+                      for i in range(1, 11)])
+    assert pair_cost("fractal", "n1", 1, depth=1) / mean_r == pytest.approx(0.38 / 0.034, rel=1e-3)
+    by_depth = [pair_cost("fractal", f"n{n}", 24, depth=n) for n in range(1, 7)]
+    assert [c / by_depth[0] for c in by_depth] == pytest.approx([1, 2, 4.9, 10, 20, 40])
+    assert pair_cost("fractal", "n3", 1, group_size=1, depth=3) == by_depth[2]
+    assert pair_cost("fractal", "n1", 24) == by_depth[0]  # no depth given: depth 1
 
 
 def test_log_lines_pace_and_estimate(monkeypatch):

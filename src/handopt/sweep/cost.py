@@ -11,11 +11,19 @@ of its 62,500 rows): a per-topology factor, of which the finger tables' part is 
 among the designs that share them, times the number of the object's orientations on the
 pose grid (:func:`handopt.model.grids.orientations`). The
 tables are per orientation, and per orientation the objects cost within a factor 1.5 of
-each other (the ellipse most). It only paces the display; no result depends on it.
+each other (the ellipse most).
+
+Fractal pairs cost by tree depth (:data:`FRACTAL_DEPTH_COST`), scaled into the same unit
+(:data:`FRACTAL_SCALE`). Besides pacing the display, the estimate orders a sweep's tasks
+longest first (:func:`handopt.sweep.runner.plan_tasks`); no result depends on it.
 """
 from __future__ import annotations
 
-__all__ = ["SERIAL_TOPOLOGY_COST", "UNSHARED", "FITTED_GROUP", "pair_cost"]
+from ..model.grids import orientations
+
+__all__ = ["SERIAL_TOPOLOGY_COST", "UNSHARED", "FITTED_GROUP", "FITTED_ORIENTATIONS", "UNIT_SECONDS",
+           "FRACTAL_DEPTH_COST", "FRACTAL_DEPTH1_SECONDS", "FRACTAL_SCALE", "pair_cost", "task_cost",
+           "fractal_depth", "object_orientations"]
 
 #: Mean seconds per pair by topology in the full Model W run (2 workers, commit 2cc5010),
 #: relative to R. Other resolutions shift these ratios somewhat; the order holds.
@@ -32,15 +40,78 @@ FITTED_GROUP = 5
 #: group costs more (a run cut by ``--limit`` often has single-design groups).
 UNSHARED = 0.74
 
+#: Mean orientations per object of that run: T1–T10 on the 15° grid have 1, 1, 6, 12, 8,
+#: 4, 12, 12, 24 and 24 (:func:`handopt.model.grids.orientations`). Also the count assumed
+#: for an object whose own count is not given.
+FITTED_ORIENTATIONS = 10.4
+#: Seconds of one cost unit (an R pair on one orientation, group of five) in the full run:
+#: its mean R pair, 0.034 s, spread over the objects' mean orientation count, since
+#: :func:`pair_cost` multiplies by the orientations. About 3.3 ms, not 0.034 s.
+UNIT_SECONDS = 0.034 / FITTED_ORIENTATIONS
 
-def pair_cost(family: str, topology: str, n_orientations: int, group_size: int = FITTED_GROUP) -> float:
+#: Seconds per fractal pair by tree depth, relative to depth 1: ``benchmarks/fractal.py``
+#: (the default design over T1–T10 at the default test poses, one process) measured 0.38,
+#: 0.77, 1.85 and 3.79 s per pair for depths 1–4. Each level doubles the joints (2^n − 1
+#: per finger) and about doubles the cost, so a deeper tree counts twice the one above.
+FRACTAL_DEPTH_COST = {1: 1.0, 2: 2.0, 3: 4.9, 4: 10.0}
+#: Seconds of a depth-1 fractal pair in that benchmark.
+FRACTAL_DEPTH1_SECONDS = 0.38
+#: A depth-1 fractal pair in cost units (about 116): its seconds over :data:`UNIT_SECONDS`.
+#: Rough: the two were timed in different runs on different commits. It is per pair,
+#: whatever the object (the benchmark's figure is a mean over T1–T10); other
+#: ``fractal_offsets`` or ``fractal_angle_step`` than the defaults change every fractal
+#: pair alike, which keeps their order among themselves but not their weight against
+#: serial pairs.
+FRACTAL_SCALE = FRACTAL_DEPTH1_SECONDS / UNIT_SECONDS
+
+
+def _depth_factor(depth: int) -> float:
+    top = max(FRACTAL_DEPTH_COST)
+    if depth > top:
+        return FRACTAL_DEPTH_COST[top] * 2.0 ** (depth - top)
+    return FRACTAL_DEPTH_COST.get(depth, 1.0)
+
+
+def pair_cost(family: str, topology: str, n_orientations: float, group_size: int = FITTED_GROUP, *,
+              depth: int | None = None) -> float:
     """Relative cost of one (design, object) pair (dimensionless, R on a disk = 1).
 
-    ``group_size`` is the number of designs in the pair's sweep task, which share its
-    finger tables. Fractal designs, which this model was not fitted to, count 1 per pair.
+    Parameters
+    ----------
+    family, topology : str
+        The design's.
+    n_orientations : float
+        The object's orientations on the serial pose grid.
+    group_size : int
+        The number of designs in the pair's sweep task, which share its finger tables
+        (serial only).
+    depth : int, optional
+        A fractal design's tree depth ``n``; without it a fractal pair counts as depth 1.
+        A fractal pair's cost depends on nothing else.
     """
     if family != "serial":
-        return 1.0
+        return FRACTAL_SCALE * _depth_factor(1 if depth is None else int(depth))
     f = SERIAL_TOPOLOGY_COST.get(topology, 1.0)
     own = min(UNSHARED, f)
     return (own + (f - own) * FITTED_GROUP / max(1, group_size)) * max(1, n_orientations)
+
+
+def fractal_depth(design) -> int | None:
+    """A design's tree depth for :func:`pair_cost` (None for a serial design)."""
+    return int(design.params["n"]) if design.family == "fractal" else None
+
+
+def task_cost(designs, keys, counts: dict | None = None) -> float:
+    """Estimated cost of a sweep task: every pair of ``designs`` × object ``keys``.
+
+    ``counts`` maps an object key to its orientations on the pose grid
+    (:func:`object_orientations`); an object not in it counts :data:`FITTED_ORIENTATIONS`.
+    """
+    counts = counts or {}
+    return sum(pair_cost(d.family, d.topology, counts.get(k, FITTED_ORIENTATIONS), len(designs),
+                         depth=fractal_depth(d)) for d in designs for k in keys)
+
+
+def object_orientations(objects: dict, angle_step: float) -> dict:
+    """Object key → its orientations on the serial pose grid of θ step ``angle_step``."""
+    return {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}

@@ -12,8 +12,7 @@ import bisect
 import sys
 import time
 
-from ..model.grids import orientations
-from .cost import pair_cost
+from .cost import fractal_depth, object_orientations, pair_cost
 
 __all__ = ["progress_display", "format_duration"]
 
@@ -39,9 +38,10 @@ class _Work:
     """The cost units of a sweep's tasks, and how many of them and of the pairs are done."""
 
     def __init__(self, tasks, objects, angle_step: float):
-        self._orient = {k: orientations(getattr(s, "symmetry_order", 1), angle_step) for k, s in objects.items()}
+        self._orient = object_orientations(objects, angle_step)
         # designs sharing a task share its finger tables; rows carry the design, not the task
         self._group = {d.design_id: len(ds) for ds, _ in tasks for d in ds}
+        self._depth = {d.design_id: fractal_depth(d) for ds, _ in tasks for d in ds}
         self.pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
         self.tasks = len(tasks)
         self.total = sum(self.cost(d.family, d.topology, d.design_id, k) for ds, keys in tasks for d in ds
@@ -51,7 +51,8 @@ class _Work:
 
     def cost(self, family, topology, design_id, key) -> int:
         # whole hundredths, so that the sum of the rows' costs ends exactly at the total
-        return round(100 * pair_cost(family, topology, self._orient.get(key, 1), self._group.get(design_id, 1)))
+        return round(100 * pair_cost(family, topology, self._orient.get(key, 1), self._group.get(design_id, 1),
+                                     depth=self._depth.get(design_id)))
 
     def add(self, rows) -> int:
         units = sum(self.cost(r["family"], r["topology"], r["design_id"], r["object"]) for r in rows)

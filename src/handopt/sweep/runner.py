@@ -1,6 +1,7 @@
 """Running a sweep: plan the (design, object) pairs, evaluate in parallel, store, resume."""
 from __future__ import annotations
 
+import heapq
 import math
 import os
 import re
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 from .. import __version__
 from .backends import BackendError, death_types, hold_for_tests, isolated_retry, parallel_round, shutdown_loky
 from ..model.grids import orientations
+from .cost import object_orientations, task_cost
 from .progress import progress_display
 from .sampling import sample_designs
 from .store import ResultStore
@@ -60,28 +62,64 @@ def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
     return evaluate_group_rows(list(designs), objects, st)
 
 
-def plan_tasks(designs: list, keys: list, done: set) -> tuple[list, int]:
+#: A sweep with fewer fractal designs to run than this many per worker gives each of their
+#: pairs its own task. A design's task costs by its depth (a depth-4 one ten times a
+#: depth-1 one), so with one task per design the last deep one runs alone while the other
+#: workers idle (``configs/fractal.yaml`` with ``-j 2``: 38 s of 49 s on one depth-4 task).
+#: With this many or more, per-design tasks balance well enough, and splitting them would
+#: multiply the part files by the object count (every finished task writes one, and a
+#: resume reads every one).
+FRACTAL_SPLIT_PER_WORKER = 8
+
+
+def plan_tasks(designs: list, keys: list, done: set, jobs: int = 1,
+               orientation_counts: dict | None = None) -> tuple[list, int]:
     """Tasks ``(designs, object keys)`` for the pairs not in ``done``, and the skip count.
 
-    A task is a finger group (designs differing only in palm width), so its finger tables
-    are computed once; a group whose designs need different objects (a run cut by
-    ``--limit``, say) is split into one task per design. Tasks come longest first (serial
-    fingers by joint count, a stable sort): the short ones fill the workers at the end,
-    and the progress rate seen early is the slow part's. Results do not depend on it.
+    A serial task is a finger group (designs differing only in palm width), so its finger
+    tables are computed once; a group whose designs need different objects (a run cut by
+    ``--limit``, say) is split into one task per design. A fractal task is one design, or
+    one (design, object) pair when fewer than :data:`FRACTAL_SPLIT_PER_WORKER` × ``jobs``
+    fractal designs are left to run.
+
+    Tasks come longest first: the short ones fill the workers at the end, and the progress
+    rate seen early is the slow part's. Serial tasks keep their order by joint count (a
+    stable sort), fractal ones are ordered by depth, and the two are merged by estimated
+    cost (:func:`~handopt.sweep.cost.task_cost`; ``orientation_counts`` maps an object key
+    to its orientations on the pose grid). Results do not depend on any of it.
     """
-    tasks, skipped = [], 0
+    serial, fractal, skipped = [], [], 0
     for group in finger_groups(designs):
         todo = [(d, tuple(k for k in keys if (d.design_id, k) not in done)) for d in group]
         skipped += sum(len(keys) - len(t) for _, t in todo)
         todo = [(d, t) for d, t in todo if t]
         if not todo:
             continue
-        if len({t for _, t in todo}) == 1:
-            tasks.append((tuple(d for d, _ in todo), todo[0][1]))
+        if group[0].family != "serial":
+            fractal.extend(todo)  # finger_groups keeps a fractal design alone
+        elif len({t for _, t in todo}) == 1:
+            serial.append((tuple(d for d, _ in todo), todo[0][1]))
         else:
-            tasks.extend(((d,), t) for d, t in todo)
-    tasks.sort(key=lambda t: -len(t[0][0].topology) if t[0][0].family == "serial" else 0)
-    return tasks, skipped
+            serial.extend(((d,), t) for d, t in todo)
+    serial.sort(key=lambda t: -len(t[0][0].topology))
+    return _merge_longest_first(serial, _fractal_tasks(fractal, jobs), orientation_counts), skipped
+
+
+def _fractal_tasks(todo: list, jobs: int) -> list:
+    """Tasks of the fractal ``(design, object keys)`` to run, one per design or per pair."""
+    if len(todo) >= FRACTAL_SPLIT_PER_WORKER * max(1, jobs):
+        return [((d,), t) for d, t in todo]
+    return [((d,), (k,)) for d, t in todo for k in t]
+
+
+def _merge_longest_first(serial: list, fractal: list, orientation_counts: dict | None) -> list:
+    """The two task lists merged by estimated cost, highest first, each in its own order
+    (the fractal one first sorted by cost, stably); a tie goes to the serial task."""
+    if not fractal:
+        return serial
+    cost = lambda t: -task_cost(t[0], t[1], orientation_counts)  # noqa: E731
+    fractal = sorted(fractal, key=cost)
+    return list(heapq.merge(serial, fractal, key=cost))
 
 
 # --------------------------------------------------------------------------- memory
@@ -294,7 +332,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 summary.corrupt_parts = bad
                 for b in bad:
                     log(f"handopt: corrupt part file {b} removed; its pairs will be recomputed")
-                tasks, summary.skipped = plan_tasks(designs, list(objects), done)
+                tasks, summary.skipped = plan_tasks(designs, list(objects), done, _slots(jobs, backend, client),
+                                                    object_orientations(objects, cfg.resolution.angle_step))
                 if summary.skipped:
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
                 bar = progress_display(tasks, objects, cfg.resolution.angle_step, progress, log)
@@ -357,6 +396,14 @@ def _death_reason(exc) -> str:
     return text[:160] if text else type(exc).__name__
 
 
+def _slots(jobs: int, backend: str, client) -> int:
+    """How many tasks run at once: ``jobs`` loky workers (-1: a core each), or the Dask
+    cluster's threads (at least 1, for a cluster still waiting for its workers)."""
+    if backend == "dask":
+        return max(1, sum(client.nthreads().values()))
+    return jobs if jobs > 0 else (os.cpu_count() or 1)
+
+
 def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, sig):
     """Yield each task's rows as it finishes (completion order; results don't depend on it)."""
     if backend == "loky" and (jobs == 1 or len(tasks) <= 1):
@@ -364,13 +411,11 @@ def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, 
             yield _task(ds, [(k, objects[k]) for k in keys], st)
         return
     deaths = death_types()
+    slots = _slots(jobs, backend, client)
     if backend == "dask":
         from .backends import share_dask
 
-        slots = max(1, sum(client.nthreads().values()))
         st, objects = share_dask(client, st, objects)
-    else:
-        slots = jobs if jobs > 0 else (os.cpu_count() or 1)
 
     def on_death(i):
         ds, keys = tasks[i]
