@@ -101,8 +101,10 @@ def _depths(tasks):
 
 def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
     """Four fractal designs on two workers: a task per (design, object), so that the
-    depth-4 design's pairs (ten times a depth-1 design's) spread over both workers."""
+    depth-4 design's pairs (twenty times a depth-1 design's) spread over both workers."""
+    from handopt.sweep.cost import object_orientations, task_cost
     from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.tasks import resolve_objects
 
     cfg = load_config(FRACTAL)
     ds = sample_designs(cfg)
@@ -113,8 +115,18 @@ def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
     pairs = _pairs(tasks)
     assert skipped == 2 and len(pairs) == len(set(pairs)) == 4 * 10 - 2 and set(pairs).isdisjoint(done)
     assert all(len(group) == 1 and len(ks) == 1 for group, ks in tasks)
-    assert _depths(tasks) == [4] * 9 + [3] * 10 + [2] * 10 + [1] * 9  # deepest first
+    assert _depths(tasks) == [4] * 9 + [3] * 10 + [2] * 10 + [1] * 9  # objects alike: deepest first
     assert [ks[0] for _, ks in tasks[:9]] == [k for k in keys if k != "T3"]  # a stable sort
+    # with the objects' orientation counts (as a sweep plans): by estimated cost, which
+    # follows the orientations too, so a depth-3 pair on the L outweighs a depth-4 one on a disc
+    counts = object_orientations(resolve_objects(cfg), cfg.resolution.angle_step)
+    tasks, _ = plan_tasks(ds, keys, done, jobs=2, orientation_counts=counts)
+    assert set(_pairs(tasks)) == set(pairs)
+    costs = [task_cost(g, ks, counts) for g, ks in tasks]
+    assert costs == sorted(costs, reverse=True)
+    assert [(g[0].params["n"], ks[0]) for g, ks in tasks[:2]] == [(4, "T9"), (4, "T10")]  # 24 orientations
+    order = [(g[0].params["n"], ks[0]) for g, ks in tasks]
+    assert order.index((3, "T9")) < order.index((4, "T1"))
 
 
 def test_many_fractal_designs_run_a_task_per_design():
@@ -143,9 +155,7 @@ def test_many_fractal_designs_run_a_task_per_design():
 
 def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
     """With both families, serial tasks keep the order they have alone (by joint count)
-    and fractal ones theirs (by depth), merged by estimated seconds: three-joint finger
-    groups (~12 s), depth-4 pairs (~3.8 s), two-joint groups, depth-3 pairs (~1.9 s),
-    one-joint groups (~1.7 s), depth-2 and depth-1 pairs (~0.4 s)."""
+    and fractal ones theirs (by estimated cost), merged by estimated cost."""
     from itertools import groupby
 
     from handopt.sweep.cost import object_orientations
@@ -163,12 +173,16 @@ def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
     tasks, _ = plan_tasks(serial + fractal, keys, set(), 2, counts)
     assert [t for t in tasks if t[0][0].family == "serial"] == plan_tasks(serial, keys, set(), 2, counts)[0]
     assert [t for t in tasks if t[0][0].family == "fractal"] == plan_tasks(fractal, keys, set(), 2, counts)[0]
-    kind = lambda t: f"{len(t[0][0].topology)}j" if t[0][0].family == "serial" else t[0][0].topology  # noqa: E731
-    assert [k for k, _ in groupby(tasks, kind)] == ["3j", "n4", "2j", "n3", "1j", "n2", "n1"]
+    # a three-joint group (~12 s) outweighs every pair, a depth-4 pair on the L or the T
+    # (24 orientations, ~3 s) a one- or two-joint group (~2 s), which outweigh the rest
+    kind = lambda t: f"{len(t[0][0].topology)}j" if t[0][0].family == "serial" else \
+        f"{t[0][0].topology}:{t[1][0]}"  # noqa: E731
+    assert [k for k, _ in groupby(tasks, kind)][:5] == ["3j", "n4:T9", "n4:T10", "2j", "1j"]
+    assert all(t[0][0].family == "fractal" for t in tasks[len(serial) // 5 + 2:])
 
 
 def test_progress_counts_fractal_pairs_by_depth(monkeypatch):
-    """A depth-4 pair is ten times the work of a depth-1 pair on the display."""
+    """A depth-4 pair is about twenty times the work of a depth-1 pair on the display."""
     import io
     from types import SimpleNamespace as NS
 
@@ -182,7 +196,7 @@ def test_progress_counts_fractal_pairs_by_depth(monkeypatch):
                             None, lines.append, clock=lambda: now[0])
     now[0] = 240.0
     disp.advance([{"family": "fractal", "topology": "n4", "design_id": "n4", "object": "T1"}])
-    assert lines[-1].startswith("handopt: 1/2 pairs, 90 % of the work")  # 10 / 11
+    assert lines[-1].startswith("handopt: 1/2 pairs, 95 % of the work")  # 0.119 / (0.119 + 0.006)
 
 
 def test_design_ids_are_stable_and_model_dependent(tmp_path):
@@ -399,7 +413,7 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):
     from handopt.model.grids import orientations
-    from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, pair_cost
+    from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS, pair_cost
     from handopt.objects import builtin
 
     s = run_sweep(load_config(TINY), tmp_path / "r.parquet", jobs=1, progress=True)
@@ -418,15 +432,17 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert pair_cost("serial", "RRR", 24, group_size=1) > 4 * pair_cost("serial", "RRR", 24)
     assert pair_cost("serial", "R", 1, group_size=1) == pytest.approx(2.04)
     assert pair_cost("serial", "R", 1, group_size=5) == pytest.approx(1.0)
-    # a fractal pair costs by depth alone (0.38, 0.77, 1.85, 3.79 s for depths 1-4, then
-    # twice per level), in the serial unit: a depth-1 pair is 0.38 / 0.034 = 11 times a
-    # mean R pair over T1-T10 (not 11 units: a unit is one orientation of an R pair)
-    mean_r = np.mean([pair_cost("serial", "R", orientations(builtin(f"T{i}").symmetry_order, math.radians(15)))
-                      for i in range(1, 11)])
-    assert pair_cost("fractal", "n1", 1, depth=1) / mean_r == pytest.approx(0.38 / 0.034, rel=1e-3)
+    # a fractal pair costs by depth, per orientation (0.006, 0.008, 0.038, 0.119 s for
+    # depths 1-4, then three times per level), in the serial unit (one orientation of an
+    # R pair, 0.034 s over T1-T10's mean 10.4 orientations)
+    assert pair_cost("fractal", "n1", 1, depth=1) * UNIT_SECONDS == pytest.approx(0.006)
+    assert UNIT_SECONDS == pytest.approx(0.034 / np.mean(
+        [orientations(builtin(f"T{i}").symmetry_order, math.radians(15)) for i in range(1, 11)]))
+    assert pair_cost("fractal", "n4", 24, depth=4) == pytest.approx(24 * pair_cost("fractal", "n4", 1, depth=4))
     by_depth = [pair_cost("fractal", f"n{n}", 24, depth=n) for n in range(1, 7)]
-    assert [c / by_depth[0] for c in by_depth] == pytest.approx([1, 2, 4.9, 10, 20, 40])
-    assert pair_cost("fractal", "n3", 1, group_size=1, depth=3) == by_depth[2]
+    assert [c / by_depth[0] for c in by_depth] == pytest.approx(
+        [1, 0.008 / 0.006, 0.038 / 0.006, 0.119 / 0.006, 3 * 0.119 / 0.006, 9 * 0.119 / 0.006])
+    assert pair_cost("fractal", "n3", 24, group_size=1, depth=3) == by_depth[2]
     assert pair_cost("fractal", "n1", 24) == by_depth[0]  # no depth given: depth 1
 
 

@@ -13,16 +13,16 @@ pose grid (:func:`handopt.model.grids.orientations`). The
 tables are per orientation, and per orientation the objects cost within a factor 1.5 of
 each other (the ellipse most).
 
-Fractal pairs cost by tree depth (:data:`FRACTAL_DEPTH_COST`), scaled into the same unit
-(:data:`FRACTAL_SCALE`). Besides pacing the display, the estimate orders a sweep's tasks
-longest first (:func:`handopt.sweep.runner.plan_tasks`); no result depends on it.
+Fractal pairs cost by tree depth, per orientation of the object as well
+(:data:`FRACTAL_ORIENTATION_SECONDS`, in the same unit through :data:`UNIT_SECONDS`).
+Besides pacing the display, the estimate orders a sweep's tasks longest first (:func:`handopt.sweep.runner.plan_tasks`); no result depends on it.
 """
 from __future__ import annotations
 
 from ..model.grids import orientations
 
 __all__ = ["SERIAL_TOPOLOGY_COST", "UNSHARED", "FITTED_GROUP", "FITTED_ORIENTATIONS", "UNIT_SECONDS",
-           "FRACTAL_DEPTH_COST", "FRACTAL_DEPTH1_SECONDS", "FRACTAL_SCALE", "pair_cost", "task_cost",
+           "FRACTAL_ORIENTATION_SECONDS", "FRACTAL_DEEPER", "pair_cost", "task_cost",
            "fractal_depth", "object_orientations"]
 
 #: Mean seconds per pair by topology in the full Model W run (2 workers, commit 2cc5010),
@@ -49,27 +49,25 @@ FITTED_ORIENTATIONS = 10.4
 #: :func:`pair_cost` multiplies by the orientations. About 3.3 ms, not 0.034 s.
 UNIT_SECONDS = 0.034 / FITTED_ORIENTATIONS
 
-#: Seconds per fractal pair by tree depth, relative to depth 1: ``benchmarks/fractal.py``
-#: (the default design over T1–T10 at the default test poses, one process) measured 0.38,
-#: 0.77, 1.85 and 3.79 s per pair for depths 1–4. Each level doubles the joints (2^n − 1
-#: per finger) and about doubles the cost, so a deeper tree counts twice the one above.
-FRACTAL_DEPTH_COST = {1: 1.0, 2: 2.0, 3: 4.9, 4: 10.0}
-#: Seconds of a depth-1 fractal pair in that benchmark.
-FRACTAL_DEPTH1_SECONDS = 0.38
-#: A depth-1 fractal pair in cost units (about 116): its seconds over :data:`UNIT_SECONDS`.
-#: Rough: the two were timed in different runs on different commits. It is per pair,
-#: whatever the object (the benchmark's figure is a mean over T1–T10); other
-#: ``fractal_offsets`` or ``fractal_angle_step`` than the defaults change every fractal
-#: pair alike, which keeps their order among themselves but not their weight against
-#: serial pairs.
-FRACTAL_SCALE = FRACTAL_DEPTH1_SECONDS / UNIT_SECONDS
+#: Seconds per fractal pair and object orientation, by tree depth: the default design
+#: over T1–T10 at the default test poses (three offsets per orientation), one process,
+#: at f09adc6 (the compiled solver): 0.062, 0.083, 0.39 and 1.24 s per pair over the
+#: objects' 104 orientations. A pair's time follows its object's orientation count, as a
+#: serial pair's does (T1 and T2, one orientation: under 0.1 s at depth 4; T9 and T10,
+#: 24: 2.5–3 s). Rough against the serial unit, the two having been timed in different
+#: runs; other ``fractal_offsets`` or ``fractal_angle_step`` than the defaults change
+#: every fractal pair alike, which keeps their order among themselves but not their
+#: weight against serial pairs.
+FRACTAL_ORIENTATION_SECONDS = {1: 0.0060, 2: 0.0080, 3: 0.038, 4: 0.119}
+#: Deeper trees than measured: three times per level, as from depth 3 to 4.
+FRACTAL_DEEPER = 3.0
 
 
-def _depth_factor(depth: int) -> float:
-    top = max(FRACTAL_DEPTH_COST)
+def _fractal_seconds(depth: int) -> float:
+    top = max(FRACTAL_ORIENTATION_SECONDS)
     if depth > top:
-        return FRACTAL_DEPTH_COST[top] * 2.0 ** (depth - top)
-    return FRACTAL_DEPTH_COST.get(depth, 1.0)
+        return FRACTAL_ORIENTATION_SECONDS[top] * FRACTAL_DEEPER ** (depth - top)
+    return FRACTAL_ORIENTATION_SECONDS.get(max(depth, 1), FRACTAL_ORIENTATION_SECONDS[1])
 
 
 def pair_cost(family: str, topology: str, n_orientations: float, group_size: int = FITTED_GROUP, *,
@@ -87,10 +85,10 @@ def pair_cost(family: str, topology: str, n_orientations: float, group_size: int
         (serial only).
     depth : int, optional
         A fractal design's tree depth ``n``; without it a fractal pair counts as depth 1.
-        A fractal pair's cost depends on nothing else.
+        A fractal pair's cost is its depth's per orientation, times the orientations.
     """
     if family != "serial":
-        return FRACTAL_SCALE * _depth_factor(1 if depth is None else int(depth))
+        return _fractal_seconds(1 if depth is None else int(depth)) / UNIT_SECONDS * max(1, n_orientations)
     f = SERIAL_TOPOLOGY_COST.get(topology, 1.0)
     own = min(UNSHARED, f)
     return (own + (f - own) * FITTED_GROUP / max(1, group_size)) * max(1, n_orientations)

@@ -63,9 +63,10 @@ def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
 
 
 #: A sweep with fewer fractal designs to run than this many per worker gives each of their
-#: pairs its own task. A design's task costs by its depth (a depth-4 one ten times a
+#: pairs its own task. A design's task costs by its depth (a depth-4 one some twenty times a
 #: depth-1 one), so with one task per design the last deep one runs alone while the other
-#: workers idle (``configs/fractal.yaml`` with ``-j 2``: 38 s of 49 s on one depth-4 task).
+#: workers idle (``configs/fractal.yaml`` with ``-j 2``, before the solver was compiled:
+#: 38 s of 49 s on one depth-4 task).
 #: With this many or more, per-design tasks balance well enough, and splitting them would
 #: multiply the part files by the object count (every finished task writes one, and a
 #: resume reads every one).
