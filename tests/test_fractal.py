@@ -160,6 +160,28 @@ def test_compiled_grasp_solver_takes_the_reference_solvers_steps():
     assert {"moved", "stable"} <= kinds
 
 
+def test_minimise_falls_back_to_lbfgsb_when_the_given_newton_stalls():
+    """With a compiled Newton passed in, a stall short of convergence still goes through
+    the bounded L-BFGS-B and a second Newton, whose iterations add up."""
+    from handopt.model.trust_region import minimise
+
+    target = np.array([0.3, -0.2])
+    fun = lambda z, order: (float(((z - target) ** 2).sum()), 2 * (z - target))[:order + 1]  # noqa: E731
+    calls = []
+
+    def newton(z):
+        calls.append(np.array(z))
+        return (z, False, 7) if len(calls) == 1 else (z, bool(np.abs(z - target).max() < 1e-6), 3)
+
+    lo, hi, box = np.full(2, -1.0), np.full(2, 1.0), np.full(2, 0.1)
+    z, conv, it = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, newton=newton)
+    assert len(calls) == 2 and conv and it == 10
+    np.testing.assert_allclose(calls[1], target, atol=1e-6)  # L-BFGS-B ran in between
+    calls.clear()
+    _, conv, it = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, stop=lambda z: True, newton=newton)
+    assert len(calls) == 1 and not conv and it == 7  # stopped: no fallback
+
+
 def test_object_sdf_kernel_matches_objects():
     rng = np.random.default_rng(0)
     for i in range(1, 11):
