@@ -10,10 +10,12 @@ convergence.
 Two implementations of the Newton iteration: :func:`_newton`, in Python over any
 objective, and :func:`newton_grasp`, compiled, over the grasp potential only
 (:func:`handopt.model.grasp_potential.objective`). A solve makes hundreds of small steps
-(some 30 variables at depth 4), where the Python one spent 80 % of its time around the
-arithmetic; the compiled one takes the same steps with the same floats (its products go
-through the same BLAS calls; ``tests/test_fractal.py`` checks that they agree) and is
-about 4× faster. The grasp solver uses the compiled one; the Python one is its reference.
+(some 30 variables at depth 4), where the Python one spent three quarters of its time
+around the arithmetic. The compiled one takes the same steps: its vector products are
+BLAS calls (ddot, dgemv) as numpy's are, through SciPy's OpenBLAS rather than numpy's,
+and on the machine it was written on every float agreed (``tests/test_fractal.py``
+checks the two against each other). A grasp evaluation is 3.5× (depth 4) to 10× (depth
+2) faster. The grasp solver uses the compiled one; the Python one is its reference.
 """
 from __future__ import annotations
 
@@ -118,6 +120,8 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
         if stop is not None and stop(z):
             return z, False, it
         fr = np.flatnonzero(~_held(z, g, lo, hi))
+        if fr.size == 0:  # every variable held by a bound: a KKT point
+            return z, True, it
         B = box[fr]
         gy = g[fr] * B
         w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
@@ -215,9 +219,9 @@ def _clip(z, lo, hi):
 @kernel
 def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp):
     """:func:`_newton` on the grasp objective (:func:`handopt.model.grasp_potential.objective`
-    with u0, cols, sc, hand, shp), compiled: the same steps and floats (the products and
-    sums go through the same BLAS calls); ``stop_at`` > 0 ends it when the object has moved
-    that far from u0's pose. Returns (z, converged, iterations)."""
+    with u0, cols, sc, hand, shp), compiled: the same steps (its vector products are BLAS
+    calls, as numpy's are); ``stop_at`` > 0 ends it when the object has moved that far
+    from u0's pose. Returns (z, converged, iterations)."""
     m = z0.shape[0]
     q0 = u0[:3]
     z = _clip(z0, lo, hi)
@@ -233,6 +237,8 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
             if not _held_one(z[i], g[i], lo[i], hi[i]):
                 fr[nf] = i
                 nf += 1
+        if nf == 0:
+            return z, True, it
         B = np.empty(nf)
         gy = np.empty(nf)
         A = np.empty((nf, nf))
