@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from handopt.metrics.fastscore import _wrenches
-from handopt.model.freeset import _collide, _live_prefixes, _prepare, _reachable
+from handopt.model.collide import _collide, _live_prefixes, _prepare, _reachable
 from handopt.model.gridgraph import _neighbours
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from handopt.model.boundary import R_JOINT, _bisect, _edge_links, _edge_step, _isolate, _moving, _sources_at
-from handopt.model.freeset import _collide, _prepare
+from handopt.model.collide import _collide, _prepare
 from handopt.model.geometry import pack_shape
 from handopt.model.gridgraph import _component_edges, _neighbours
 from handopt.objects import builtin

@@ -159,7 +159,7 @@ def test_grid_anchored_on_a_node_is_the_unanchored_grid():
 def test_live_prefixes_mark_exactly_the_subtrees_with_a_reachable_node():
     # collision tests are skipped under a prefix that is not live, so a prefix wrongly
     # marked dead would drop real collisions from every table
-    from handopt.model.freeset import _live_prefixes, _reachable
+    from handopt.model.collide import _live_prefixes, _reachable
     from handopt.model.gridgraph import _neighbours
 
     rng = np.random.default_rng(3)

@@ -17,7 +17,8 @@ import numpy as np
 from ..hands.serial import Constants
 from ..jit import kernel
 from ..objects.primitives import FIELDS
-from .freeset import finger_energy_tables, open_clear, palm_clear
+from .collide import open_clear, palm_clear
+from .freeset import finger_energy_tables
 from .geometry import pack_shape
 from .grids import PoseGrid, Resolution
 from .hand import FingerModel, HandField
