@@ -55,7 +55,7 @@ from handopt.objects.contacts import object_contacts
 from handopt.objects.sdf2 import object_sdf2
 from handopt.metrics.stiffness import object_stiffness
 from handopt.model.grasp_potential import _assemble, _fk_kernel, hand_arrays, potential_u, shape_arrays
-from handopt.model.trust_region import minimise, minimise_grasp
+from handopt.model.trust_region import _escaped, minimise, minimise_grasp
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
@@ -206,10 +206,7 @@ def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at
         g = r["grad"][cols] * sc
         return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc, sc))
 
-    def stop(z):
-        return stop_at > 0 and np.hypot(*(z[:2] * sc[:2] - u0[:2])) >= stop_at
-
-    return minimise(fun, z0, lo, hi, box, gtol, stop=stop)
+    return minimise(fun, z0, lo, hi, box, gtol, stop=lambda z: bool(_escaped(z, sc, u0[:3], stop_at)))
 
 
 def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> GraspResult:
