@@ -62,15 +62,16 @@ def test_mixed_families_sweep_and_rank(tmp_path):
 
 
 def test_mixed_sweep_is_the_same_on_one_and_two_workers(tmp_path):
-    """Two fractal designs, fewer than 8 per worker: a task, so a part file, per
-    (design, object) pair, and the same rows whatever the number of workers."""
+    """Two fractal designs, fewer than 8 per worker: on two workers a task, so a part
+    file, per (design, object) pair, on one a task per design; the same rows either way."""
     cfg = load_config_text(MIXED, str(tmp_path / "mixed.yaml"))
     frames = []
     for jobs in (1, 2):
         out = tmp_path / f"j{jobs}.parquet"
         s = run_sweep(cfg, out, jobs=jobs, progress=False)
         assert (s.done, s.errors) == (6, 0)
-        assert len(list(out.glob("part-*.parquet"))) == 1 + 2 * 2  # the serial group, the fractal pairs
+        # the serial group, then the fractal pairs (two workers) or designs (one)
+        assert len(list(out.glob("part-*.parquet"))) == 1 + 2 * (2 if jobs == 2 else 1)
         df = read_results(out).drop(columns=["eval_seconds"])
         frames.append(df.sort_values(["design_id", "object"]).reset_index(drop=True))
     pd.testing.assert_frame_equal(frames[0], frames[1])

@@ -127,6 +127,9 @@ def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
     assert [(g[0].params["n"], ks[0]) for g, ks in tasks[:2]] == [(4, "T9"), (4, "T10")]  # 24 orientations
     order = [(g[0].params["n"], ks[0]) for g, ks in tasks]
     assert order.index((3, "T9")) < order.index((4, "T1"))
+    # one worker has nothing to balance: a task per design, deepest first
+    tasks, _ = plan_tasks(ds, keys, done, jobs=1)
+    assert set(_pairs(tasks)) == set(pairs) and _depths(tasks) == [4, 3, 2, 1]
 
 
 def test_many_fractal_designs_run_a_task_per_design():

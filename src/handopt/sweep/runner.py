@@ -67,9 +67,9 @@ def _task(designs: tuple, objects: list, st: ModelSettings) -> list[dict]:
 #: depth-1 one), so with one task per design the last deep one runs alone while the other
 #: workers idle (``configs/fractal.yaml`` with ``-j 2``, before the solver was compiled:
 #: 38 s of 49 s on one depth-4 task).
-#: With this many or more, per-design tasks balance well enough, and splitting them would
-#: multiply the part files by the object count (every finished task writes one, and a
-#: resume reads every one).
+#: With this many or more, or with one worker (nothing to balance), per-design tasks do as
+#: well, and splitting them would multiply the part files by the object count (every
+#: finished task writes one, and a resume reads every one).
 FRACTAL_SPLIT_PER_WORKER = 8
 
 
@@ -80,8 +80,8 @@ def plan_tasks(designs: list, keys: list, done: set, jobs: int = 1,
     A serial task is a finger group (designs differing only in palm width), so its finger
     tables are computed once; a group whose designs need different objects (a run cut by
     ``--limit``, say) is split into one task per design. A fractal task is one design, or
-    one (design, object) pair when fewer than :data:`FRACTAL_SPLIT_PER_WORKER` × ``jobs``
-    fractal designs are left to run.
+    one (design, object) pair when ``jobs`` > 1 and fewer than
+    :data:`FRACTAL_SPLIT_PER_WORKER` × ``jobs`` fractal designs are left to run.
 
     Tasks come longest first: the short ones fill the workers at the end, and the progress
     rate seen early is the slow part's. Serial tasks keep their order by joint count (a
@@ -108,7 +108,7 @@ def plan_tasks(designs: list, keys: list, done: set, jobs: int = 1,
 
 def _fractal_tasks(todo: list, jobs: int) -> list:
     """Tasks of the fractal ``(design, object keys)`` to run, one per design or per pair."""
-    if len(todo) >= FRACTAL_SPLIT_PER_WORKER * max(1, jobs):
+    if jobs <= 1 or len(todo) >= FRACTAL_SPLIT_PER_WORKER * jobs:
         return [((d,), t) for d, t in todo]
     return [((d,), (k,)) for d, t in todo for k in t]
 
