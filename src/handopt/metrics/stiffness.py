@@ -8,10 +8,11 @@ characteristic length), so every entry is in N/m and eigenvalues compare transla
 with rotations of the boundary (a rotation δθ moves boundary points by up to L·δθ).
 
 Stability: ``stable ⇔ λ_min > STABLE_REL_TOL · max|λ|`` of the (scaled) K_q — a relative
-tolerance because the sdf Hessian is taken by finite differences, so exact zeros (a
-circle's rotation, a rank-deficient K¹) come out at ~1e-8 of the largest eigenvalue.  For
-an object with continuous symmetry (a circle) rotation about the centroid is a symmetry,
-not a motion, so λ_min is taken over the translational 2×2 block.
+tolerance, so that a stiffness that is zero in exact arithmetic (a rank-deficient K¹, the
+Schur complement of a joint with no stiffness) but comes out at rounding level counts as
+zero.  For an object with continuous symmetry (a circle) rotation about the centroid is
+a symmetry, not a motion, so λ_min is taken over the translational 2×2 block (as the
+circle's wrench space is 2-D, DESIGN.md §3).
 """
 from __future__ import annotations
 
