@@ -85,3 +85,29 @@ def test_broken_config_is_reported_before_the_kernels_load(tmp_path):
                            cwd=tmp_path, timeout=120)
         assert r.stdout.split() == ["2"], (cmd, r.stdout, r.stderr)
         assert "jont_samples" in r.stderr
+
+
+@pytest.mark.parametrize("text, key", [
+    ('{"family": "fractal", "n": 30}', "n"),  # unchecked, this tried to allocate 2**31 joints
+    ('{"family": "fractal", "n": 0}', "n"),
+    ('{"n": 2.5}', "n"),
+    ('{"n": null}', "n"),
+    ('{"family": "fractal", "depth": 3}', "depth"),
+    ('{"family": "fractal", "k_s": -5}', "k_s"),
+    ('{"family": "fractal", "F_a": 0}', "F_a"),
+    ('{"family": "fractal", "d_w": "40 furlongs"}', "d_w"),
+    ('{"family": "fractl"}', "family"),
+])
+def test_inline_fractal_design_is_checked_like_a_config(text, key):
+    from handopt.inspect import InspectError, _default_config, parse_design
+
+    with pytest.raises(InspectError, match=rf"^--design: {key}: (expected|unknown key)"):
+        parse_design(text, _default_config())
+
+
+def test_inline_fractal_design_takes_units_and_the_defaults():
+    from handopt.inspect import _default_config, parse_design
+
+    d = parse_design('{"family": "fractal", "n": 2, "d_w": "30 mm", "theta_lim": "45 deg"}', _default_config())
+    assert d.topology == "n2" and d.params["d_w"] == pytest.approx(0.03) and d.params["d_p"] == 0.02
+    assert d.params["theta_lim"] == pytest.approx(0.7853981633974483) and d.params["n"] == 2.0

@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from .config import SERIAL_TOPOLOGIES, load_config_text
+from .config import SERIAL_TOPOLOGIES, ConfigError, load_config_text, read_fractal_design
 from .metrics.ball import ball_radius
 from .sweep.sampling import Design, design_id, sample_designs, serial_design_from_params
 from .sweep.tasks import settings_from_config
@@ -39,11 +39,17 @@ def parse_design(text: str, cfg) -> Design:
     if not isinstance(raw, dict):
         raise InspectError("--design: expected a JSON object")
     model = cfg.model_settings()
+    if raw.get("family", "serial") not in ("serial", "fractal"):
+        raise InspectError(f"--design: family: expected serial or fractal, got {raw['family']!r}")
     if raw.get("family", "serial") == "fractal" or "n" in raw:
         from .sweep.sampling import FRACTAL_PARAM_COLUMNS
 
         defaults = cfg.families.fractal or _default_config().families.fractal
-        params = {c: float(raw.get(c, getattr(defaults, c).discrete()[0])) for c in FRACTAL_PARAM_COLUMNS}
+        try:
+            given = read_fractal_design(raw)
+        except ConfigError as exc:
+            raise InspectError(str(exc)) from None
+        params = {c: given.get(c, float(getattr(defaults, c).discrete()[0])) for c in FRACTAL_PARAM_COLUMNS}
         model.update(family="fractal", opening_max=round(defaults.opening_max, 6), contact=defaults.contact)
         topo = f"n{int(params['n'])}"
         return Design(design_id("fractal", topo, params, model), "fractal", topo, params)

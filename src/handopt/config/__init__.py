@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from .models import (SERIAL_TOPOLOGIES, Box, Config, ConfigError, Constants, Families,
                      FractalFamily, ObjectRef, ParamSpec, Resolution, SerialFamily)
-from .reader import load_config, load_config_text
+from .reader import load_config, load_config_text, read_fractal_design
 
 __all__ = [
     "ConfigError", "Config", "ParamSpec", "ObjectRef", "Box", "Resolution", "Constants",
     "SerialFamily", "FractalFamily", "Families", "SERIAL_TOPOLOGIES",
-    "load_config", "load_config_text",
+    "load_config", "load_config_text", "read_fractal_design",
 ]

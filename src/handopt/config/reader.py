@@ -23,7 +23,7 @@ from handopt.yamlio import DEFAULT_MAX_BYTES, Located, YamlError, load_yaml
 from .models import (DEG, MAX_COUNT, SERIAL_TOPOLOGIES, Box, Config, ConfigError, Constants, Families,
                      FractalFamily, ObjectRef, ParamSpec, Resolution, SerialFamily, _canon, _rng, _vals)
 
-__all__ = ["load_config", "load_config_text"]
+__all__ = ["load_config", "load_config_text", "read_fractal_design"]
 
 _MAX_LIST = 10_000          # no parameter needs more discrete values than this
 _MAX_NODES = 200_000        # YAML alias expansion budget (a "billion laughs" guard)
@@ -93,6 +93,15 @@ def _dotted(path) -> str:
     for k in path:
         out += f"[{k}]" if isinstance(k, int) and not isinstance(k, bool) else f".{k}"
     return out.lstrip(".") or "(top level)"
+
+
+#: The fractal family's parameters and their bounds (a config's sample space, or one
+#: inline design's values).
+_FRACTAL_PARAMS = {"n": _Q("integer", 1, 6), "d_w": _LEN, "d_p": _LEN,
+                   "level_scale": _Q("number", 0, 1, True), "r": _LEN, "rho": _LEN,
+                   "k_s": _Q("number", 0, 1e3), "k_c": _Q("number", 0, 1e12, True),
+                   "F_a": _Q("number", 0, 1e4, True, units=(("N", 1.0),)),
+                   "theta_lim": _Q("angle", 0, math.pi, True, True)}
 
 
 # --------------------------------------------------------------------------- the walk
@@ -308,11 +317,7 @@ class _Reader:
             kw["serial"] = self.family(raw["serial"], path + ("serial",), SerialFamily,
                                        params, extra, len(SERIAL_TOPOLOGIES))
         if raw.get("fractal") is not None:
-            params = {"n": _Q("integer", 1, 6), "d_w": _LEN, "d_p": _LEN,
-                      "level_scale": _Q("number", 0, 1, True), "r": _LEN, "rho": _LEN,
-                      "k_s": _Q("number", 0, 1e3), "k_c": _Q("number", 0, 1e12, True),
-                      "F_a": _Q("number", 0, 1e4, True, units=(("N", 1.0),)),
-                      "theta_lim": _Q("angle", 0, math.pi, True, True)}
+            params = dict(_FRACTAL_PARAMS)
             extra = {"opening_max": lambda v, p: self.scalar(v, p, _LEN),
                      "contact": lambda v, p: self.choice(v, p, ("hertz", "linear"))}
             kw["fractal"] = self.family(raw["fractal"], path + ("fractal",), FractalFamily,
@@ -491,3 +496,28 @@ def load_config_text(text: str, path: str = "<string>") -> Config:
         raise ConfigError(f"{path}:1: (top level): expected at most {DEFAULT_MAX_BYTES} "
                           f"bytes, got {len(text)} characters")
     return _load(path, text)
+
+
+class _InlineReader(_Reader):
+    """A :class:`_Reader` for values that come from no file (a command-line JSON object):
+    its errors name the key only."""
+
+    def __init__(self, what: str):
+        self.what = what
+
+    def fail(self, path, msg: str) -> NoReturn:
+        raise ConfigError(f"{self.what}: {_dotted(path)}: {msg}")
+
+
+def read_fractal_design(raw: dict, what: str = "--design") -> dict:
+    """One fractal design's parameters, given as plain values (SI numbers or unit strings),
+    checked against the bounds a config's fractal family has.
+
+    Returns the SI values of the keys given (a ``family`` key must say ``fractal``);
+    unknown keys and bad values raise :class:`ConfigError` ``"<what>: <key>: expected …"``.
+    """
+    r = _InlineReader(what)
+    r.mapping(raw, (), ("family",) + tuple(_FRACTAL_PARAMS), "a JSON object")
+    if "family" in raw:
+        r.choice(raw["family"], ("family",), ("fractal",))
+    return {k: r.scalar(v, (k,), _FRACTAL_PARAMS[k]) for k, v in raw.items() if k != "family"}
