@@ -186,6 +186,35 @@ def test_count_rules():
                  "required")
 
 
+def test_design_count_is_capped_before_sampling():
+    """A grid is the product of its value counts; unchecked, 10**14 designs ran out of
+    memory in itertools.product instead of failing at the family's line."""
+    grid = ("families:\n  serial:\n    topologies: [RRR]\n    sampler: grid\n"
+            "    palm: {linspace: [40 mm, 120 mm, 100]}\n    d: {linspace: [20 mm, 60 mm, 100]}\n"
+            "    phi: {linspace: [-90 deg, 90 deg, 100]}\n")
+    assert_error(grid, 2, "families.serial", "at most 10,000,000 designs", "got 100,000,000,000,000")
+    sobol = "families:\n  serial:\n    count: 9000000\n    palm: {linspace: [40 mm, 120 mm, 100]}\n"
+    assert_error(sobol, 2, "families.serial", "got 900,000,000 (count times the palm widths)")
+    fractal = "families:\n  fractal:\n    d_w: {linspace: [10 mm, 50 mm, 10000]}\n    r: {linspace: [5 mm, 20 mm, 1001]}\n"
+    assert_error(fractal, 2, "families.fractal", "got 40,040,000")
+
+
+def test_design_count_counts_the_designs():
+    from handopt.sweep.sampling import sample_designs
+
+    text = ("families:\n  serial:\n    topologies: [R, RP]\n    sampler: grid\n"
+            "    palm: {values: [40 mm, 80 mm]}\n    d: {values: [20 mm, 30 mm, 40 mm]}\n"
+            "    phi_1: {values: [0, 10 deg]}\n    phi: 0\n  fractal:\n    n: {values: [1, 2]}\n"
+            "    r: {values: [8 mm, 10 mm, 12 mm]}\n")
+    cfg = load_config_text(text)
+    fams = cfg.families
+    assert fams.serial.design_count() == 2 * (3 * 2 + 3 * 2 * 3 * 1) == 48
+    assert fams.fractal.design_count() == 6
+    assert len(sample_designs(cfg)) == 48 + 6
+    study = load_config(REPO / "configs" / "modelw.yaml").families.serial
+    assert study.design_count() == 6250
+
+
 def test_families_required_and_nonempty():
     assert_error("seed: 1\n", 1, "families", "families block")
     assert_error("families: {}\n", 1, "families", "at least one family")

@@ -144,6 +144,16 @@ class SerialFamily(_Frozen):
         j = joint_index + 1
         return (getattr(self, f"d_{j}") or self.d, getattr(self, f"phi_{j}") or self.phi)
 
+    def design_count(self) -> int:
+        """Designs the family samples, before duplicates are dropped: per topology the
+        product of its value counts (grid) or its share of ``count`` (sobol), times the
+        palm widths when they are discrete values."""
+        palms = 1 if self.palm.kind == "range" else len(self.palm.values)
+        if self.sampler == "sobol":
+            return (self.count or 0) * palms
+        return palms * sum(math.prod(len(s.values) for j in range(len(t)) for s in self.space_for(j))
+                           for t in self.topologies)
+
 
 class FractalFamily(_Frozen):
     sampler: Literal["grid", "sobol"] = "grid"
@@ -160,6 +170,12 @@ class FractalFamily(_Frozen):
     theta_lim: ParamSpec = _vals(60 * DEG)
     opening_max: float = 0.3
     contact: Literal["hertz", "linear"] = "hertz"
+
+    def design_count(self) -> int:
+        """Designs the family samples: ``count`` (sobol) or the product of the value counts."""
+        if self.sampler == "sobol":
+            return self.count or 0
+        return math.prod(len(v.values) for v in dict(self).values() if isinstance(v, ParamSpec))
 
 
 class Families(_Frozen):

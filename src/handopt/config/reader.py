@@ -289,7 +289,14 @@ class _Reader:
                 self.fail(at, f"range needs sampler: sobol, got sampler: {sampler}"
                               + ("" if key in raw else f" (the default of {key} is a range;"
                                                        " give values or linspace)"))
-        return cls(**kw)
+        fam = cls(**kw)
+        if fam.design_count() > MAX_COUNT:
+            how = ("the product of every parameter's value count" if sampler == "grid" else
+                   "count" + (" times the palm widths" if cls is SerialFamily and fam.palm.kind != "range" else ""))
+            self.fail(path, f"expected at most {MAX_COUNT:,} designs, got {fam.design_count():,} ({how}); "
+                            + ("give fewer values or sampler: sobol with a count" if sampler == "grid" else
+                               "give a smaller count or fewer palm widths"))
+        return fam
 
     def topologies(self, raw, path) -> tuple[str, ...]:
         if raw == "all":
