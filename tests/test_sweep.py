@@ -540,3 +540,16 @@ def test_log_lines_time_left_forgets_a_slow_start(monkeypatch):
         now[0] = 600.0 + 10.0 * (i + 1)
         disp.advance(row(i + 1))
     assert lines[-1] == "handopt: 61/400 pairs, 15 % of the work, in 20 min; about 56 min left"
+
+
+def test_local_workers_are_capped_by_the_tasks_and_warned_above_the_cores(monkeypatch):
+    """-j 1000 on a two-task sweep started 1000 workers (nothing evaluated in two minutes)."""
+    from handopt.sweep import runner
+
+    monkeypatch.setattr(runner.os, "cpu_count", lambda: 2)
+    said = []
+    assert runner._loky_workers(1000, 2, 2 ** 28, said.append) == 2 and not said
+    assert runner._loky_workers(-1, 50, 2 ** 28, said.append) == 2 and not said
+    assert runner._loky_workers(1, 0, 2 ** 28, said.append) == 1 and not said
+    assert runner._loky_workers(8, 50, 2 ** 28, said.append) == 8
+    assert len(said) == 1 and "-j 8 starts 8 worker processes on 2 cores" in said[0] and "256 MiB" in said[0]

@@ -337,6 +337,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                                                     object_orientations(objects, cfg.resolution.angle_step))
                 if summary.skipped:
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
+                if backend == "loky":
+                    jobs = _loky_workers(jobs, len(tasks), estimate_memory(cfg, objects), log)
                 bar = progress_display(tasks, objects, cfg.resolution.angle_step, progress, log)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
@@ -395,6 +397,18 @@ def _death_reason(exc) -> str:
         return f"exit code {m.group(1)}"
     text = " ".join(str(exc).split())
     return text[:160] if text else type(exc).__name__
+
+
+def _loky_workers(jobs: int, n_tasks: int, per_worker: int, log) -> int:
+    """Local workers to start: ``jobs`` (-1: a core each), but no more than there are
+    tasks (an idle worker still costs its start-up and memory); more than the cores are
+    started as asked, with a warning."""
+    cores = os.cpu_count() or 1
+    n = max(1, min(jobs if jobs > 0 else cores, n_tasks))
+    if n > cores:
+        log(f"handopt: -j {jobs} starts {n} worker processes on {cores} cores: they share the cores, so "
+            f"the sweep is no faster than with -j {cores}, and each holds up to about {format_size(per_worker)}")
+    return n
 
 
 def _slots(jobs: int, backend: str, client) -> int:
