@@ -111,3 +111,28 @@ def test_inline_fractal_design_takes_units_and_the_defaults():
     d = parse_design('{"family": "fractal", "n": 2, "d_w": "30 mm", "theta_lim": "45 deg"}', _default_config())
     assert d.topology == "n2" and d.params["d_w"] == pytest.approx(0.03) and d.params["d_p"] == 0.02
     assert d.params["theta_lim"] == pytest.approx(0.7853981633974483) and d.params["n"] == 2.0
+
+
+def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
+    """A Parquet file of other columns, a part file of another version's columns, a file
+    that is not Parquet: exit 2 naming the path once, not a KeyError traceback."""
+    import pandas as pd
+    from click.testing import CliRunner
+
+    from handopt.cli import main
+    from handopt.sweep.store import SCHEMA
+
+    pd.DataFrame({"a": [1]}).to_parquet(tmp_path / "foreign.parquet")
+    (tmp_path / "old.parquet").mkdir()
+    row = {f.name: (0.0 if str(f.type) == "double" else True if str(f.type) == "bool" else "x") for f in SCHEMA}
+    pd.DataFrame([row]).drop(columns=["max_radius"]).to_parquet(tmp_path / "old.parquet" / "part-0.parquet")
+    (tmp_path / "garbled.parquet").write_text("not parquet")
+    cases = {"foreign.parquet": "not a handopt results dataset: missing column(s) design_id",
+             "old.parquet": "results of another handopt version (re-run the sweep into a new output): "
+                            "missing column(s) max_radius",
+             "garbled.parquet": "cannot read it as Parquet", "missing": "missing: no such results dataset"}
+    for name, expected in cases.items():
+        for args in (["rank", name], ["plot", "ranking", name, "-o", "x.png"]):
+            r = CliRunner().invoke(main, [str(tmp_path / a) if a == name else a for a in args])
+            assert r.exit_code == 2, (args, r.output)
+            assert expected in r.output and r.output.count(name) == 1 and "Traceback" not in r.output, r.output

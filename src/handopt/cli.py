@@ -237,11 +237,13 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     import pandas as pd
 
     from . import rank as rk
-    from .sweep.store import read_results
+    from .sweep.store import ResultsError, read_results
 
     try:
         df = read_results(results)
-    except (FileNotFoundError, OSError, ValueError) as exc:
+    except ResultsError as exc:
+        _fail(str(exc))
+    except (OSError, ValueError) as exc:
         _fail(f"{results}: cannot read results: {exc}")
     if df.empty:
         _fail(f"{results}: no results yet")

@@ -96,11 +96,13 @@ def _serial_case(P, design, shape, st, kind):
 
 def _designs(path):
     from .rank import aggregate_designs
-    from .sweep.store import read_results
+    from .sweep.store import ResultsError, read_results
 
     try:
         df = read_results(path)
-    except (FileNotFoundError, OSError, ValueError) as exc:
+    except ResultsError as exc:
+        _fail(str(exc))
+    except (OSError, ValueError) as exc:
         _fail(f"{path}: cannot read results: {exc}")
     if df.empty:
         _fail(f"{path}: no results yet")

@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 from .sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
 from .tasks import ALL_METRICS
 
-__all__ = ["StoreError", "ResultStore", "read_results", "SCHEMA", "MANIFEST"]
+__all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "SCHEMA", "MANIFEST"]
 
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
@@ -205,17 +205,44 @@ class ResultStore:
         os.replace(tmp, self.path / name)
 
 
+class ResultsError(ValueError):
+    """A path that holds no readable handopt results; the message is one line and names it."""
+
+
 def read_results(path) -> pd.DataFrame:
-    """All rows of a results directory (or a single Parquet file), in a stable order."""
+    """All rows of a results directory (or a single Parquet file), in a stable order.
+
+    Raises :class:`ResultsError` for a missing path, an unreadable Parquet file, or one
+    whose columns are not this version's results columns (``SCHEMA``)."""
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f"{p}: no such results dataset")
+        raise ResultsError(f"{p}: no such results dataset")
     if p.is_dir():
         parts = sorted(p.glob("part-*.parquet"))
         if not parts:
+            if not (p / MANIFEST).exists() and any(p.iterdir()):
+                raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
             return pd.DataFrame({f.name: pd.Series(dtype=object) for f in SCHEMA})
-        df = pd.concat([pq.read_table(x).to_pandas() for x in parts], ignore_index=True)
+        frames = []
+        for x in parts:
+            frames.append(_read_part(x))
+        df = pd.concat(frames, ignore_index=True)
     else:
-        df = pd.read_parquet(p)
+        df = _read_part(p)
     return df.sort_values(["design_id", "object"], kind="stable").reset_index(drop=True)
+
+
+def _read_part(p: Path) -> pd.DataFrame:
+    try:
+        t = pq.read_table(p)
+    except (OSError, pa.ArrowException) as exc:
+        why = " ".join(str(exc).split()).replace(f" '{p}'", "").replace(str(p), "the file")  # named once
+        raise ResultsError(f"{p}: cannot read it as Parquet: {why[:200]}") from None
+    missing = [n for n in SCHEMA.names if n not in t.column_names]
+    if missing:
+        what = ("not a handopt results dataset" if {"design_id", "object"} - set(t.column_names) else
+                "results of another handopt version (re-run the sweep into a new output)")
+        shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
+        raise ResultsError(f"{p}: {what}: missing column(s) {shown}")
+    return t.to_pandas()
 
