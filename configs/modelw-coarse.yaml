@@ -1,5 +1,6 @@
 # The Model W study's designs and objects at a coarse resolution, for screening: the same
-# 6250 designs as configs/modelw.yaml (same seed and sample space), about 12-16x faster
+# 6250 designs as configs/modelw.yaml (same seed and sample space), on its objects but
+# the hexagon T6 (see objects below), about 12-16x faster
 # (5.5-6.5 min with -j 2 on 2 cores). Scores are not comparable with the default
 # resolution's, rankings are close (README, "How long a study takes": Spearman 0.962 on
 # the whole study, the default's top 10 within this one's top 75, its top 100 within the
@@ -12,9 +13,10 @@ name: modelw-coarse
 # re-run reproduces the same designs and scores bit for bit.
 seed: 1
 
-# The study's test objects: the ten built-ins T1-T10 (disks, polygons, an ellipse, a
-# stadium and the two non-convex L and T shapes). This is also the default.
-objects: [T1, T2, T3, T4, T5, T6, T7, T8, T9, T10]
+# The study's test objects but T6. The hexagon's symmetry period (60 deg) holds only two
+# 30 deg steps, where the central difference in theta vanishes: every design would score
+# 0 on it (handopt warns), so it would cost time and change no ranking.
+objects: [T1, T2, T3, T4, T5, T7, T8, T9, T10]
 
 # Discretisation of the model (DESIGN.md §4-§5): 6 samples per joint instead of 12, a
 # 20 mm pose step instead of 10 mm, 30 deg orientation steps instead of 15, 64 sampled

@@ -546,7 +546,9 @@ def test_coarse_study_config_is_the_study_at_another_resolution():
     d = w.resolution
     assert (r.pose_box, r.test_box) == (d.pose_box, d.test_box)
     assert c.model_settings()["constants"] == w.model_settings()["constants"]
-    assert c.seed == w.seed and [o.key for o in c.objects] == [o.key for o in w.objects]
+    # T6 is left out: at 30° its period holds two steps, and it would score 0 for every design
+    assert c.seed == w.seed and [o.key for o in c.objects] == [o.key for o in w.objects if o.key != "T6"]
+    assert len(w.objects) == 10
     dw, dc = sample_designs(w), sample_designs(c)
     assert len(dc) == 6250
     assert [(d.topology, d.params) for d in dc] == [(d.topology, d.params) for d in dw]
