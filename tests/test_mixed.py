@@ -102,3 +102,34 @@ def test_results_of_another_model_revision_are_not_resumed(tmp_path):
         assert sorted(out.glob("part-*.parquet")) == parts          # nothing lost on refusal
         s = run_sweep(cfg, out, jobs=1, progress=False, overwrite=True)
         assert (s.skipped, s.done) == (0, total)
+
+
+def test_rank_of_both_families_by_one_familys_metric_and_of_unfinished_designs(tmp_path):
+    """A serial-only metric ranks the serial designs (the fractal ones are left out with a
+    note) instead of failing the command; designs with fewer objects than the manifest
+    lists are counted and their n_objects shown."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "mixed.parquet"
+    run_sweep(load_config_text(MIXED, str(tmp_path / "mixed.yaml")), out, jobs=1, progress=False)
+    for args in (["--metric", "H_norm"], ["--pareto", "H,cageable_fraction"]):
+        r = CliRunner().invoke(main, ["rank", str(out), *args])
+        assert r.exit_code == 0, r.output
+        assert "# serial family" in r.output and "# fractal family" not in r.output
+        assert "the fractal designs are left out" in r.output
+    r = CliRunner().invoke(main, ["rank", str(out), "--metric", "stable_fraction", "--pareto", "H"])
+    assert r.exit_code == 2 and "no family has all of stable_fraction, H" in r.output
+    r = CliRunner().invoke(main, ["rank", str(out), "--pareto", ","])
+    assert r.exit_code == 2 and "--pareto: expected comma-separated metric names" in r.output
+    r = CliRunner().invoke(main, ["rank", str(out)])
+    assert "fewer objects" not in r.output and "n_objects" not in r.output
+    # drop the n2 design's T1 row, as an interrupted sweep would leave it
+    for part in out.glob("part-*.parquet"):
+        t = pq.read_table(part).to_pandas()
+        if (t["topology"] == "n2").all():
+            pq.write_table(pq.read_table(part).filter(pa.array((t["object"] != "T1").to_numpy())), part)
+    r = CliRunner().invoke(main, ["rank", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "1 of 2 fractal designs has results on fewer objects than 2" in r.output
+    assert "n_objects" in r.output.split("# serial")[0] and "n_objects" not in r.output.split("# serial")[1]

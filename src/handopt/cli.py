@@ -257,27 +257,53 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         designs = designs[designs["topology"].str.upper() == topology.upper()]
         if designs.empty:
             _fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
+    cols = None
+    if pareto is not None:
+        cols = [c.strip() for c in pareto.split(",") if c.strip()]
+        if not cols:
+            _fail(f"--pareto: expected comma-separated metric names such as H,cageable_fraction, got {pareto!r}")
+    subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
+            for fam in sorted(designs["family"].unique())}  # each non-empty: filtered above
+    # With both families, a metric of one ranks that family's designs only.
+    wanted = ([metric] if metric else []) + (cols or [])
+    keep = {fam: sub for fam, sub in subs.items() if all(c in sub.columns for c in wanted)}
+    if not keep:
+        def metrics_of(fam, sub):
+            skip = set(rk.family_columns(fam)[0]) | {"design_id", "family", "topology", "n_objects", "valid"}
+            return ", ".join(c for c in sub.columns if c not in skip)
+
+        have = "; ".join(f"{fam}: {metrics_of(fam, sub)}" for fam, sub in subs.items())
+        if metric and all(metric not in sub.columns for sub in subs.values()):
+            _fail(f"metric {metric!r} is not a {' or '.join(subs)} metric (have {have})")
+        if len(subs) == 1:
+            bad = [c for c in wanted if c not in next(iter(subs.values())).columns]
+            _fail(f"--pareto: unknown metric(s) {', '.join(bad)} (have {have})")
+        _fail(f"no family has all of {', '.join(wanted)} (have {have})")
+    for fam in subs.keys() - keep.keys():
+        click.echo(f"handopt: the {fam} designs are left out: {', '.join(c for c in wanted if c not in subs[fam])} "
+                   f"{'is not a' if len(wanted) == 1 else 'are not'} {fam} metric{'s' * (len(wanted) > 1)}", err=True)
+    expected = rk.expected_objects(results)
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
-    for fam in sorted(designs["family"].unique()):  # each non-empty: filtered above
-        sub = designs[designs["family"] == fam].dropna(axis=1, how="all")
+    for fam, sub in keep.items():
         m = metric or rk.FAMILY_METRIC[fam]
-        if m not in sub.columns:
-            _fail(f"metric {m!r} is not a {fam} metric (have: {', '.join(c for c in sub.columns if c not in ('design_id', 'family', 'topology'))})")
+        short = sub["n_objects"] < (expected or sub["n_objects"].max())
+        if short.any():
+            k = int(short.sum())
+            click.echo(f"handopt: {k} of {len(sub)} {fam} designs {'has' if k == 1 else 'have'} results on fewer objects "
+                       f"than {expected or int(sub['n_objects'].max())} (a sweep not yet finished?); their means are "
+                       f"over the objects they have (column n_objects)", err=True)
         if fmt == "table":
             click.echo(f"# {fam} family, ranked by {m}" + ("" if metric else " (the family's default metric)"))
         if by_topology:
             _emit_part(rk.by_topology(sub, m), fmt, docs)
             continue
         ranked = rk.rank(sub, m)
-        if pareto:
-            cols = [c.strip() for c in pareto.split(",") if c.strip()]
-            missing = [c for c in cols if c not in ranked.columns]
-            if missing:
-                _fail(f"--pareto: unknown metric(s) {', '.join(missing)}")
+        if cols:
             ranked = ranked.assign(pareto=rk.pareto_front(ranked, cols))
         shown = ranked.head(top)
         if fmt == "table":  # the header already names the family; keep the table narrow
-            shown = shown.drop(columns=[c for c in ("family", "valid", "n_objects") if c in shown.columns])
+            narrow = ("family", "valid") + (() if short.any() else ("n_objects",))
+            shown = shown.drop(columns=[c for c in narrow if c in shown.columns])
         _emit_part(shown, fmt, docs)
     if docs:
         # one CSV header (the union of the families' columns, blank where a family has

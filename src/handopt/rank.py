@@ -47,6 +47,21 @@ def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def expected_objects(path) -> int | None:
+    """How many objects each design of a results directory is to be evaluated on (its
+    manifest's object list), or None for a single file or a missing manifest."""
+    import json
+    from pathlib import Path
+
+    from .sweep.store import MANIFEST
+
+    try:
+        objects = json.loads((Path(path) / MANIFEST).read_text())["objects"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return len(objects) if isinstance(objects, list) and objects else None
+
+
 def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str | None = None,
          topology: str | None = None) -> pd.DataFrame:
     """Designs sorted by ``metric`` (descending; ties by design_id), filtered."""
