@@ -553,3 +553,31 @@ def test_local_workers_are_capped_by_the_tasks_and_warned_above_the_cores(monkey
     assert runner._loky_workers(1, 0, 2 ** 28, said.append) == 1 and not said
     assert runner._loky_workers(8, 50, 2 ** 28, said.append) == 8
     assert len(said) == 1 and "-j 8 starts 8 worker processes on 2 cores" in said[0] and "256 MiB" in said[0]
+
+
+def test_an_output_directory_of_other_files_is_refused(tmp_path):
+    """An existing directory with files and no manifest (`-o .`, a typo): a sweep wrote
+    into it and removed its part-*.parquet; now refused unless --overwrite."""
+    from handopt.sweep.store import MANIFEST, ResultStore, StoreError
+
+    manifest = {"config_hash": "abc", "model_revision": {}}
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    (other / "part-1.parquet").write_text("not ours")
+    with pytest.raises(StoreError, match=r"holds other files \(notes.txt, part-1.parquet\) and no _manifest"):
+        ResultStore(other).open(manifest)
+    assert sorted(p.name for p in other.iterdir()) == ["notes.txt", "part-1.parquet"]  # untouched, no lock left
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for path, kw in ((empty, {}), (other, {"overwrite": True})):
+        st = ResultStore(path)
+        st.open(manifest, **kw)
+        st.close()
+        assert (path / MANIFEST).exists()
+    assert sorted(p.name for p in other.iterdir()) == [MANIFEST, "notes.txt"]
+    st = ResultStore(other)  # now a results directory: reopened without --overwrite
+    st.open(manifest)
+    st.close()
+    r = CliRunner().invoke(main, ["sweep", str(ROOT / "configs" / "smoke.yaml"), "-o", ""])
+    assert r.exit_code == 2 and "-o/--output: expected the path of a results directory" in r.output

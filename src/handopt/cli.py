@@ -153,6 +153,8 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         cfg = _load_config(config)
         if seed is not None:
             cfg = cfg.model_copy(update={"seed": seed})
+        if not str(output).strip():
+            _fail("-o/--output: expected the path of a results directory, got an empty one")
         if jobs == 0 or jobs < -1:
             _fail("--jobs must be a positive number of workers or -1 (all cores)")
         # After the config: numba's kernels, pandas and the backends take seconds to load,

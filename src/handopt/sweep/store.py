@@ -52,6 +52,11 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _short_list(names: list) -> str:
+    names = sorted(names)
+    return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+
+
 def _reason(exc: OSError) -> str:
     """One-line cause of an OSError (Arrow's own IO errors have no strerror)."""
     return exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
@@ -80,6 +85,15 @@ class ResultStore:
         """Create or reuse the directory; refuse a different config unless ``overwrite``."""
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"{self.path}: exists and is not a results directory")
+        if self.path.is_dir() and not (self.path / MANIFEST).exists() and not overwrite:
+            try:
+                foreign = [p.name for p in self.path.iterdir() if p.name != LOCK and not p.name.startswith(".tmp-")]
+            except OSError as exc:
+                raise StoreError(f"{self.path}: cannot read the output directory: {_reason(exc)}") from None
+            if foreign:  # a sweep would write beside these files, and replace any part-*.parquet
+                raise StoreError(f"{self.path}: exists, holds other files ({_short_list(foreign)}) and no "
+                                 f"{MANIFEST}, so it is no results directory; choose another -o, or "
+                                 f"--overwrite to write there anyway (its part-*.parquet files are removed)")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
