@@ -118,7 +118,10 @@ def test_nonexistent_object_file(tmp_path):
 def test_duplicate_key():
     text = "seed: 1\nname: a\nseed: 2\n" + SERIAL
     msg = error_of(text)
-    assert msg.startswith("<string>:3:") and "duplicate key 'seed'" in msg, msg
+    assert msg.startswith("<string>:3: seed: duplicate key 'seed'"), msg
+    nested = "resolution: {commands: 3, commands: 4}\nobjects: [T1, {file: a, file: b}]\n" + SERIAL
+    assert error_of(nested).startswith("<string>:1: resolution.commands: duplicate key 'commands'")
+    assert error_of(nested.replace("commands: 3, ", "")).startswith("<string>:2: objects[1].file: duplicate key")
 
 
 def test_duplicate_object():

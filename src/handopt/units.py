@@ -19,6 +19,10 @@ class UnitError(ValueError):
     """A value that is not a number or a number with a known unit."""
 
 
+def _a(kind: str) -> str:
+    return ("an " if kind[:1] in "aeiou" else "a ") + kind
+
+
 def parse_quantity(value, units: dict[str, float], kind: str) -> float:
     """Convert ``value`` (number or ``"<number> <unit>"`` string) to SI.
 
@@ -28,19 +32,19 @@ def parse_quantity(value, units: dict[str, float], kind: str) -> float:
         For booleans, non-numeric strings, unknown units, NaN or infinite values.
     """
     if isinstance(value, bool):
-        raise UnitError(f"expected a {kind}, got a boolean")
+        raise UnitError(f"expected {_a(kind)}, got a boolean")
     if isinstance(value, (int, float)):
         out = float(value)
     elif isinstance(value, str):
         m = _NUM.match(value)
         if not m:
-            raise UnitError(f"expected a {kind} such as 1.5 or '1.5 {next(iter(units))}', got {value!r}")
+            raise UnitError(f"expected {_a(kind)} such as 1.5 or '1.5 {next(iter(units))}', got {value!r}")
         number, unit = m.groups()
         if unit and unit not in units:
             raise UnitError(f"unknown {kind} unit {unit!r} in {value!r} (known: {', '.join(units)})")
         out = float(number) * (units[unit] if unit else 1.0)
     else:
-        raise UnitError(f"expected a {kind}, got {type(value).__name__}")
+        raise UnitError(f"expected {_a(kind)}, got {type(value).__name__}")
     if not math.isfinite(out):
         raise UnitError(f"expected a finite {kind}, got {value!r}")
     return out

@@ -61,7 +61,9 @@ def _construct(loader: _Loader, node, path, lines):
             if isinstance(key, (list, dict)):
                 raise YamlError(f"line {knode.start_mark.line + 1}: mapping keys must be scalars")
             if key in out:
-                raise YamlError(f"line {knode.start_mark.line + 1}: duplicate key {key!r}")
+                # the key's path, written as the config errors write it
+                where = "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in path + (key,)).lstrip(".")
+                raise YamlError(f"line {knode.start_mark.line + 1}: {where}: duplicate key {key!r}")
             sub = path + (key,)
             lines[sub] = knode.start_mark.line + 1
             out[key] = _construct(loader, vnode, sub, lines)
