@@ -136,3 +136,17 @@ def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
             r = CliRunner().invoke(main, [str(tmp_path / a) if a == name else a for a in args])
             assert r.exit_code == 2, (args, r.output)
             assert expected in r.output and r.output.count(name) == 1 and "Traceback" not in r.output, r.output
+
+
+def test_a_design_id_without_its_config_says_so():
+    from handopt.config import load_config
+    from handopt.inspect import InspectError, _default_config, parse_design
+    from handopt.sweep.sampling import sample_designs
+
+    with pytest.raises(InspectError, match="a design_id needs the --config it came from"):
+        parse_design("1cdd86bd", _default_config())
+    smoke = load_config(ROOT / "configs" / "smoke.yaml")
+    d = sample_designs(smoke)[0]
+    assert parse_design(d.design_id[:10], smoke) == d
+    with pytest.raises(InspectError, match="no designs of the config match"):
+        parse_design("ffffffffff", smoke)

@@ -19,18 +19,25 @@ class InspectError(ValueError):
     """Bad inspect input; the message is one line."""
 
 
+_DEFAULTS_NAME = "<handopt defaults>"
+
+
 def _default_config():
-    return load_config_text("families: {fractal: {}}\n", "<defaults>")
+    """The defaults: every resolution and constant as DESIGN.md gives it (no designs)."""
+    return load_config_text(f"name: '{_DEFAULTS_NAME}'\nfamilies: {{fractal: {{}}}}\n", "<defaults>")
 
 
 def parse_design(text: str, cfg) -> Design:
     """A design from inline JSON, or by (a prefix of) its design_id among ``cfg``'s designs."""
     text = text.strip()
     if not text.startswith("{"):
-        matches = [d for d in sample_designs(cfg) if d.design_id.startswith(text)] if cfg else []
+        if cfg is None or cfg.name == _DEFAULTS_NAME:
+            raise InspectError(f"--design {text!r}: a design_id needs the --config it came from "
+                               f"(or give the design as inline JSON)")
+        matches = [d for d in sample_designs(cfg) if d.design_id.startswith(text)]
         if len(matches) != 1:
             raise InspectError(f"--design {text!r}: {'no' if not matches else 'several'} designs of the config "
-                               f"match this id" + ("" if cfg else " (give --config, or inline JSON)"))
+                               f"match this id")
         return matches[0]
     try:
         raw = json.loads(text)
