@@ -221,6 +221,9 @@ def test_design_count_counts_the_designs():
 def test_families_required_and_nonempty():
     assert_error("seed: 1\n", 1, "families", "families block")
     assert_error("families: {}\n", 1, "families", "at least one family")
+    # a family with nothing under it is that family's defaults, as "resolution:" is
+    assert_error("families: {serial: }\n", 1, "families.serial.count", "required with sampler: sobol")
+    assert load_config_text("families:\n  fractal:\n").families.fractal.design_count() == 4
 
 
 def test_top_level_must_be_mapping():

@@ -314,7 +314,7 @@ class _Reader:
     def families(self, raw, path) -> Families:
         raw = self.mapping(raw, path, ("serial", "fractal"))
         kw = {}
-        if raw.get("serial") is not None:
+        if "serial" in raw:  # "serial:" with nothing under it: the defaults
             length = _Q("length", 0, 1, True)
             params = {"palm": length, "d": length, "phi": _ANG}
             params.update({f"d_{j}": length for j in (1, 2, 3)})
@@ -323,7 +323,7 @@ class _Reader:
                      "allocation": lambda v, p: self.choice(v, p, ("proportional", "equal"))}
             kw["serial"] = self.family(raw["serial"], path + ("serial",), SerialFamily,
                                        params, extra, len(SERIAL_TOPOLOGIES))
-        if raw.get("fractal") is not None:
+        if "fractal" in raw:
             params = dict(_FRACTAL_PARAMS)
             extra = {"opening_max": lambda v, p: self.scalar(v, p, _LEN),
                      "contact": lambda v, p: self.choice(v, p, ("hertz", "linear"))}
