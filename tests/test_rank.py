@@ -65,3 +65,22 @@ def test_pareto_front_is_the_non_dominated_set(seed):
         want = _brute_front(df[list(cols)].to_numpy())
         assert np.array_equal(got, want), cols
     assert 0 < pareto_front(df, ["a", "b", "c"]).sum() < 40
+
+
+def test_families_with_keeps_the_families_that_have_the_metrics():
+    from handopt.rank import families_with
+
+    designs = pd.DataFrame({"design_id": ["a", "b", "c"], "family": ["serial", "serial", "fractal"],
+                            "topology": ["RR", "RP", "n2"], "H": [0.2, 0.1, np.nan],
+                            "cageable_fraction": [0.5, 0.4, np.nan], "stable_fraction": [np.nan, np.nan, 0.7]})
+    keep, out = families_with(designs)
+    assert list(keep) == ["fractal", "serial"] and out == {}
+    assert "H" not in keep["fractal"].columns and "stable_fraction" not in keep["serial"].columns
+    keep, out = families_with(designs, "H", ["H", "cageable_fraction"])
+    assert list(keep) == ["serial"] and out == {"fractal": ["H", "cageable_fraction"]}
+    with pytest.raises(KeyError, match="metric 'nope' is not a fractal or serial metric"):
+        families_with(designs, "nope")
+    with pytest.raises(KeyError, match=r"--pareto: unknown metric\(s\) nope"):
+        families_with(designs, None, ["H", "nope"])
+    with pytest.raises(KeyError, match="no family has all of stable_fraction, H"):
+        families_with(designs, "stable_fraction", ["H"])

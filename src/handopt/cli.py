@@ -264,26 +264,13 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         cols = [c.strip() for c in pareto.split(",") if c.strip()]
         if not cols:
             _fail(f"--pareto: expected comma-separated metric names such as H,cageable_fraction, got {pareto!r}")
-    subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
-            for fam in sorted(designs["family"].unique())}  # each non-empty: filtered above
-    # With both families, a metric of one ranks that family's designs only.
-    wanted = ([metric] if metric else []) + (cols or [])
-    keep = {fam: sub for fam, sub in subs.items() if all(c in sub.columns for c in wanted)}
-    if not keep:
-        def metrics_of(fam, sub):
-            skip = set(rk.family_columns(fam)[0]) | {"design_id", "family", "topology", "n_objects", "valid"}
-            return ", ".join(c for c in sub.columns if c not in skip)
-
-        have = "; ".join(f"{fam}: {metrics_of(fam, sub)}" for fam, sub in subs.items())
-        if metric and all(metric not in sub.columns for sub in subs.values()):
-            _fail(f"metric {metric!r} is not a {' or '.join(subs)} metric (have {have})")
-        if len(subs) == 1:
-            bad = [c for c in wanted if c not in next(iter(subs.values())).columns]
-            _fail(f"--pareto: unknown metric(s) {', '.join(bad)} (have {have})")
-        _fail(f"no family has all of {', '.join(wanted)} (have {have})")
-    for fam in subs.keys() - keep.keys():
-        click.echo(f"handopt: the {fam} designs are left out: {', '.join(c for c in wanted if c not in subs[fam])} "
-                   f"{'is not a' if len(wanted) == 1 else 'are not'} {fam} metric{'s' * (len(wanted) > 1)}", err=True)
+    try:
+        keep, left_out = rk.families_with(designs, metric, cols or [])
+    except KeyError as exc:
+        _fail(exc.args[0])
+    for fam, missing in left_out.items():
+        click.echo(f"handopt: the {fam} designs are left out: {', '.join(missing)} "
+                   f"{'is not a' if len(missing) == 1 else 'are not'} {fam} metric{'s' * (len(missing) > 1)}", err=True)
     expected = rk.expected_objects(results)
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():

@@ -47,6 +47,34 @@ def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list[str] = ()) -> tuple[dict, dict]:
+    """Split aggregated designs by family, keeping the families that have the sort
+    ``metric`` (None: each family's own) and every ``pareto`` metric.
+
+    Returns ``({family: its designs, without the other family's empty columns}, {family
+    left out: its missing columns})``, both in family order. Raises KeyError (its message
+    one line) when no family has them all.
+    """
+    wanted = list(dict.fromkeys(([metric] if metric else []) + list(pareto)))
+    subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
+            for fam in sorted(designs["family"].unique())}
+    missing = {fam: [c for c in wanted if c not in sub.columns] for fam, sub in subs.items()}
+    keep = {fam: sub for fam, sub in subs.items() if not missing[fam]}
+    if not keep:
+        def metrics_of(fam, sub):
+            skip = set(PARAM_COLUMNS[fam]) | {"design_id", "family", "topology", "n_objects", "valid"}
+            return ", ".join(c for c in sub.columns if c not in skip)
+
+        have = "; ".join(f"{fam}: {metrics_of(fam, sub)}" for fam, sub in subs.items())
+        nowhere = [c for c in wanted if all(c in m for m in missing.values())]
+        if metric in nowhere:
+            raise KeyError(f"metric {metric!r} is not a {' or '.join(subs)} metric (have {have})")
+        if nowhere:
+            raise KeyError(f"--pareto: unknown metric(s) {', '.join(nowhere)} (have {have})")
+        raise KeyError(f"no family has all of {', '.join(wanted)} (have {have})")
+    return keep, {fam: m for fam, m in missing.items() if m}
+
+
 def expected_objects(path) -> int | None:
     """How many objects each design of a results directory is to be evaluated on (its
     manifest's object list), or None for a single file or a missing manifest."""
