@@ -1,12 +1,12 @@
 # The Model W study's designs and objects at a coarse resolution, for screening: the same
 # 6250 designs as configs/modelw.yaml (same seed and sample space), on its objects but
-# the hexagon T6 (see objects below), about 12-16x faster
-# (5.5-6.5 min with -j 2 on 2 cores). Scores are not comparable with the default
-# resolution's, rankings are close (README, "How long a study takes": Spearman 0.962 on
-# the whole study, the default's top 10 within this one's top 75, its top 100 within the
-# top 509). The first stage of a two-stage study:
+# the hexagon T6 (see objects below), about 15-20x faster (4.5-6 min with -j 2 on 2
+# cores). Scores are not comparable with the default resolution's, rankings are close
+# (README, "How long a study takes": Spearman 0.962 on the whole study, the default's top
+# 10 within this one's top 75, its top 100 within the top 509). The first stage of a
+# two-stage study (8 min 20 s in all, measured):
 #   handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
-#   handopt rank coarse.parquet --top 100 --format csv > shortlist.csv
+#   handopt rank coarse.parquet --top 80 --format csv > shortlist.csv
 #   handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
 name: modelw-coarse
 # The seed fixes the scrambled Sobol sequences (finger geometries and commands), so a
