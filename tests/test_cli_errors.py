@@ -140,11 +140,11 @@ def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
 
 def test_a_design_id_without_its_config_says_so():
     from handopt.config import load_config
-    from handopt.inspect import InspectError, _default_config, parse_design
+    from handopt.inspect import InspectError, parse_design
     from handopt.sweep.sampling import sample_designs
 
     with pytest.raises(InspectError, match="a design_id needs the --config it came from"):
-        parse_design("1cdd86bd", _default_config())
+        parse_design("1cdd86bd")
     smoke = load_config(ROOT / "configs" / "smoke.yaml")
     d = sample_designs(smoke)[0]
     assert parse_design(d.design_id[:10], smoke) == d

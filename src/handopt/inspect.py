@@ -19,19 +19,19 @@ class InspectError(ValueError):
     """Bad inspect input; the message is one line."""
 
 
-_DEFAULTS_NAME = "<handopt defaults>"
-
-
 def _default_config():
-    """The defaults: every resolution and constant as DESIGN.md gives it (no designs)."""
-    return load_config_text(f"name: '{_DEFAULTS_NAME}'\nfamilies: {{fractal: {{}}}}\n", "<defaults>")
+    """The defaults: every resolution and constant as DESIGN.md gives it."""
+    return load_config_text("families: {fractal: {}}\n", "<defaults>")
 
 
-def parse_design(text: str, cfg) -> Design:
-    """A design from inline JSON, or by (a prefix of) its design_id among ``cfg``'s designs."""
+def parse_design(text: str, cfg=None) -> Design:
+    """A design from inline JSON, or by (a prefix of) its design_id among ``cfg``'s designs.
+
+    Without ``cfg`` an inline design takes the default resolution and constants, and a
+    design_id is refused (it belongs to some config's sample)."""
     text = text.strip()
     if not text.startswith("{"):
-        if cfg is None or cfg.name == _DEFAULTS_NAME:
+        if cfg is None:
             raise InspectError(f"--design {text!r}: a design_id needs the --config it came from "
                                f"(or give the design as inline JSON)")
         matches = [d for d in sample_designs(cfg) if d.design_id.startswith(text)]
@@ -45,6 +45,7 @@ def parse_design(text: str, cfg) -> Design:
         raise InspectError(f"--design: not valid JSON ({exc})") from None
     if not isinstance(raw, dict):
         raise InspectError("--design: expected a JSON object")
+    cfg = cfg or _default_config()
     model = cfg.model_settings()
     if raw.get("family", "serial") not in ("serial", "fractal"):
         raise InspectError(f"--design: family: expected serial or fractal, got {raw['family']!r}")
@@ -126,8 +127,8 @@ def _shape(key: str):
 
 def inspect_design(design_text: str, object_key: str, pose, command_text: str | None, cfg=None) -> dict:
     """Everything the model says about one (design, object, pose, command); JSON-able."""
-    cfg = cfg or _default_config()
     design = parse_design(design_text, cfg)
+    cfg = cfg or _default_config()
     shape = _shape(object_key)
     try:
         q = (parse_length(pose[0]), parse_length(pose[1]), parse_angle(pose[2]))

@@ -61,17 +61,17 @@ def _model(design_text, object_key, config_path):
     from .inspect import InspectError, _default_config, _shape, parse_design
     from .sweep.tasks import settings_from_config
 
+    cfg = None
     if config_path:
         from .cli import _load_config
 
         cfg = _load_config(config_path)
-    else:
-        cfg = _default_config()
     try:
         design = parse_design(design_text, cfg)
         shape = _shape(object_key)
     except InspectError as exc:
         _fail(str(exc))
+    cfg = cfg or _default_config()
     return cfg, design, shape, settings_from_config(cfg)
 
 
