@@ -237,10 +237,7 @@ def read_results(path) -> pd.DataFrame:
             if not (p / MANIFEST).exists() and any(p.iterdir()):
                 raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
             return pd.DataFrame({f.name: pd.Series(dtype=object) for f in SCHEMA})
-        frames = []
-        for x in parts:
-            frames.append(_read_part(x))
-        df = pd.concat(frames, ignore_index=True)
+        df = pd.concat([_read_part(x) for x in parts], ignore_index=True)
     else:
         df = _read_part(p)
     return df.sort_values(["design_id", "object"], kind="stable").reset_index(drop=True)
