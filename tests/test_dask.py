@@ -1,5 +1,6 @@
 """`handopt sweep --backend dask` against a local Dask cluster: same rows as loky (§8)."""
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -96,6 +97,24 @@ def test_unreachable_scheduler_is_one_line_exit_2(tmp_path):
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("handopt: error: cannot connect to the dask scheduler at tcp://127.0.0.1:9")
     assert r.stderr.count("\n") == 1 and not (tmp_path / "u.parquet").exists()
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{}", "holds no scheduler address (is the scheduler still starting?)"),
+    ("", "not a scheduler file"),  # a scheduler still starting: this one hung for good
+    ("not json", "not a scheduler file"),
+    (None, "no such file"),
+])
+def test_a_bad_scheduler_file_or_address_is_one_line_without_a_client(tmp_path, content, message):
+    from handopt.sweep.backends import BackendError, connect_dask
+
+    sf = tmp_path / "scheduler.json"
+    if content is not None:
+        sf.write_text(content)
+    with pytest.raises(BackendError, match="^" + re.escape(f"--scheduler-file {sf}: {message}")):
+        connect_dask(scheduler_file=str(sf))
+    with pytest.raises(BackendError, match=r"at foo:bar: invalid literal .* \(expected an address such as tcp://"):
+        connect_dask("foo:bar")
 
 
 @pytest.mark.slow

@@ -110,12 +110,14 @@ def connect_dask(address: str | None = None, scheduler_file: str | None = None, 
     except ImportError:
         raise BackendError(DASK_MISSING) from None
     where = address or f"the scheduler in {scheduler_file}"
-    if scheduler_file is not None and not os.path.isfile(scheduler_file):
-        raise BackendError(f"--scheduler-file {scheduler_file}: no such file")
+    if scheduler_file is not None:
+        address = _scheduler_file_address(scheduler_file)
+    _check_address(address, where)
     import logging
 
-    # the client's own warnings (a worker lost, keys rescheduled) would drown ours
-    logging.getLogger("distributed.client").setLevel(logging.ERROR)
+    # the client's own warnings and errors (a worker lost, the scheduler gone: tracebacks
+    # of its comms) would drown the one line the runner prints for them
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # version-mismatch chatter; real errors raise
@@ -123,9 +125,43 @@ def connect_dask(address: str | None = None, scheduler_file: str | None = None, 
             if scheduler_file is not None:
                 return distributed.Client(scheduler_file=scheduler_file, set_as_default=False, **kw)
             return distributed.Client(address, set_as_default=False, **kw)
-    except (OSError, ValueError, TypeError) as exc:
+    except Exception as exc:  # noqa: BLE001 (distributed raises asserts and timeouts too)
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise BackendError(f"cannot connect to the dask scheduler at {where}: {msg}") from None
+
+
+def _scheduler_file_address(path: str) -> str:
+    """The address in a ``dask scheduler --scheduler-file`` file, or BackendError: a file
+    that is empty or half written (its scheduler still starting) made distributed fail
+    an assert and leave its client's thread running, so that the process never exited."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            info = json.load(fh)
+    except FileNotFoundError:
+        raise BackendError(f"--scheduler-file {path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise BackendError(f"--scheduler-file {path}: not a scheduler file (expected the JSON that "
+                           f"'dask scheduler --scheduler-file' writes: {' '.join(str(exc).split())})") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or not address:
+        raise BackendError(f"--scheduler-file {path}: holds no scheduler address (is the scheduler still starting?)")
+    return address
+
+
+def _check_address(address: str, where: str) -> None:
+    """BackendError for an address distributed cannot parse (``foo:bar``), before a client
+    exists: a half-built one left a traceback and a 6 s wait behind it."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        protocol, location = parse_address(address)
+        if protocol in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise BackendError(f"cannot connect to the dask scheduler at {where}: {' '.join(str(exc).split())} "
+                           f"(expected an address such as tcp://HOST:8786)") from None
 
 
 def _identity(x):
