@@ -131,5 +131,5 @@ def test_rank_of_both_families_by_one_familys_metric_and_of_unfinished_designs(t
             pq.write_table(pq.read_table(part).filter(pa.array((t["object"] != "T1").to_numpy())), part)
     r = CliRunner().invoke(main, ["rank", str(out)])
     assert r.exit_code == 0, r.output
-    assert "1 of 2 fractal designs has results on fewer objects than 2" in r.output
+    assert "1 of 2 fractal designs has good results on fewer objects than 2" in r.output
     assert "n_objects" in r.output.split("# serial")[0] and "n_objects" not in r.output.split("# serial")[1]

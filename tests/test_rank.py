@@ -84,3 +84,21 @@ def test_families_with_keeps_the_families_that_have_the_metrics():
         families_with(designs, None, ["H", "nope"])
     with pytest.raises(KeyError, match="no family has all of stable_fraction, H"):
         families_with(designs, "stable_fraction", ["H"])
+
+
+def test_coverage_notes_count_short_failed_and_unrankable_designs():
+    """A design whose evaluations all failed has no score (rank drops it); one with some
+    failed is averaged over the rest. Both used to vanish or rank without a word."""
+    from handopt.rank import coverage
+
+    d = pd.DataFrame({"n_objects": [10, 10, 10, 6], "n_errors": [0, 2, 10, 0]})
+    notes, short = coverage(d, "serial", expected=10)
+    assert short.tolist() == [False, True, True, True]
+    assert notes[0].startswith("3 of 4 serial designs have good results on fewer objects than 10")
+    assert notes[1] == "2 serial designs had failed evaluations; 1 had no evaluation that succeeded, so no score and no rank"
+    notes, short = coverage(d.iloc[:1], "serial")
+    assert notes == [] and not short.any()
+    notes, short = coverage(d.iloc[[0, 3]], "fractal")  # no manifest: against the best-covered design
+    assert short.tolist() == [False, True] and notes == [
+        "1 of 2 fractal designs has good results on fewer objects than 10 (a sweep not yet finished, or failed "
+        "evaluations); their means are over the objects they have (columns n_objects, n_errors)"]

@@ -144,7 +144,7 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
 
     \b
       handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
-      handopt rank coarse.parquet --top 100 --format csv > shortlist.csv
+      handopt rank coarse.parquet --top 80 --format csv > shortlist.csv
       handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
     """
     import shlex
@@ -275,12 +275,9 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():
         m = metric or rk.FAMILY_METRIC[fam]
-        short = sub["n_objects"] < (expected or sub["n_objects"].max())
-        if short.any():
-            k = int(short.sum())
-            click.echo(f"handopt: {k} of {len(sub)} {fam} designs {'has' if k == 1 else 'have'} results on fewer objects "
-                       f"than {expected or int(sub['n_objects'].max())} (a sweep not yet finished?); their means are "
-                       f"over the objects they have (column n_objects)", err=True)
+        notes, short = rk.coverage(sub, fam, expected)
+        for note in notes:
+            click.echo(f"handopt: {note}", err=True)
         if fmt == "table":
             click.echo(f"# {fam} family, ranked by {m}" + ("" if metric else " (the family's default metric)"))
         if by_topology:

@@ -75,6 +75,32 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     return keep, {fam: m for fam, m in missing.items() if m}
 
 
+def coverage(designs: pd.DataFrame, family: str, expected: int | None = None) -> tuple[list[str], pd.Series]:
+    """What a ranking of one family's aggregated designs should say about its coverage.
+
+    A design's means are over the objects it has results for, failed evaluations left
+    out. Returns one-line notes (designs with fewer good objects than ``expected``, or
+    than the best-covered design; designs with failed evaluations; designs with no good
+    evaluation at all, which have no score to rank) and the per-design mask of those
+    with fewer good objects.
+    """
+    good = designs["n_objects"] - designs["n_errors"]
+    full = expected or int(designs["n_objects"].max())
+    short = good < full
+    notes = []
+    k = int(short.sum())
+    if k:
+        notes.append(f"{k} of {len(designs)} {family} designs {'has' if k == 1 else 'have'} good "
+                     f"results on fewer objects than {full} (a sweep not yet finished, or failed evaluations); "
+                     f"their means are over the objects they have (columns n_objects, n_errors)")
+    failed = int((designs["n_errors"] > 0).sum())
+    unranked = int((good == 0).sum())
+    if failed:
+        notes.append(f"{failed} {family} design{'s' * (failed > 1)} had failed evaluations"
+                     + (f"; {unranked} had no evaluation that succeeded, so no score and no rank" if unranked else ""))
+    return notes, short
+
+
 def expected_objects(path) -> int | None:
     """How many objects each design of a results directory is to be evaluated on (its
     manifest's object list), or None for a single file or a missing manifest."""
