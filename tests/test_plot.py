@@ -190,6 +190,34 @@ def test_bad_output_and_metric_exit_2(results, tmp_path):
     assert r.exit_code == 2 and "nonsense" in r.stderr
 
 
+def test_metrics_are_numeric_columns_and_a_fractal_one_plots_its_family_only(results, tmp_path):
+    """``--metric topology`` crashed inside matplotlib; a fractal metric on mixed results
+    drew an empty serial panel; ``--size 800 600`` (inches) asked for 80,000 px."""
+    import shutil
+
+    from handopt.plot import ranking_figure
+    from handopt.rank import aggregate_designs
+    from handopt.sweep.store import read_results
+
+    for args in (["ranking", results["serial"], "--metric", "topology"],
+                 ["pareto", results["serial"], "--x", "design_id", "--y", "H"]):
+        r = CliRunner().invoke(main, ["plot", *map(str, args), "-o", str(tmp_path / "x.png")])
+        assert r.exit_code == 2 and "unknown metric" in r.output and "Traceback" not in r.output, r.output
+    r = CliRunner().invoke(main, ["plot", "ranking", str(results["serial"]), "--size", "800", "600",
+                                  "-o", str(tmp_path / "x.png")])
+    assert r.exit_code == 2 and "--size" in r.output and not (tmp_path / "x.png").exists()
+    mixed = tmp_path / "mixed.parquet"
+    mixed.mkdir()
+    for fam in ("serial", "fractal"):
+        for part in Path(results[fam]).glob("part-*.parquet"):
+            shutil.copy(part, mixed / f"part-{fam}-{part.name[5:]}")
+    designs = aggregate_designs(read_results(mixed))
+    assert set(designs["family"]) == {"serial", "fractal"}
+    assert len(ranking_figure(designs, "stable_fraction").axes) == 1
+    assert len(ranking_figure(designs, "H").axes) == 1 + 3  # the serial panel, the fractal defaults
+    assert run("ranking", mixed, "--metric", "stable_fraction", "-o", tmp_path / "m.png").exit_code == 0
+
+
 def _python(code):
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
 

@@ -30,8 +30,9 @@ def _plot_module():
 def _output_options(f):
     f = click.option("--dpi", type=click.FloatRange(min=10), default=None,
                      help="Pixels per inch of PNGs [default: 100].")(f)
-    f = click.option("--size", nargs=2, type=click.FloatRange(min=1), default=None, metavar="W H",
-                     help="Figure size in inches [default: 8 6, i.e. 800 x 600 px].")(f)
+    # in inches, not pixels: "--size 800 600" asked for an 80,000 x 60,000 px raster
+    f = click.option("--size", nargs=2, type=click.FloatRange(min=1, max=50), default=None, metavar="W H",
+                     help="Figure size in inches, 1 to 50 [default: 8 6, i.e. 800 x 600 px at 100 dpi].")(f)
     f = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
                      help="Image file: PNG, or SVG when the name ends in .svg.")(f)
     return f
@@ -227,8 +228,6 @@ def ranking(results, metric, top, output, size, dpi):
     P = _plot_module()
     _check_output(output)
     designs = _designs(results)
-    if metric and metric not in designs.columns:
-        _fail(f"--metric: unknown metric {metric!r}")
     try:
         fig = P.ranking_figure(designs, metric, top, size=size)
     except P.PlotError as exc:

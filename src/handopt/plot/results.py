@@ -34,6 +34,14 @@ def _box(ax, x, vals, colour, w=0.3):
             lw=1, zorder=1)
 
 
+def check_metric(designs, m: str, what: str = "metric") -> None:
+    """PlotError unless ``m`` is a numeric column of the aggregated designs (not an id or
+    a name: ``topology`` would fail inside matplotlib)."""
+    if m not in designs.columns or designs[m].dtype.kind not in "fiu":
+        have = [c for c in designs.columns if designs[c].dtype.kind == "f"]
+        raise PlotError(f"unknown {what} {m!r} (have: {', '.join(have)})")
+
+
 def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) -> Figure:
     """Serial: ``metric`` (default H) by topology, box + strip, top designs starred.
     Fractal: the stability metrics by depth n. Both panels when both families are present."""
@@ -44,6 +52,10 @@ def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) 
     fams = [f for f in ("serial", "fractal") if (designs["family"] == f).any()]
     if not fams:
         raise PlotError("no designs in these results")
+    if metric is not None:
+        check_metric(designs, metric)
+        if metric in FRACTAL_METRICS and "fractal" in fams:
+            fams = ["fractal"]  # the serial designs have none: no empty serial panel
     fig = new_figure(size)
     subs = fig.subfigures(len(fams), 1) if len(fams) > 1 else [fig]
     rng = np.random.default_rng(0)  # fixed jitter: the same results give the same picture
@@ -96,9 +108,7 @@ def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
     from ..rank import pareto_front
 
     for m in (x, y):
-        if m not in designs.columns:
-            have = [c for c in designs.columns if designs[c].dtype.kind == "f"]
-            raise PlotError(f"unknown metric {m!r} (have: {', '.join(have)})")
+        check_metric(designs, m)
     d = designs.dropna(subset=[x, y]).reset_index(drop=True)
     if d.empty:
         raise PlotError(f"no design has both {x} and {y}")
