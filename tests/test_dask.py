@@ -117,6 +117,29 @@ def test_a_bad_scheduler_file_or_address_is_one_line_without_a_client(tmp_path, 
         connect_dask("foo:bar")
 
 
+def test_a_port_that_speaks_no_dask_is_refused_in_time():
+    """A live TCP port that never answers the handshake (a dashboard's port, say): the
+    client used to wait for ever, whatever its timeout."""
+    import socket
+    import threading
+    import time
+
+    from handopt.sweep.backends import BackendError, connect_dask
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    held = []
+    threading.Thread(target=lambda: [held.append(srv.accept()) for _ in range(8)], daemon=True).start()
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(BackendError, match=r"no dask scheduler answered within 2 s \(is it the scheduler's"):
+            connect_dask(f"tcp://127.0.0.1:{srv.getsockname()[1]}", timeout=2)
+    finally:
+        srv.close()
+    assert time.monotonic() - t0 < 20
+
+
 @pytest.mark.slow
 def test_dask_worker_death_is_recorded_and_the_rest_is_unchanged(killer_cluster, loky_tiny, tmp_path):
     out = tmp_path / "death.parquet"

@@ -113,6 +113,7 @@ def connect_dask(address: str | None = None, scheduler_file: str | None = None, 
     if scheduler_file is not None:
         address = _scheduler_file_address(scheduler_file)
     _check_address(address, where)
+    _probe(address, where, timeout)
     import logging
 
     # the client's own warnings and errors (a worker lost, the scheduler gone: tracebacks
@@ -148,6 +149,35 @@ def _scheduler_file_address(path: str) -> str:
     if not isinstance(address, str) or not address:
         raise BackendError(f"--scheduler-file {path}: holds no scheduler address (is the scheduler still starting?)")
     return address
+
+
+def _probe(address: str, where: str, timeout=None) -> None:
+    """BackendError unless a Dask scheduler answers at ``address`` within the connect
+    timeout. A port that accepts TCP but speaks no Dask (a dashboard's, say) left
+    ``distributed.Client`` waiting for its handshake for ever, whatever its own timeout."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    import dask
+    from dask.utils import parse_timedelta
+    from distributed.comm import connect
+
+    t = float(timeout) if timeout is not None else parse_timedelta(
+        dask.config.get("distributed.comm.timeouts.connect"), default="seconds")
+
+    async def handshake():
+        comm = await asyncio.wait_for(connect(address, timeout=t), t)
+        await comm.close()
+
+    try:
+        with ThreadPoolExecutor(1) as pool:  # its own event loop, whatever loop the caller runs
+            pool.submit(asyncio.run, handshake()).result()
+    except (asyncio.TimeoutError, TimeoutError):
+        raise BackendError(f"cannot connect to the dask scheduler at {where}: no dask scheduler answered within "
+                           f"{t:g} s (is it the scheduler's address, not its dashboard's?)") from None
+    except Exception as exc:  # noqa: BLE001 (refused, unreachable, a comm error)
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise BackendError(f"cannot connect to the dask scheduler at {where}: {msg}") from None
 
 
 def _check_address(address: str, where: str) -> None:
