@@ -104,15 +104,13 @@ def coverage(designs: pd.DataFrame, family: str, expected: int | None = None) ->
 def expected_objects(path) -> int | None:
     """How many objects each design of a results directory is to be evaluated on (its
     manifest's object list), or None for a single file or a missing manifest."""
-    import json
     from pathlib import Path
 
-    from .sweep.store import MANIFEST
+    from .sweep.store import ResultStore
 
-    try:
-        objects = json.loads((Path(path) / MANIFEST).read_text())["objects"]
-    except (OSError, ValueError, KeyError, TypeError):
+    if not Path(path).is_dir():
         return None
+    objects = (ResultStore(path).manifest() or {}).get("objects")
     return len(objects) if isinstance(objects, list) and objects else None
 
 

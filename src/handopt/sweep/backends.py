@@ -123,12 +123,15 @@ def connect_dask(address: str | None = None, scheduler_file: str | None = None, 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # version-mismatch chatter; real errors raise
             kw = {} if timeout is None else {"timeout": timeout}
-            if scheduler_file is not None:
-                return distributed.Client(scheduler_file=scheduler_file, set_as_default=False, **kw)
-            return distributed.Client(address, set_as_default=False, **kw)
+            return distributed.Client(address, set_as_default=False, **kw)  # the scheduler file's, if given
     except Exception as exc:  # noqa: BLE001 (distributed raises asserts and timeouts too)
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise BackendError(f"cannot connect to the dask scheduler at {where}: {msg}") from None
+        raise _cannot_connect(where, exc) from None
+
+
+def _cannot_connect(where: str, why) -> BackendError:
+    """The one-line error for a scheduler that cannot be reached; ``why`` an exception or text."""
+    text = " ".join(str(why).split()) or type(why).__name__
+    return BackendError(f"cannot connect to the dask scheduler at {where}: {text}")
 
 
 def _scheduler_file_address(path: str) -> str:
@@ -173,11 +176,10 @@ def _probe(address: str, where: str, timeout=None) -> None:
         with ThreadPoolExecutor(1) as pool:  # its own event loop, whatever loop the caller runs
             pool.submit(asyncio.run, handshake()).result()
     except (asyncio.TimeoutError, TimeoutError):
-        raise BackendError(f"cannot connect to the dask scheduler at {where}: no dask scheduler answered within "
-                           f"{t:g} s (is it the scheduler's address, not its dashboard's?)") from None
+        raise _cannot_connect(where, f"no dask scheduler answered within {t:g} s (is it the scheduler's "
+                                     f"address, not its dashboard's?)") from None
     except Exception as exc:  # noqa: BLE001 (refused, unreachable, a comm error)
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise BackendError(f"cannot connect to the dask scheduler at {where}: {msg}") from None
+        raise _cannot_connect(where, exc) from None
 
 
 def _check_address(address: str, where: str) -> None:
@@ -190,8 +192,7 @@ def _check_address(address: str, where: str) -> None:
         if protocol in ("tcp", "tls", "ws", "wss"):
             parse_host_port(location)
     except (ValueError, TypeError) as exc:
-        raise BackendError(f"cannot connect to the dask scheduler at {where}: {' '.join(str(exc).split())} "
-                           f"(expected an address such as tcp://HOST:8786)") from None
+        raise _cannot_connect(where, f"{exc} (expected an address such as tcp://HOST:8786)") from None
 
 
 def _identity(x):
