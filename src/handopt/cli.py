@@ -239,17 +239,8 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     import pandas as pd
 
     from . import rank as rk
-    from .sweep.store import ResultsError, read_results
 
-    try:
-        df = read_results(results)
-    except ResultsError as exc:
-        _fail(str(exc))
-    except (OSError, ValueError) as exc:
-        _fail(f"{results}: cannot read results: {exc}")
-    if df.empty:
-        _fail(f"{results}: no results yet")
-    designs = rk.aggregate_designs(df)
+    designs = rk.aggregate_designs(_read_results(results))
     if family:
         designs = designs[designs["family"] == family]
         if designs.empty:
@@ -295,6 +286,21 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         # one CSV header (the union of the families' columns, blank where a family has
         # none) or one JSON array: two documents in a row would not parse
         _emit(pd.concat(docs, ignore_index=True, sort=False) if len(docs) > 1 else docs[0], fmt)
+
+
+def _read_results(path):
+    """The rows of a results dataset, or a one-line exit 2 (unreadable, or no rows yet)."""
+    from .sweep.store import ResultsError, read_results
+
+    try:
+        df = read_results(path)
+    except ResultsError as exc:
+        _fail(str(exc))
+    except (OSError, ValueError) as exc:
+        _fail(f"{path}: cannot read results: {exc}")
+    if df.empty:
+        _fail(f"{path}: no results yet")
+    return df
 
 
 def _emit_part(df, fmt: str, docs: list):

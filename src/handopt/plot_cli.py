@@ -96,18 +96,10 @@ def _serial_case(P, design, shape, st, kind):
 
 
 def _designs(path):
+    from .cli import _read_results
     from .rank import aggregate_designs
-    from .sweep.store import ResultsError, read_results
 
-    try:
-        df = read_results(path)
-    except ResultsError as exc:
-        _fail(str(exc))
-    except (OSError, ValueError) as exc:
-        _fail(f"{path}: cannot read results: {exc}")
-    if df.empty:
-        _fail(f"{path}: no results yet")
-    return aggregate_designs(df)
+    return aggregate_designs(_read_results(path))
 
 
 _DESIGN = click.option("--design", "design_text", required=True,

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-__all__ = ["YamlError", "Located", "load_yaml", "DEFAULT_MAX_BYTES"]
+__all__ = ["YamlError", "Located", "load_yaml", "dotted", "DEFAULT_MAX_BYTES"]
 
 DEFAULT_MAX_BYTES = 1 << 20  # 1 MiB: configs and object files are small
 
@@ -41,6 +41,14 @@ class Located:
         return self.lines.get((), 1)
 
 
+def dotted(path) -> str:
+    """A key path as errors name it: ``resolution.commands``, ``objects[1].file``."""
+    out = ""
+    for k in path:
+        out += f"[{k}]" if isinstance(k, int) and not isinstance(k, bool) else f".{k}"
+    return out.lstrip(".") or "(top level)"
+
+
 class _Loader(yaml.SafeLoader):
     pass
 
@@ -61,9 +69,7 @@ def _construct(loader: _Loader, node, path, lines):
             if isinstance(key, (list, dict)):
                 raise YamlError(f"line {knode.start_mark.line + 1}: mapping keys must be scalars")
             if key in out:
-                # the key's path, written as the config errors write it
-                where = "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in path + (key,)).lstrip(".")
-                raise YamlError(f"line {knode.start_mark.line + 1}: {where}: duplicate key {key!r}")
+                raise YamlError(f"line {knode.start_mark.line + 1}: {dotted(path + (key,))}: duplicate key {key!r}")
             sub = path + (key,)
             lines[sub] = knode.start_mark.line + 1
             out[key] = _construct(loader, vnode, sub, lines)

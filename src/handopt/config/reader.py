@@ -18,6 +18,7 @@ from pydantic import ValidationError
 
 from handopt.units import UnitError
 from handopt.yamlio import DEFAULT_MAX_BYTES, Located, YamlError, load_yaml
+from handopt.yamlio import dotted as _dotted
 
 from .models import (DEG, MAX_COUNT, SERIAL_TOPOLOGIES, Box, Config, ConfigError, Constants, Families,
                      FractalFamily, ObjectRef, ParamSpec, Resolution, SerialFamily, _canon, _rng, _vals)
@@ -43,13 +44,6 @@ def _got(v) -> str:
 def _short(v) -> str:
     r = repr(v)
     return r if len(r) <= 60 else r[:57] + "..."
-
-
-def _dotted(path) -> str:
-    out = ""
-    for k in path:
-        out += f"[{k}]" if isinstance(k, int) and not isinstance(k, bool) else f".{k}"
-    return out.lstrip(".") or "(top level)"
 
 
 # --------------------------------------------------------------------------- the walk
