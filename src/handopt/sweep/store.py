@@ -52,9 +52,9 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _short_list(names: list) -> str:
-    names = sorted(names)
-    return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+def _short_list(names: list, most: int = 3) -> str:
+    """``a, b, c and 4 more``: the first ``most`` names, in the order given."""
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
 def _reason(exc: OSError) -> str:
@@ -91,7 +91,7 @@ class ResultStore:
             except OSError as exc:
                 raise StoreError(f"{self.path}: cannot read the output directory: {_reason(exc)}") from None
             if foreign:  # a sweep would write beside these files, and replace any part-*.parquet
-                raise StoreError(f"{self.path}: exists, holds other files ({_short_list(foreign)}) and no "
+                raise StoreError(f"{self.path}: exists, holds other files ({_short_list(sorted(foreign))}) and no "
                                  f"{MANIFEST}, so it is no results directory; choose another -o, or "
                                  f"--overwrite to write there anyway (its part-*.parquet files are removed)")
         try:
@@ -253,7 +253,6 @@ def _read_part(p: Path) -> pd.DataFrame:
     if missing:
         what = ("not a handopt results dataset" if {"design_id", "object"} - set(t.column_names) else
                 "results of another handopt version (re-run the sweep into a new output)")
-        shown = ", ".join(missing[:6]) + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
-        raise ResultsError(f"{p}: {what}: missing column(s) {shown}")
+        raise ResultsError(f"{p}: {what}: missing column(s) {_short_list(missing, 6)}")
     return t.to_pandas()
 
