@@ -40,18 +40,18 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from handopt.metrics.fastscore import _wrenches
-from handopt.model.collide import _collide, _live_prefixes, _prepare, _reachable
-from handopt.model.gridgraph import _neighbours
+from handopt.families.serial.kernels.scoring import _wrenches
+from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
+from handopt.families.serial.kernels.gridgraph import _neighbours
 
 ROOT = Path(__file__).resolve().parents[1]
 
 _COMPILE_SNIPPET = """
 import math, time
 t0 = time.perf_counter()
-from handopt.evaluate import evaluate_serial, evaluate_serial_group
-from handopt.hands.serial import Constants, SerialDesign
-from handopt.model.grids import Resolution
+from handopt.families.serial.evaluate import evaluate_serial, evaluate_serial_group
+from handopt.families.serial.design import Constants, SerialDesign
+from handopt.families.serial.grids import Resolution
 from handopt.objects import builtin
 t1 = time.perf_counter()
 res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)
@@ -124,12 +124,12 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     part of that many copies of the row and counts 1/rows of the time. The finger models
     and sampled commands do not depend on the object, and the sweep makes them once per
     task, so a pair's share of them is 1/rows as well."""
-    from handopt.evaluate import _commands
-    from handopt.metrics import fastscore as fs
-    from handopt.metrics.manipulability import aggregate_arrays
-    from handopt.model.grids import pose_grid
-    from handopt.model.hand import finger_model
-    from handopt.model.shared import iter_shared_hand_fields
+    from handopt.families.serial.evaluate import _commands
+    from handopt.families.serial.kernels import scoring as fs
+    from handopt.families.serial.metrics import aggregate_arrays
+    from handopt.families.serial.grids import pose_grid
+    from handopt.families.serial.fields import finger_model
+    from handopt.families.serial.tables import iter_shared_hand_fields
     from handopt.objects import builtin
     from handopt.sweep.sampling import serial_design_from_params
     from handopt.sweep.store import SCHEMA, ResultStore
@@ -181,7 +181,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
 @njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
 def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link, palm, poses,
                      rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
-    """The collision tests of :func:`handopt.model.freeset.finger_energy_tables` alone, on
+    """The collision tests of :func:`handopt.families.serial.kernels.freeset.finger_energy_tables` alone, on
     its own arguments: every wanted pose's :func:`_collide` pass. Returns (wanted poses,
     poses touching a reachable node)."""
     k = types.shape[0]
@@ -207,9 +207,9 @@ def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts
 
 @contextlib.contextmanager
 def capturing_kernel_calls(calls: list):
-    """Record the arguments of every :func:`handopt.model.freeset.finger_energy_tables`
-    call the sweep's table path (:mod:`handopt.model.shared`) makes meanwhile."""
-    import handopt.model.shared as shared
+    """Record the arguments of every :func:`handopt.families.serial.kernels.freeset.finger_energy_tables`
+    call the sweep's table path (:mod:`handopt.families.serial.tables`) makes meanwhile."""
+    import handopt.families.serial.tables as shared
 
     kernel = shared.finger_energy_tables
 
@@ -228,7 +228,7 @@ def table_anatomy(calls, rounds: int = 3) -> dict:
     """Seconds of the captured kernel calls replayed (:func:`capturing_kernel_calls`, so
     exactly the calls a sweep makes): the collision tests alone, and the whole kernel with
     the calls' boundary iterations (30 by default), 5 and 1, each the best of ``rounds``."""
-    from handopt.model.freeset import finger_energy_tables
+    from handopt.families.serial.kernels.freeset import finger_energy_tables
 
     it = int(calls[0][20])
     out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
@@ -351,8 +351,8 @@ def reference_ratio(n_cases: int):
     sys.path.insert(0, str(ROOT / "tests"))
     from test_reference_agreement import C, random_case  # the same seeded cases the tests use
 
-    from handopt.evaluate import evaluate_serial
-    from handopt.reference import reference_evaluate
+    from handopt.families.serial.evaluate import evaluate_serial
+    from handopt.testing.reference import reference_evaluate
 
     fast = ref = 0.0
     for seed in range(6, 6 + n_cases):  # three-joint topologies: the cases that cost

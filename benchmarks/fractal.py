@@ -32,9 +32,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    from handopt.fractal_eval import grasp_test_poses
-    from handopt.hands.fractal import FractalSpec
-    from handopt.model.fractal_grasp import SETTLE_BOUND, solve_grasp
+    from handopt.families.fractal.evaluate import grasp_test_poses
+    from handopt.families.fractal.design import FractalSpec
+    from handopt.families.fractal.grasp import SETTLE_BOUND, solve_grasp
     from handopt.objects import builtin
 
     solve_grasp(FractalSpec.from_params(n=2), builtin("T9"), (0.0, 0.0, 0.3))

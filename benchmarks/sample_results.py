@@ -23,9 +23,9 @@ METRICS = ("manipulability", "manipulability_free", "manipulability_caged", "cag
 
 
 def evaluate(out_path: str) -> None:
-    from handopt.evaluate import evaluate_serial
-    from handopt.hands.serial import Constants, SerialDesign
-    from handopt.model.grids import Resolution
+    from handopt.families.serial.evaluate import evaluate_serial
+    from handopt.families.serial.design import Constants, SerialDesign
+    from handopt.families.serial.grids import Resolution
     from handopt.objects import builtin
 
     rng = np.random.default_rng(2026)
@@ -42,7 +42,7 @@ def evaluate(out_path: str) -> None:
             m = evaluate_serial(d, builtin(obj), res, Constants(), seed=7, design_id=f"s{i}")
             out[f"{i}:{topo}:{obj}"] = {k_: m[k_] for k_ in METRICS}
     # the sweep's path: one finger geometry on five palms, tables shared across palms
-    from handopt.evaluate import evaluate_serial_group
+    from handopt.families.serial.evaluate import evaluate_serial_group
 
     for i, topo in enumerate(["RRR", "RRP", "PRR", "RPR", "RR"]):
         k = len(topo)

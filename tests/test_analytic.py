@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import field_for
-from handopt.hands.serial import Constants, SerialDesign
-from handopt.metrics.ball import ball_radius
-from handopt.model.grids import Resolution, pose_grid
-from handopt.model.hand import finger_model, finger_tables
+from handopt.families.serial.evaluate import field_for
+from handopt.families.serial.design import Constants, SerialDesign
+from handopt.families.serial.ball import ball_radius
+from handopt.families.serial.grids import Resolution, pose_grid
+from handopt.families.serial.fields import finger_model, finger_tables
 from handopt.objects import builtin
 
 C = Constants()

@@ -42,7 +42,7 @@ def test_broken_config_exits_2_with_one_line(case, tmp_path):
     cfg = tmp_path / "broken.yaml"
     cfg.write_text(text)
     for cmd in (["designs", cfg], ["sweep", cfg, "-o", tmp_path / "out"]):
-        r = subprocess.run([sys.executable, "-m", "handopt.cli", *map(str, cmd)], capture_output=True,
+        r = subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, cmd)], capture_output=True,
                            text=True, cwd=tmp_path, timeout=120)
         assert r.returncode == 2, (case, r.stderr)
         msg = r.stderr.strip()
@@ -56,16 +56,16 @@ def test_broken_config_exits_2_with_one_line(case, tmp_path):
 def test_good_config_is_accepted(tmp_path):
     cfg = tmp_path / "good.yaml"
     cfg.write_text(GOOD)
-    r = subprocess.run([sys.executable, "-m", "handopt.cli", "designs", str(cfg)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "designs", str(cfg)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "total: 2 designs" in r.stdout
 
 
 def test_usage_errors_exit_2(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "handopt.cli", "sweep", str(tmp_path / "missing.yaml")],
+    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "sweep", str(tmp_path / "missing.yaml")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "missing.yaml" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "handopt.cli", "rank", str(tmp_path / "none.parquet")],
+    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "rank", str(tmp_path / "none.parquet")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
@@ -75,10 +75,10 @@ def test_broken_config_is_reported_before_the_kernels_load(tmp_path):
     backends: seconds of imports) loads only after the config has been validated."""
     cfg = tmp_path / "broken.yaml"
     cfg.write_text(BROKEN["unknown key"][0])
-    probe = ("import sys\nfrom handopt.cli import main\n"
+    probe = ("import sys\nfrom handopt.cli.main import main\n"
              f"try:\n    main([{{cmd}}, {str(cfg)!r}], standalone_mode=True)\n"
              "except SystemExit as e:\n    code = e.code\n"
-             "heavy = sorted(m for m in ('numba', 'pandas', 'handopt.sweep.runner', 'handopt.evaluate') "
+             "heavy = sorted(m for m in ('numba', 'pandas', 'handopt.sweep.runner', 'handopt.families.serial.evaluate') "
              "if m in sys.modules)\nprint(code, ','.join(heavy))\n")
     for cmd in ("'designs'", "'sweep'"):
         r = subprocess.run([sys.executable, "-c", probe.replace("{cmd}", cmd)], capture_output=True, text=True,
@@ -99,14 +99,14 @@ def test_broken_config_is_reported_before_the_kernels_load(tmp_path):
     ('{"family": "fractl"}', "family"),
 ])
 def test_inline_fractal_design_is_checked_like_a_config(text, key):
-    from handopt.inspect import InspectError, _default_config, parse_design
+    from handopt.inspection import InspectError, _default_config, parse_design
 
     with pytest.raises(InspectError, match=rf"^--design: {key}: (expected|unknown key)"):
         parse_design(text, _default_config())
 
 
 def test_inline_fractal_design_takes_units_and_the_defaults():
-    from handopt.inspect import _default_config, parse_design
+    from handopt.inspection import _default_config, parse_design
 
     d = parse_design('{"family": "fractal", "n": 2, "d_w": "30 mm", "theta_lim": "45 deg"}', _default_config())
     assert d.topology == "n2" and d.params["d_w"] == pytest.approx(0.03) and d.params["d_p"] == 0.02
@@ -119,7 +119,7 @@ def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
     import pandas as pd
     from click.testing import CliRunner
 
-    from handopt.cli import main
+    from handopt.cli.main import main
     from handopt.sweep.store import SCHEMA
 
     pd.DataFrame({"a": [1]}).to_parquet(tmp_path / "foreign.parquet")
@@ -140,7 +140,7 @@ def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
 
 def test_a_design_id_without_its_config_says_so():
     from handopt.config import load_config
-    from handopt.inspect import InspectError, parse_design
+    from handopt.inspection import InspectError, parse_design
     from handopt.sweep.sampling import sample_designs
 
     with pytest.raises(InspectError, match="a design_id needs the --config it came from"):

@@ -4,16 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import _scores, field_for
-from handopt.hands.serial import Constants, SerialDesign
-from handopt.metrics.ball import ball_radius
-from handopt.metrics.caging import _barrier_unionfind, escape_barrier
-from handopt.metrics.fastscore import (REL_TOL, _caged_at, _pose_rows, _radius, field_scores,
+from handopt.families.serial.evaluate import _scores, field_for
+from handopt.families.serial.design import Constants, SerialDesign
+from handopt.families.serial.ball import ball_radius
+from handopt.families.serial.kernels.caging import _barrier_unionfind, escape_barrier
+from handopt.families.serial.kernels.scoring import (REL_TOL, _caged_at, _pose_rows, _radius, field_scores,
                                        pose_arrays, radius_fast)
-from handopt.metrics.hull import hull_work
-from handopt.metrics.manipulability import METRICS
-from handopt.model.grids import Resolution
-from handopt.model.wrench import wrench_field
+from handopt.families.serial.kernels.hull import hull_work
+from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.grids import Resolution
+from handopt.families.serial.kernels.wrench import wrench_field
 from handopt.objects import builtin
 
 C = Constants()
@@ -140,7 +140,7 @@ def test_flood_barrier_has_cages():
 
 def test_synthetic_field_scores_match():
     """field_scores on synthetic fields with holes, against wrench_field + barrier + ball."""
-    from handopt.metrics.manipulability import aggregate
+    from handopt.families.serial.metrics import aggregate
     for seed in range(6):
         rng = np.random.default_rng(100 + seed)
         nx, ny, nt = 9, 8, int(rng.choice([1, 4]))

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from handopt.cli import main
+from handopt.cli.main import main
 from handopt.config import load_config_text
 from handopt.rank import aggregate_designs
 from handopt.sweep.runner import run_sweep

@@ -14,7 +14,7 @@ pytest.importorskip("matplotlib")
 from click.testing import CliRunner  # noqa: E402
 from matplotlib.image import imread  # noqa: E402
 
-from handopt.cli import main  # noqa: E402
+from handopt.cli.main import main  # noqa: E402
 
 # Figures use the object-oriented API only; pyplot (global state, backend selection) must
 # never be imported by them. Checked whenever nothing else imported it first.
@@ -48,7 +48,7 @@ families:
 
 
 def _sweep(cfg, out):
-    r = subprocess.run([sys.executable, "-m", "handopt.cli", "sweep", str(cfg), "-o", str(out), "-j", "1",
+    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "sweep", str(cfg), "-o", str(out), "-j", "1",
                         "--no-progress"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     return str(out)
@@ -119,7 +119,7 @@ def test_size_and_dpi_options(results, tmp_path):
 def test_energy_map_is_non_uniform_with_arrows_and_matches_inspect():
     from handopt import plot as P
     from handopt.config import load_config
-    from handopt.inspect import _shape, inspect_design, parse_design
+    from handopt.inspection import _shape, inspect_design, parse_design
     from handopt.sweep.tasks import settings_from_config
 
     cfg = load_config(SMOKE)
@@ -146,7 +146,7 @@ def test_energy_map_is_non_uniform_with_arrows_and_matches_inspect():
 
 def test_wrench_radius_is_printed_and_matches_inspect(tmp_path):
     from handopt.config import load_config
-    from handopt.inspect import inspect_design
+    from handopt.inspection import inspect_design
 
     r = run("wrench", "--design", RRR, "--object", "T9", "--config", SMOKE, "--pose", 0, 0.06, 0,
             "-o", tmp_path / "w.png")
@@ -224,7 +224,7 @@ def _python(code):
 
 def test_missing_matplotlib_exits_2_with_one_line(tmp_path):
     code = ("import sys; sys.modules['matplotlib'] = None\n"
-            "from handopt.cli import main\n"
+            "from handopt.cli.main import main\n"
             f"sys.argv = ['handopt', 'plot', 'design', '--design', {RRR!r}, '--config', {SMOKE!r},"
             f" '--object', 'T3', '--pose', '0', '0.06', '0', '-o', {str(tmp_path / 'x.png')!r}]\n"
             "main()")
@@ -235,10 +235,10 @@ def test_missing_matplotlib_exits_2_with_one_line(tmp_path):
 
 
 def test_cli_import_is_light_and_help_works_without_matplotlib():
-    r = _python("import sys; import handopt.cli, handopt.plot_cli\n"
+    r = _python("import sys; import handopt.cli.main, handopt.cli.plot\n"
                 "heavy = [m for m in ('matplotlib', 'numpy', 'pandas', 'scipy') if m in sys.modules]\n"
                 "assert not heavy, heavy")
     assert r.returncode == 0, r.stderr
-    r = _python("import sys; sys.modules['matplotlib'] = None\nfrom handopt.cli import main\n"
+    r = _python("import sys; sys.modules['matplotlib'] = None\nfrom handopt.cli.main import main\n"
                 "sys.argv = ['handopt', 'plot', 'energy', '--help']\nmain()")
     assert r.returncode == 0 and "--command" in r.stdout

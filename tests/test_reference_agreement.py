@@ -4,12 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import evaluate_serial, field_for
-from handopt.hands.serial import SERIAL_TOPOLOGIES, Constants, SerialDesign
-from handopt.metrics.manipulability import METRICS
-from handopt.model.grids import Resolution
+from handopt.families.serial.evaluate import evaluate_serial, field_for
+from handopt.families.serial.design import SERIAL_TOPOLOGIES, Constants, SerialDesign
+from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.grids import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
-from handopt.reference import reference_evaluate
+from handopt.testing.reference import reference_evaluate
 
 C = Constants()
 

@@ -22,7 +22,7 @@ TINY = ROOT / "tests" / "data" / "tiny.yaml"
 
 
 def handopt(*args):
-    return subprocess.run([sys.executable, "-m", "handopt.cli", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, args)], capture_output=True,
                           text=True, cwd=ROOT, timeout=600)
 
 
@@ -132,7 +132,7 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     # the tasks after the first wait, so the signal finds the sweep running (a 10-pair
     # sweep can otherwise finish between the first part and the signal)
     env = dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1")
-    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli", "sweep", str(TINY), "-o", str(out), "-j", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out), "-j", "1",
                              "--designs", str(listed), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 300
@@ -143,7 +143,7 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     assert proc.returncode == 143, err
     again = shlex.split(err.split("Resume with: ", 1)[1].splitlines()[0])
     assert again[again.index("--designs") + 1] == str(listed)
-    r = subprocess.run([sys.executable, "-m", "handopt.cli", *again[1:], "--no-progress"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", *again[1:], "--no-progress"], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     full = comparable(read_results(tiny_serial))

@@ -4,12 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import _scores, evaluate_serial_group, field_for
-from handopt.hands.serial import Constants, SerialDesign
-from handopt.metrics.manipulability import METRICS
-from handopt.model.grids import Resolution, pose_grid, sample_commands
-from handopt.model.hand import finger_model
-from handopt.model.shared import mirror_angle, shared_hand_fields
+from handopt.families.serial.evaluate import _scores, evaluate_serial_group, field_for
+from handopt.families.serial.design import Constants, SerialDesign
+from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.grids import Resolution, pose_grid, sample_commands
+from handopt.families.serial.fields import finger_model
+from handopt.families.serial.tables import mirror_angle, shared_hand_fields
 from handopt.objects import BUILTIN_IDS, builtin
 
 C = Constants()
@@ -58,8 +58,8 @@ def test_group_metrics_equal_single_metrics():
 
 @pytest.mark.parametrize("obj", ["T3", "T7", "T10"])
 def test_bisect_all_mode_gives_the_same_table(obj):
-    from handopt.model.freeset import finger_energy_table
-    from handopt.model.geometry import pack_shape
+    from handopt.families.serial.kernels.freeset import finger_energy_table
+    from handopt.families.serial.kernels.geometry import pack_shape
 
     d = SerialDesign("RPR", 0.08, (0.045, 0.04, 0.035), (0.1, -0.4, 0.3))
     fm = finger_model(d, C, 6)
@@ -82,8 +82,8 @@ def test_bisect_all_mode_gives_the_same_table(obj):
 def test_sets_computed_together_equal_each_set_alone(obj):
     """finger_energy_tables runs several admissible sets through one masked search (in
     chunks of LANES); each set's table must be the single-set table, bit for bit."""
-    from handopt.model.freeset import LANES, finger_energy_table, finger_energy_tables
-    from handopt.model.geometry import pack_shape
+    from handopt.families.serial.kernels.freeset import LANES, finger_energy_table, finger_energy_tables
+    from handopt.families.serial.kernels.geometry import pack_shape
 
     k = 3
     designs = [SerialDesign("RRR", p, (0.045, 0.04, 0.035), (0.6, -0.9, 0.3)) for p in (0.02, 0.05, 0.08, 0.12)]
@@ -159,8 +159,8 @@ def test_grid_anchored_on_a_node_is_the_unanchored_grid():
 def test_live_prefixes_mark_exactly_the_subtrees_with_a_reachable_node():
     # collision tests are skipped under a prefix that is not live, so a prefix wrongly
     # marked dead would drop real collisions from every table
-    from handopt.model.collide import _live_prefixes, _reachable
-    from handopt.model.gridgraph import _neighbours
+    from handopt.families.serial.kernels.collide import _live_prefixes, _reachable
+    from handopt.families.serial.kernels.gridgraph import _neighbours
 
     rng = np.random.default_rng(3)
     n, k = 4, 3
@@ -202,7 +202,7 @@ def test_live_prefixes_mark_exactly_the_subtrees_with_a_reachable_node():
 def test_unique_rows_is_numpys_unique_of_rows():
     """The pose merging's (first, inverse) must be np.unique's along axis 0, order included
     (the tables' rows follow it), with duplicates, negatives and ties in leading columns."""
-    from handopt.model.shared import _unique_rows
+    from handopt.families.serial.tables import _unique_rows
     r = np.random.default_rng(4)
     for m in (0, 1, 7, 5000):
         keys = r.integers(-3, 4, size=(m, 3)).astype(np.int64) * np.array([10**9, 7, 1])

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from handopt.cli import main
+from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
@@ -25,7 +25,7 @@ METRIC_COLS = ["manipulability", "manipulability_free", "manipulability_caged", 
 
 
 def handopt(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "handopt.cli", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, args)], capture_output=True,
                           text=True, cwd=kw.pop("cwd", ROOT), timeout=kw.pop("timeout", 600), **kw)
 
 
@@ -243,7 +243,7 @@ def test_resume_skips_finished_pairs(tiny_serial, tmp_path):
 
 def test_killed_sweep_resumes_to_identical_results(tiny_serial, tmp_path):
     out = tmp_path / "killed.parquet"
-    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli", "sweep", str(TINY), "-o", str(out), "-j", "1"],
+    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out), "-j", "1"],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
     while time.time() < deadline and len(list(out.glob("part-*.parquet"))) < 2:
@@ -327,10 +327,10 @@ def test_rank_aggregates_per_design(tiny_serial):
 def test_inspect_matches_the_sweep_grid(tiny_serial):
     """At a node of the sweep's pose grid, inspect reports the very energy, wrench, cage
     status and radius the sweep's scores were computed from."""
-    from handopt.evaluate import evaluate_serial, field_for
-    from handopt.metrics.ball import ball_radius
-    from handopt.model.grids import command_seed, pose_grid, sample_commands
-    from handopt.model.hand import finger_model
+    from handopt.families.serial.evaluate import evaluate_serial, field_for
+    from handopt.families.serial.ball import ball_radius
+    from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
+    from handopt.families.serial.fields import finger_model
     from handopt.objects import builtin
     from handopt.sweep.sampling import serial_design_from_params
     from handopt.sweep.tasks import settings_from_config
@@ -386,9 +386,9 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
     the sweep warns, naming the objects, and those objects do score 0 (why it warns)."""
     import math
 
-    from handopt.evaluate import evaluate_serial
-    from handopt.hands.serial import Constants, SerialDesign
-    from handopt.model.grids import Resolution
+    from handopt.families.serial.evaluate import evaluate_serial
+    from handopt.families.serial.design import Constants, SerialDesign
+    from handopt.families.serial.grids import Resolution
     from handopt.objects import builtin
     from handopt.sweep.runner import orientation_warnings
     from handopt.sweep.tasks import resolve_objects
@@ -415,7 +415,7 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
 
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):
-    from handopt.model.grids import orientations
+    from handopt.families.serial.grids import orientations
     from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS, pair_cost
     from handopt.objects import builtin
 

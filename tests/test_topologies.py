@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from handopt.evaluate import evaluate_serial
-from handopt.hands.serial import SERIAL_TOPOLOGIES, Constants, SerialDesign
-from handopt.metrics.manipulability import METRICS
-from handopt.model.grids import Resolution
+from handopt.families.serial.evaluate import evaluate_serial
+from handopt.families.serial.design import SERIAL_TOPOLOGIES, Constants, SerialDesign
+from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.grids import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
 
 C = Constants()

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .sweep.sampling import PARAM_COLUMNS
-from .sweep.tasks import FRACTAL_METRICS, SERIAL_METRICS
+from handopt.sweep.sampling import PARAM_COLUMNS
+from handopt.sweep.tasks import FRACTAL_METRICS, SERIAL_METRICS
 
 __all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "FAMILY_METRIC", "family_columns"]
 
@@ -106,7 +106,7 @@ def expected_objects(path) -> int | None:
     manifest's object list), or None for a single file or a missing manifest."""
     from pathlib import Path
 
-    from .sweep.store import ResultStore
+    from handopt.sweep.store import ResultStore
 
     if not Path(path).is_dir():
         return None

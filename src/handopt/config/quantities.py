@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from handopt.units import UnitError, parse_angle, parse_length, parse_quantity
 
-from .models import DEG
+from handopt.config.models import DEG
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .shapes import Shape
+from handopt.objects.shapes import Shape
 
 __all__ = ["BUILTIN_IDS", "BUILTIN_NAMES", "builtin"]
 

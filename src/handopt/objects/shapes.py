@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from scipy.special import erfc
 
-from . import primitives as pr
+from handopt.objects import primitives as pr
 
 __all__ = ["Shape", "MAX_SIZE"]
 

@@ -7,10 +7,10 @@ library's quantities stay SI. Importing this module needs matplotlib (``handopt[
 """
 from __future__ import annotations
 
-from .design import (SerialCase, design_figure, energy_data, energy_figure, fractal_design_figure,
+from handopt.plot.design import (SerialCase, design_figure, energy_data, energy_figure, fractal_design_figure,
                      parse_command, serial_case, wrench_data, wrench_figure)
-from .figure import DEFAULT_DPI, DEFAULT_SIZE, PlotError, new_figure, save
-from .results import pareto_figure, ranking_figure
+from handopt.plot.figure import DEFAULT_DPI, DEFAULT_SIZE, PlotError, new_figure, save
+from handopt.plot.results import pareto_figure, ranking_figure
 
 __all__ = ["DEFAULT_SIZE", "DEFAULT_DPI", "PlotError", "SerialCase", "serial_case", "parse_command",
            "new_figure", "save", "design_figure", "fractal_design_figure", "energy_data",

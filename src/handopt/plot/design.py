@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
-from .figure import _HAND, _OBJ, MM, PlotError, new_figure
+from handopt.plot.figure import _HAND, _OBJ, MM, PlotError, new_figure
 
 __all__ = ["SerialCase", "serial_case", "parse_command", "design_figure", "fractal_design_figure",
            "energy_data", "energy_figure", "wrench_data", "wrench_figure"]
@@ -33,22 +33,22 @@ class SerialCase:
         return self.fm.grid.node_values()[self.fm.open_idx]
 
     def sampled_commands(self) -> np.ndarray:
-        from ..model.grids import command_seed, sample_commands
+        from handopt.families.serial.grids import command_seed, sample_commands
 
         res = self.st.resolution
         return sample_commands(self.fm.grid.is_prismatic, res.joint_samples, res.commands,
                                res.symmetric_fraction, command_seed(self.st.seed, self.design.design_id))
 
     def evaluate(self, grid, commands):
-        from ..evaluate import field_for
+        from handopt.families.serial.evaluate import field_for
 
         return field_for(self.sd, self.shape, self.st.resolution, self.st.constants, self.st.seed,
                          self.design.design_id, grid=grid, commands=commands)
 
 
 def serial_case(design, shape, st) -> SerialCase:
-    from ..model.hand import finger_model
-    from ..sweep.sampling import serial_design_from_params
+    from handopt.families.serial.fields import finger_model
+    from handopt.sweep.sampling import serial_design_from_params
 
     sd = serial_design_from_params(design.topology, design.params)
     fm = finger_model(sd, st.constants, st.resolution.joint_samples)
@@ -60,8 +60,8 @@ def serial_case(design, shape, st) -> SerialCase:
 
 def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
     """Set points snapped to the joint grid, exactly as ``inspect`` does
-    (:func:`handopt.inspect.parse_command`)."""
-    from ..inspect import InspectError, parse_command as parse
+    (:func:`handopt.inspection.parse_command`)."""
+    from handopt.inspection import InspectError, parse_command as parse
 
     try:
         return parse(text, fm)
@@ -96,7 +96,7 @@ def draw_object(ax, shape, pose, label=None, dashed=False, alpha=0.9):
 
 def draw_serial_hand(ax, sd, theta_left, theta_right, r_link, ghost=False, label=None):
     """Palm capsule, both fingers' links as capsules of radius ``r_link``, joints marked R/P."""
-    from ..hands.serial import world_link_segments
+    from handopt.families.serial.design import world_link_segments
 
     fc, ec, z = ("none", "#9a9a9a", 1.5) if ghost else ("#bfc7d5", _HAND, 3)
     ls = ":" if ghost else "-"
@@ -132,7 +132,7 @@ def _square_view(ax, pts_mm, margin=12.0):
 
 
 def _extent_points(sd, thetas, shape, pose, r_link):
-    from ..hands.serial import world_link_segments
+    from handopt.families.serial.design import world_link_segments
 
     pts = [[-sd.palm / 2 - r_link, -r_link], [sd.palm / 2 + r_link, r_link]]
     for tl, tr in thetas:
@@ -147,7 +147,7 @@ def _extent_points(sd, thetas, shape, pose, r_link):
 # ------------------------------------------------------------------ design
 def design_figure(case: SerialCase, pose, command: str | None = None, size=None) -> Figure:
     """The hand to scale with its fingers settled on the object at ``pose`` under a command."""
-    from ..model.hand import settle
+    from handopt.families.serial.fields import settle
 
     left, right, _ = parse_command(command, case.fm)
     const, res = case.st.constants, case.st.resolution
@@ -174,8 +174,8 @@ def design_figure(case: SerialCase, pose, command: str | None = None, size=None)
 
 def fractal_design_figure(spec, shape, pose, size=None) -> tuple[Figure, dict]:
     """Both fractal fingers (tree links, tip discs) after grasping, with the contacts."""
-    from ..fractal_eval import inspect_fractal
-    from ..hands.fractal import hand_fk, n_finger_joints, n_tips, tree
+    from handopt.families.fractal.evaluate import inspect_fractal
+    from handopt.families.fractal.design import hand_fk, n_finger_joints, n_tips, tree
 
     rep = inspect_fractal(spec, shape, pose)
     Theta = np.r_[rep["theta_finger1"], rep["theta_finger2"], rep["opening"]]
@@ -231,7 +231,7 @@ def energy_data(case: SerialCase, nodes, theta: float = 0.0) -> dict:
     (x, y) node is a pose ``handopt inspect`` evaluates with the same grid (equal numbers).
     The whole θ range is computed because cages and wrenches need the θ neighbours.
     """
-    from ..model.grids import pose_grid
+    from handopt.families.serial.grids import pose_grid
 
     res = case.st.resolution
     grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box_x[0], res.pose_box_y[0], theta))
@@ -321,8 +321,8 @@ def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, siz
 # ------------------------------------------------------------------ wrench hull
 def wrench_data(case: SerialCase, pose) -> dict:
     """Wrench points of every sampled command at ``pose`` (as ``inspect`` computes them)."""
-    from ..metrics.ball import ball_radius
-    from ..model.grids import pose_grid
+    from handopt.families.serial.ball import ball_radius
+    from handopt.families.serial.grids import pose_grid
 
     grid = pose_grid(case.st.resolution, case.shape.symmetry_order, anchor=pose)
     ev = case.evaluate(grid, case.sampled_commands())

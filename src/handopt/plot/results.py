@@ -6,7 +6,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
-from .figure import JOINT_COLOURS, PlotError, new_figure
+from handopt.plot.figure import JOINT_COLOURS, PlotError, new_figure
 
 __all__ = ["ranking_figure", "pareto_figure"]
 
@@ -45,9 +45,9 @@ def check_metric(designs, m: str, what: str = "metric") -> None:
 def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) -> Figure:
     """Serial: ``metric`` (default H) by topology, box + strip, top designs starred.
     Fractal: the stability metrics by depth n. Both panels when both families are present."""
-    from ..hands.serial import SERIAL_TOPOLOGIES
-    from ..rank import FAMILY_METRIC
-    from ..sweep.tasks import FRACTAL_METRICS
+    from handopt.families.serial.design import SERIAL_TOPOLOGIES
+    from handopt.rank import FAMILY_METRIC
+    from handopt.sweep.tasks import FRACTAL_METRICS
 
     fams = [f for f in ("serial", "fractal") if (designs["family"] == f).any()]
     if not fams:
@@ -105,7 +105,7 @@ def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) 
 
 def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
     """Per-design ``x`` against ``y`` with the Pareto front (both maximised) marked."""
-    from ..rank import pareto_front
+    from handopt.rank import pareto_front
 
     for m in (x, y):
         check_metric(designs, m)

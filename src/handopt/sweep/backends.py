@@ -21,7 +21,7 @@ import uuid
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from .tasks import ALL_METRICS, evaluate_group_rows
+from handopt.sweep.tasks import ALL_METRICS, evaluate_group_rows
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
            "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky", "hold_for_tests"]

@@ -9,7 +9,7 @@ remaining time are of the work, not of the pairs.
 The model is fitted to the full Model W run at the default resolution (``eval_seconds``
 of its 62,500 rows): a per-topology factor, of which the finger tables' part is divided
 among the designs that share them, times the number of the object's orientations on the
-pose grid (:func:`handopt.model.grids.orientations`). The
+pose grid (:func:`handopt.families.serial.grids.orientations`). The
 tables are per orientation, and per orientation the objects cost within a factor 1.5 of
 each other (the ellipse most).
 
@@ -19,7 +19,7 @@ Besides pacing the display, the estimate orders a sweep's tasks longest first (:
 """
 from __future__ import annotations
 
-from ..model.grids import orientations
+from handopt.families.serial.grids import orientations
 
 __all__ = ["SERIAL_TOPOLOGY_COST", "UNSHARED", "FITTED_GROUP", "FITTED_ORIENTATIONS", "UNIT_SECONDS",
            "FRACTAL_ORIENTATION_SECONDS", "FRACTAL_DEEPER", "pair_cost", "task_cost",
@@ -41,7 +41,7 @@ FITTED_GROUP = 5
 UNSHARED = 0.74
 
 #: Mean orientations per object of that run: T1–T10 on the 15° grid have 1, 1, 6, 12, 8,
-#: 4, 12, 12, 24 and 24 (:func:`handopt.model.grids.orientations`). Also the count assumed
+#: 4, 12, 12, 24 and 24 (:func:`handopt.families.serial.grids.orientations`). Also the count assumed
 #: for an object whose own count is not given.
 FITTED_ORIENTATIONS = 10.4
 #: Seconds of one cost unit (an R pair on one orientation, group of five) in the full run:

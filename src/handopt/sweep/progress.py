@@ -12,7 +12,7 @@ import bisect
 import sys
 import time
 
-from .cost import fractal_depth, object_orientations, pair_cost
+from handopt.sweep.cost import fractal_depth, object_orientations, pair_cost
 
 __all__ = ["progress_display", "format_duration"]
 

@@ -11,14 +11,14 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from .. import __version__
-from .backends import BackendError, death_types, hold_for_tests, isolated_retry, parallel_round, shutdown_loky
-from ..model.grids import orientations
-from .cost import object_orientations, task_cost
-from .progress import progress_display
-from .sampling import sample_designs
-from .store import ResultStore
-from .tasks import (ModelSettings, evaluate_group_rows, finger_groups, model_revisions, resolve_objects,
+from handopt import __version__
+from handopt.sweep.backends import BackendError, death_types, hold_for_tests, isolated_retry, parallel_round, shutdown_loky
+from handopt.families.serial.grids import orientations
+from handopt.sweep.cost import object_orientations, task_cost
+from handopt.sweep.progress import progress_display
+from handopt.sweep.sampling import sample_designs
+from handopt.sweep.store import ResultStore
+from handopt.sweep.tasks import (ModelSettings, evaluate_group_rows, finger_groups, model_revisions, resolve_objects,
                     settings_from_config)
 
 __all__ = ["SweepSummary", "run_sweep", "Terminated", "SweepError", "MemoryLimitError",
@@ -310,7 +310,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
     st = settings_from_config(cfg)
     own_client = False
     if backend == "dask" and client is None:
-        from .backends import connect_dask
+        from handopt.sweep.backends import connect_dask
 
         scheduler = scheduler or (None if scheduler_file else os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
         if not scheduler and not scheduler_file:
@@ -428,7 +428,7 @@ def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, 
     deaths = death_types()
     slots = _slots(jobs, backend, client)
     if backend == "dask":
-        from .backends import share_dask
+        from handopt.sweep.backends import share_dask
 
         st, objects = share_dask(client, st, objects)
 

@@ -80,7 +80,7 @@ def _space(specs: list, sampler: str, count: int | None, seed_text: str) -> list
 
 def serial_design_from_params(topology: str, params: dict):
     """A :class:`SerialDesign` from result-column parameters."""
-    from ..hands.serial import SerialDesign
+    from handopt.families.serial.design import SerialDesign
 
     k = len(topology)
     return SerialDesign(topology, params["palm"], tuple(params[f"d_{j + 1}"] for j in range(k)),

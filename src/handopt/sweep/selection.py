@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sampling import PARAM_COLUMNS, Design
+from handopt.sweep.sampling import PARAM_COLUMNS, Design
 
 __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 
@@ -43,7 +43,7 @@ def read_design_list(path) -> tuple[pd.DataFrame, int]:
         raise SelectionError(f"{p}: no such file")
     try:
         if p.is_dir():
-            from .store import read_results
+            from handopt.sweep.store import read_results
 
             return read_results(p), 0
         suffix = p.suffix.lower()

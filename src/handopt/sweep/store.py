@@ -21,8 +21,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
-from .tasks import ALL_METRICS
+from handopt.sweep.sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
+from handopt.sweep.tasks import ALL_METRICS
 
 __all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "SCHEMA", "MANIFEST"]
 

@@ -6,12 +6,12 @@ import time
 import traceback
 from dataclasses import dataclass
 
-from ..evaluate import evaluate_serial
-from ..hands.serial import Constants
-from ..metrics.manipulability import METRICS as SERIAL_METRICS
-from ..model.grids import Resolution
-from .alloc import tune_allocator
-from .sampling import Design, serial_design_from_params
+from handopt.families.serial.evaluate import evaluate_serial
+from handopt.families.serial.design import Constants
+from handopt.families.serial.metrics import METRICS as SERIAL_METRICS
+from handopt.families.serial.grids import Resolution
+from handopt.sweep.alloc import tune_allocator
+from handopt.sweep.sampling import Design, serial_design_from_params
 
 __all__ = ["ModelSettings", "settings_from_config", "resolve_objects", "evaluate_rows", "evaluate_group_rows",
            "finger_groups",
@@ -63,13 +63,13 @@ def settings_from_config(cfg) -> ModelSettings:
 
 def resolve_objects(cfg) -> dict:
     """Object key → Shape for every object of a config."""
-    from ..objects import builtin, load_object_file
+    from handopt.objects import builtin, load_object_file
 
     return {ref.key: (load_object_file(ref.path) if ref.path else builtin(ref.key)) for ref in cfg.objects}
 
 
 def _fractal_spec(params: dict, st: ModelSettings):
-    from ..hands.fractal import FractalSpec
+    from handopt.families.fractal.design import FractalSpec
 
     return FractalSpec.from_params(
         n=int(params["n"]), d_w=params["d_w"], d_p=params["d_p"], level_scale=params["level_scale"],
@@ -81,7 +81,7 @@ def _evaluate_one(design: Design, shape, st: ModelSettings) -> dict:
     if design.family == "serial":
         sd = serial_design_from_params(design.topology, design.params)
         return evaluate_serial(sd, shape, st.resolution, st.constants, st.seed, design.design_id)
-    from ..fractal_eval import evaluate_fractal
+    from handopt.families.fractal.evaluate import evaluate_fractal
 
     out = evaluate_fractal(_fractal_spec(design.params, st), shape, offsets=st.fractal_offsets,
                            angle_step=st.fractal_angle_step)
@@ -131,7 +131,7 @@ def evaluate_rows(design: Design, objects: list, st: ModelSettings) -> list[dict
 def finger_groups(designs: list[Design]) -> list[list[Design]]:
     """Designs grouped by finger geometry (serial designs differing only in palm width),
     in first-appearance order; fractal designs stay alone. One group is one sweep task,
-    so its finger tables are computed once (see :mod:`handopt.model.shared`)."""
+    so its finger tables are computed once (see :mod:`handopt.families.serial.tables`)."""
     groups: dict = {}
     for d in designs:
         if d.family == "serial":
@@ -143,13 +143,13 @@ def finger_groups(designs: list[Design]) -> list[list[Design]]:
 
 
 def _prepare_group(sds: list, st: ModelSettings, ids: list[str]):
-    from ..evaluate import prepare_serial_group
+    from handopt.families.serial.evaluate import prepare_serial_group
 
     return prepare_serial_group(sds, st.resolution, st.constants, st.seed, ids)
 
 
 def _evaluate_group(sds: list, shape, st: ModelSettings, ids: list[str], prepared=None) -> list[dict]:
-    from ..evaluate import evaluate_serial_group
+    from handopt.families.serial.evaluate import evaluate_serial_group
 
     return evaluate_serial_group(sds, shape, st.resolution, st.constants, st.seed, ids, prepared)
 

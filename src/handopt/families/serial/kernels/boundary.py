@@ -8,7 +8,7 @@ bracket is that of plain bisection), then safeguarded regula falsi (Anderson–B
 the signed clearance, to 2**-iters of the cell (DESIGN.md §4; README "Model notes").
 Only the lowest of the edges into one penetrating node matters to the energy tables, so
 :func:`_sources_at` refines only the edges whose isolated bracket leaves them a chance
-to be it. Used by :mod:`handopt.model.freeset`.
+to be it. Used by :mod:`handopt.families.serial.kernels.freeset`.
 """
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
-from .geometry import pt_seg_dist, shape_segment_distance
+from handopt.jit import kernel, nrt_free
+from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
 
 R_JOINT = 0
 P_JOINT = 1

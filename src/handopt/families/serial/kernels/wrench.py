@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
+from handopt.jit import kernel, nrt_free
 
 __all__ = ["wrench_field"]
 

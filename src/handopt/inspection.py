@@ -6,11 +6,11 @@ import os
 
 import numpy as np
 
-from .config import SERIAL_TOPOLOGIES, ConfigError, load_config_text, read_fractal_design
-from .metrics.ball import ball_radius
-from .sweep.sampling import Design, design_id, sample_designs, serial_design_from_params
-from .sweep.tasks import settings_from_config
-from .units import UnitError, parse_angle, parse_length
+from handopt.config import SERIAL_TOPOLOGIES, ConfigError, load_config_text, read_fractal_design
+from handopt.families.serial.ball import ball_radius
+from handopt.sweep.sampling import Design, design_id, sample_designs, serial_design_from_params
+from handopt.sweep.tasks import settings_from_config
+from handopt.units import UnitError, parse_angle, parse_length
 
 __all__ = ["InspectError", "inspect_design", "parse_design", "parse_command"]
 
@@ -50,7 +50,7 @@ def parse_design(text: str, cfg=None) -> Design:
     if raw.get("family", "serial") not in ("serial", "fractal"):
         raise InspectError(f"--design: family: expected serial or fractal, got {raw['family']!r}")
     if raw.get("family", "serial") == "fractal" or "n" in raw:
-        from .sweep.sampling import FRACTAL_PARAM_COLUMNS
+        from handopt.sweep.sampling import FRACTAL_PARAM_COLUMNS
 
         defaults = cfg.families.fractal or _default_config().families.fractal
         try:
@@ -112,7 +112,7 @@ def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
 
 
 def _shape(key: str):
-    from .objects import ObjectFileError, builtin, load_object_file
+    from handopt.objects import ObjectFileError, builtin, load_object_file
 
     if os.path.exists(key):
         try:
@@ -138,17 +138,17 @@ def inspect_design(design_text: str, object_key: str, pose, command_text: str | 
     head = {"design_id": design.design_id, "family": design.family, "topology": design.topology,
             "params": design.params, "object": shape.id, "pose": list(q)}
     if design.family == "fractal":
-        from .fractal_eval import inspect_fractal
-        from .sweep.tasks import _fractal_spec
+        from handopt.families.fractal.evaluate import inspect_fractal
+        from handopt.sweep.tasks import _fractal_spec
 
         return {**head, **inspect_fractal(_fractal_spec(design.params, st), shape, q)}
     return {**head, **_inspect_serial(design, shape, q, command_text, st)}
 
 
 def _inspect_serial(design: Design, shape, q, command_text, st) -> dict:
-    from .evaluate import field_for
-    from .model.grids import command_seed, pose_grid, sample_commands
-    from .model.hand import finger_model, settle
+    from handopt.families.serial.evaluate import field_for
+    from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
+    from handopt.families.serial.fields import finger_model, settle
 
     sd = serial_design_from_params(design.topology, design.params)
     res, const = st.resolution, st.constants

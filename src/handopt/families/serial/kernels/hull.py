@@ -2,7 +2,7 @@
 
 ``_radius2`` and ``_radius3`` (expanding polytopes) return the smallest distance from
 the origin to a hull facet plane, with a self-check: on any inconsistency they report
-failure and the caller falls back to :func:`handopt.metrics.ball.ball_radius` (qhull), so
+failure and the caller falls back to :func:`handopt.families.serial.ball.ball_radius` (qhull), so
 a wrong answer needs a hull that passes every check below yet is wrong.
 
 Robustness: a point within ``tol`` of the current hull is treated as inside, so the hull
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
+from handopt.jit import kernel, nrt_free
 
 EPS = 2.220446049250313e-16
 

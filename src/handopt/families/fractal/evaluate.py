@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from handopt.hands.fractal import FractalSpec, n_finger_joints
-from handopt.model.fractal_grasp import GraspResult, solve_grasp
+from handopt.families.fractal.design import FractalSpec, n_finger_joints
+from handopt.families.fractal.grasp import GraspResult, solve_grasp
 
 __all__ = ["DEFAULT_OFFSETS", "grasp_test_poses", "evaluate_fractal", "inspect_fractal", "METRIC_KEYS"]
 

@@ -5,7 +5,7 @@ joint grid penetrate the object (:func:`_collide`, which skips every subtree of 
 joint tree once an ancestor link penetrates or the object is out of its reach, and the
 nodes no pose can make part of a free component, :func:`_reachable`); whether the object
 keeps off the open configuration (:func:`open_clear`) and off the palm
-(:func:`palm_clear`). Used by the energy tables of :mod:`handopt.model.freeset`.
+(:func:`palm_clear`). Used by the energy tables of :mod:`handopt.families.serial.kernels.freeset`.
 """
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
-from .boundary import P_JOINT, R_JOINT
-from .geometry import pt_seg_dist, shape_segment_distance
-from .gridgraph import _component
+from handopt.jit import kernel, nrt_free
+from handopt.families.serial.kernels.boundary import P_JOINT, R_JOINT
+from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
+from handopt.families.serial.kernels.gridgraph import _component
 
 __all__ = ["open_clear", "palm_clear"]
 

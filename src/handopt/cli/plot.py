@@ -12,7 +12,7 @@ MISSING_MPL = "plotting needs matplotlib: pip install 'handopt[plot]'"
 
 
 def _fail(msg: str):
-    from .cli import _fail as fail  # lazy: cli imports this module while it loads
+    from handopt.cli.main import _fail as fail  # lazy: cli imports this module while it loads
 
     fail(msg)
 
@@ -22,7 +22,7 @@ def _plot_module():
         import matplotlib  # noqa: F401  (an explicit probe: other ImportErrors are real bugs)
     except ImportError:
         _fail(MISSING_MPL)
-    from . import plot
+    from handopt import plot
 
     return plot
 
@@ -59,12 +59,12 @@ def _save(P, fig, path, dpi):
 
 def _model(design_text, object_key, config_path):
     """(cfg, Design, Shape, ModelSettings) as ``handopt inspect`` resolves them."""
-    from .inspect import InspectError, _default_config, _shape, parse_design
-    from .sweep.tasks import settings_from_config
+    from handopt.inspection import InspectError, _default_config, _shape, parse_design
+    from handopt.sweep.tasks import settings_from_config
 
     cfg = None
     if config_path:
-        from .cli import _load_config
+        from handopt.cli.main import _load_config
 
         cfg = _load_config(config_path)
     try:
@@ -77,7 +77,7 @@ def _model(design_text, object_key, config_path):
 
 
 def _pose(values):
-    from .units import UnitError, parse_angle, parse_length
+    from handopt.units import UnitError, parse_angle, parse_length
 
     try:
         return (parse_length(values[0]), parse_length(values[1]), parse_angle(values[2]))
@@ -96,8 +96,8 @@ def _serial_case(P, design, shape, st, kind):
 
 
 def _designs(path):
-    from .cli import _read_results
-    from .rank import aggregate_designs
+    from handopt.cli.main import _read_results
+    from handopt.rank import aggregate_designs
 
     return aggregate_designs(_read_results(path))
 
@@ -143,7 +143,7 @@ def design(design_text, object_key, pose, command_text, config_path, output, siz
     q = _pose(pose)
     try:
         if d.family == "fractal":
-            from .sweep.tasks import _fractal_spec
+            from handopt.sweep.tasks import _fractal_spec
 
             if command_text:
                 click.echo("handopt: --command is ignored for fractal designs (one closing actuator)", err=True)
@@ -169,7 +169,7 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     Grey cells are infeasible poses, arrows the wrench (fx, fy), red outlines the caged
     poses; the hand is drawn open.
     """
-    from .units import UnitError, parse_angle
+    from handopt.units import UnitError, parse_angle
 
     P = _plot_module()
     _check_output(output)

@@ -11,7 +11,7 @@ grid edge from a node of F(q) to a palm-admissible neighbour that penetrates the
 the last free point found by ``iters`` bisection steps on the penetration predicate.
 
 The minimum over F is a weighted-L1 distance transform over the grid (separable passes,
-:mod:`handopt.model.gridgraph`); the boundary points come from :mod:`handopt.model.boundary`,
+:mod:`handopt.families.serial.kernels.gridgraph`); the boundary points come from :mod:`handopt.families.serial.kernels.boundary`,
 which refines only the edges into a node that can give that node's lowest source.
 Commands are grid nodes, so a boundary point b on the edge i → j along axis a can beat
 node i only for commands c beyond j, where U(b; c) = w_a·|θ_j,a − b| + U(j; c): b is
@@ -21,7 +21,7 @@ U(i; c) − w_a·min(|c_a − θ_i,a|, h_a) is below the current minimum for som
 command; the skipped points cannot be lower.
 
 The palm only removes nodes, so one finger geometry's tables for several palm widths
-(several admissible sets) share the collision tests (:mod:`handopt.model.collide`) and
+(several admissible sets) share the collision tests (:mod:`handopt.families.serial.kernels.collide`) and
 boundary points of every pose.
 """
 from __future__ import annotations
@@ -30,11 +30,11 @@ import math
 
 import numpy as np
 
-from ..jit import kernel
-from .boundary import _bisect, _boundary_value, _sources_at
-from .collide import _collide, _live_prefixes, _prepare, _reachable, _seg_penetrates
-from .gridgraph import _component_edges, _neighbours, _sources, _transform
-from .lanes import LANES, _lane_rows, _row_span, _touched
+from handopt.jit import kernel
+from handopt.families.serial.kernels.boundary import _bisect, _boundary_value, _sources_at
+from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable, _seg_penetrates
+from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours, _sources, _transform
+from handopt.families.serial.kernels.palm_lanes import LANES, _lane_rows, _row_span, _touched
 
 __all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources"]
 
@@ -262,7 +262,7 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     adm : (n**k,) bool
         Palm admissibility per node; ``open_idx`` the flat index of θ_open.
     circ, ell, cap, verts, offs
-        The packed object (see :func:`handopt.model.geometry.pack_shape`); ``L`` its
+        The packed object (see :func:`handopt.families.serial.kernels.geometry.pack_shape`); ``L`` its
         characteristic length (bounding radius about its centroid).
     r_link, palm : float
         Link radius and palm width (m); the palm is the segment (0,0)–(palm,0); a

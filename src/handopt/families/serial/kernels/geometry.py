@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
+from handopt.jit import kernel, nrt_free
 
 __all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist", "seg_box_dist"]
 

@@ -11,7 +11,7 @@ import sys
 
 import click
 
-from . import __version__
+from handopt import __version__
 
 EXIT_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 1, 2, 130, 143
 
@@ -22,7 +22,7 @@ def _fail(msg: str, code: int = EXIT_USAGE):
 
 
 def _load_config(path):
-    from .config import ConfigError, load_config
+    from handopt.config import ConfigError, load_config
 
     try:
         return load_config(path)
@@ -89,7 +89,7 @@ def designs(config, fmt, list_all):
     cfg = _load_config(config)
     import pandas as pd
 
-    from .sweep.sampling import sample_designs
+    from handopt.sweep.sampling import sample_designs
 
     ds = sample_designs(cfg)
     df = pd.DataFrame([d.row() for d in ds])
@@ -159,10 +159,10 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
             _fail("--jobs must be a positive number of workers or -1 (all cores)")
         # After the config: numba's kernels, pandas and the backends take seconds to load,
         # and a mistyped config should not wait for them.
-        from .sweep.backends import BackendError
-        from .sweep.runner import SweepError, parse_size, run_sweep
-        from .sweep.selection import SelectionError, read_design_list, select_designs
-        from .sweep.store import StoreError
+        from handopt.sweep.backends import BackendError
+        from handopt.sweep.runner import SweepError, parse_size, run_sweep
+        from handopt.sweep.selection import SelectionError, read_design_list, select_designs
+        from handopt.sweep.store import StoreError
 
         try:
             limit_bytes = parse_size(max_memory)
@@ -238,7 +238,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     """
     import pandas as pd
 
-    from . import rank as rk
+    from handopt import rank as rk
 
     designs = rk.aggregate_designs(_read_results(results))
     if family:
@@ -290,7 +290,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
 
 def _read_results(path):
     """The rows of a results dataset, or a one-line exit 2 (unreadable, or no rows yet)."""
-    from .sweep.store import ResultsError, read_results
+    from handopt.sweep.store import ResultsError, read_results
 
     try:
         df = read_results(path)
@@ -326,7 +326,7 @@ def _parse_json(text, what):
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="Resolution and constants.")
 def inspect(design_text, object_key, pose, command_text, config_path):
     """Evaluate one design, object, pose and command; print JSON."""
-    from .inspect import InspectError, inspect_design
+    from handopt.inspection import InspectError, inspect_design
 
     cfg = _load_config(config_path) if config_path else None
     try:
@@ -337,7 +337,7 @@ def inspect(design_text, object_key, pose, command_text, config_path):
 
 
 def _register_plot():
-    from .plot_cli import plot
+    from handopt.cli.plot import plot
 
     main.add_command(plot)
 

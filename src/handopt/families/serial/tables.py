@@ -14,14 +14,14 @@ import math
 
 import numpy as np
 
-from ..hands.serial import Constants
-from ..jit import kernel
-from ..objects.primitives import FIELDS
-from .collide import open_clear, palm_clear
-from .freeset import finger_energy_tables
-from .geometry import pack_shape
-from .grids import PoseGrid, Resolution
-from .hand import FingerModel, HandField
+from handopt.families.serial.design import Constants
+from handopt.jit import kernel
+from handopt.objects.primitives import FIELDS
+from handopt.families.serial.kernels.collide import open_clear, palm_clear
+from handopt.families.serial.kernels.freeset import finger_energy_tables
+from handopt.families.serial.kernels.geometry import pack_shape
+from handopt.families.serial.grids import PoseGrid, Resolution
+from handopt.families.serial.fields import FingerModel, HandField
 
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
 
@@ -106,7 +106,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
 
     Yields
     ------
-    One :class:`HandField` per design, as :func:`handopt.model.hand.hand_field` gives.
+    One :class:`HandField` per design, as :func:`handopt.families.serial.fields.hand_field` gives.
     """
     world = grid.poses()
     n = len(world)

@@ -3,13 +3,13 @@
 Nodes are flat indices of the ``n**k`` grid (axis a has stride ``stride[a]``). The
 transform computes, for source values v, min over sources s of v(s) + U(s; ·) with
 U(θ; c) = Σ_j w_j |θ_j − c_j| — the settled energy of every command node at once
-(DESIGN.md §3). Used by :mod:`handopt.model.freeset`.
+(DESIGN.md §3). Used by :mod:`handopt.families.serial.kernels.freeset`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
+from handopt.jit import kernel, nrt_free
 
 
 @nrt_free

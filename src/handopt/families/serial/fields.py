@@ -5,11 +5,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..hands.serial import (Constants, FingerGrid, SerialDesign, finger_frame_poses,
+from handopt.families.serial.design import (Constants, FingerGrid, SerialDesign, finger_frame_poses,
                             finger_grid, open_configuration, palm_admissible)
-from .freeset import finger_energy_table
-from .geometry import pack_shape
-from .grids import PoseGrid, Resolution
+from handopt.families.serial.kernels.freeset import finger_energy_table
+from handopt.families.serial.kernels.geometry import pack_shape
+from handopt.families.serial.grids import PoseGrid, Resolution
 
 __all__ = ["FingerModel", "finger_model", "HandField", "hand_field", "finger_tables"]
 
@@ -102,7 +102,7 @@ def settle(fm: FingerModel, shape, pose_world, command, constants: Constants, it
     -------
     (theta (k,) or None when infeasible, energy in J (inf when infeasible))
     """
-    from .freeset import finger_sources
+    from handopt.families.serial.kernels.freeset import finger_sources
 
     d = fm.design
     packed = pack_shape(shape, mirror=right)

@@ -4,12 +4,12 @@
 (without ``valid``), but
 
 - computes wrenches only at the test poses (the finite-difference rule and arithmetic of
-  :func:`handopt.model.wrench.wrench_field`, so the same bits);
-- computes escape barriers with the flood of :mod:`handopt.metrics.caging` (bit-identical
+  :func:`handopt.families.serial.kernels.wrench.wrench_field`, so the same bits);
+- computes escape barriers with the flood of :mod:`handopt.families.serial.kernels.caging` (bit-identical
   to the union–find) and keeps only the caged flags at the test poses;
 - computes each ball radius in numba: the exact rejections of
-  :func:`handopt.metrics.ball.ball_radius` (too few points, origin not strictly inside
-  the bounding box), then a certified hull radius (:mod:`handopt.metrics.hull`, which
+  :func:`handopt.families.serial.ball.ball_radius` (too few points, origin not strictly inside
+  the bounding box), then a certified hull radius (:mod:`handopt.families.serial.kernels.hull`, which
   also proves most sets non-flat), and ball_radius's flatness rule where it is not.
   Where a threshold decision (flatness, ``r > rel_tol·scale``) is too close to call for
   the rounding of either computation, or the certificate is not tight, or a hull
@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
-from .ball import ball_radius
-from .caging import _border, _flood, _neighbours
-from .hull import EPS, _radius2, _radius3, hull_work
-from .manipulability import aggregate_arrays
+from handopt.jit import kernel, nrt_free
+from handopt.families.serial.ball import ball_radius
+from handopt.families.serial.kernels.caging import _border, _flood, _neighbours
+from handopt.families.serial.kernels.hull import EPS, _radius2, _radius3, hull_work
+from handopt.families.serial.metrics import aggregate_arrays
 
 __all__ = ["field_scores", "pose_arrays", "radius_fast"]
 

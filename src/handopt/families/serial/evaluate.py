@@ -6,15 +6,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hands.serial import Constants, SerialDesign
-from .metrics.caging import escape_barrier
-from .metrics.ball import ball_radius
-from .metrics.fastscore import field_scores
-from .metrics.manipulability import METRICS, aggregate
-from .model.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
-from .model.hand import FingerModel, HandField, finger_model, hand_field
-from .model.shared import iter_shared_hand_fields
-from .model.wrench import wrench_field
+from handopt.families.serial.design import Constants, SerialDesign
+from handopt.families.serial.kernels.caging import escape_barrier
+from handopt.families.serial.ball import ball_radius
+from handopt.families.serial.kernels.scoring import field_scores
+from handopt.families.serial.metrics import METRICS, aggregate
+from handopt.families.serial.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
+from handopt.families.serial.fields import FingerModel, HandField, finger_model, hand_field
+from handopt.families.serial.tables import iter_shared_hand_fields
+from handopt.families.serial.kernels.wrench import wrench_field
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
            "field_for", "METRICS"]
@@ -152,7 +152,7 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     """:func:`evaluate_serial` for designs that share one finger geometry (any palms).
 
     The finger energy tables are computed once for the group (shared across palm widths
-    and the mirror finger, see :mod:`handopt.model.shared`); ``eval_seconds`` splits the
+    and the mirror finger, see :mod:`handopt.families.serial.tables`); ``eval_seconds`` splits the
     shared time evenly. ``prepared`` is :func:`prepare_serial_group` of the same
     arguments (computed here when None; its time is then part of ``eval_seconds``).
     """

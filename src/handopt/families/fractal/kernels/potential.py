@@ -1,13 +1,13 @@
 """The Fractal Hand potential in one compiled pass: kinematics, contacts, derivatives.
 
 :func:`potential_u` gives the total potential U(u) of DESIGN.md §7 and its derivatives
-over u = (q, Θ) (see :mod:`handopt.model.fractal_grasp` for the model), composing the hand
+over u = (q, Θ) (see :mod:`handopt.families.fractal.grasp` for the model), composing the hand
 kinematics, the object's signed distance with its gradient and Hessian
-(:mod:`handopt.objects.sdf2`), the corner contacts of a concave polygon
-(:mod:`handopt.objects.contacts`) and the assembly of U, ∇U and ∇²U. A grasp solve
+(:mod:`handopt.families.fractal.kernels.distance`), the corner contacts of a concave polygon
+(:mod:`handopt.families.fractal.kernels.contacts`) and the assembly of U, ∇U and ∇²U. A grasp solve
 evaluates it thousands of times on a 30-odd-variable problem, where composing the same
 kernels from Python cost more than the arithmetic; :func:`objective` is the form the
-compiled trust-region solver (:func:`handopt.model.trust_region.newton_grasp`) calls.
+compiled trust-region solver (:func:`handopt.families.fractal.kernels.trust_region.newton_grasp`) calls.
 
 The hand and shape arguments are tuples of arrays, built once per spec and per shape
 (:func:`hand_arrays`, :func:`shape_arrays`).
@@ -19,10 +19,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from handopt.hands.fractal import FractalSpec, n_finger_joints, n_tips, tree
+from handopt.families.fractal.design import FractalSpec, n_finger_joints, n_tips, tree
 from handopt.jit import kernel
-from handopt.objects.contacts import _contacts_kernel, concave_polygon
-from handopt.objects.sdf2 import _packed, _sdf2_kernel, identity_cache
+from handopt.families.fractal.kernels.contacts import _contacts_kernel, concave_polygon
+from handopt.families.fractal.kernels.distance import _packed, _sdf2_kernel, identity_cache
 
 __all__ = ["hand_arrays", "shape_arrays", "potential_u", "objective"]
 
@@ -205,7 +205,7 @@ def shape_arrays(shape) -> tuple | None:
 def potential_u(order, q, Theta, hand, shp):
     """U (J), ∇U (3 + nΘ,), ∇²U and K¹ (3 + nΘ, 3 + nΘ), and per contact its force (m,),
     world normal (m, 2), tip (m,) and boundary distance (m,), with the tip centres
-    (2nt, 2); ``order`` as :func:`handopt.model.fractal_grasp.potential`'s."""
+    (2nt, 2); ``order`` as :func:`handopt.families.fractal.grasp.potential`'s."""
     nj, nt, n, dw, dp, r, rho, parent, side, chain, k_c, hertz, k_s, F_a = hand
     C_, E_, K_, V_, offs, Vc, concave = shp
     P, C = _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side)

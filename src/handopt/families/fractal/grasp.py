@@ -5,7 +5,7 @@ Model (DESIGN.md §7; paper §VI)
 Generalised coordinates u = (q, Θ) = (x, y, θ_o, θ₁, θ₂, a): the object pose (m, m, rad)
 then the hand joint vector (rad…, m).  Tip k overlaps the object by
 δ_k = ρ − sdf(R(−θ_o)(c_k − x)), c_k the tip disc centre; in a concave corner of a polygon
-a tip touches each wall, with one overlap per wall (:mod:`handopt.objects.contacts`), so
+a tip touches each wall, with one overlap per wall (:mod:`handopt.families.fractal.kernels.contacts`), so
 the sum below runs over contacts.  Total potential
 
     U(u) = Σ_k φ(δ_k) + ½ k_s Σ θ² + F_a·a,
@@ -25,8 +25,8 @@ Grasp (two stages)
    held).
 
 Both stages use a projected trust-region Newton method with the exact subproblem solved in
-the Hessian's eigenbasis (:mod:`handopt.model.trust_region`, compiled together with
-the potential: :mod:`handopt.model.grasp_potential`). The trust region never lets
+the Hessian's eigenbasis (:mod:`handopt.families.fractal.kernels.trust_region`, compiled together with
+the potential: :mod:`handopt.families.fractal.kernels.potential`). The trust region never lets
 a tip move more than 2 mm per step, so no tip can tunnel through the object (whose
 potential is a barrier ≫ F_a·opening), and it follows negative curvature, so the result is
 a local minimum and not the saddle a symmetric start would otherwise sit on. (With the
@@ -50,12 +50,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handopt.hands.fractal import FractalSpec, hand_fk, n_finger_joints, reach
-from handopt.objects.contacts import object_contacts
-from handopt.objects.sdf2 import object_sdf2
-from handopt.metrics.stiffness import object_stiffness
-from handopt.model.grasp_potential import _assemble, _fk_kernel, hand_arrays, potential_u, shape_arrays
-from handopt.model.trust_region import _escaped, minimise, minimise_grasp
+from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
+from handopt.families.fractal.kernels.contacts import object_contacts
+from handopt.families.fractal.kernels.distance import object_sdf2
+from handopt.families.fractal.stiffness import object_stiffness
+from handopt.families.fractal.kernels.potential import _assemble, _fk_kernel, hand_arrays, potential_u, shape_arrays
+from handopt.families.fractal.kernels.trust_region import _escaped, minimise, minimise_grasp
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 
@@ -85,13 +85,13 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: 
         0: value only; 1: plus gradient; 2: plus Hessian and its parts K¹, K².
     reference : bool
         Compose the kernels from Python (the path of a shape known only by its sdf) rather
-        than call the fused one (:func:`handopt.model.grasp_potential.potential_u`); the
+        than call the fused one (:func:`handopt.families.fractal.kernels.potential.potential_u`); the
         same floats, for checking it.
 
     Returns
     -------
     dict with ``U`` (J); per contact (m of them: one per tip, and one more for every
-    further wall a tip touches in a concave corner, see :mod:`handopt.objects.contacts`)
+    further wall a tip touches in a concave corner, see :mod:`handopt.families.fractal.kernels.contacts`)
     ``tip`` (m,) its tip, ascending; ``delta`` (m,) overlaps, m; ``force`` (m,) N;
     ``normal`` (m, 2) world outward object normals; ``point`` (m, 2) contact points (object
     boundary), m; ``active`` (m,) bool; for order ≥ 1 ``grad`` (3 + nΘ,); for order 2

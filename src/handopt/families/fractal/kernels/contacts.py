@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from ..jit import kernel
-from .sdf2 import identity_cache, object_sdf2
+from handopt.jit import kernel
+from handopt.families.fractal.kernels.distance import identity_cache, object_sdf2
 
 __all__ = ["object_contacts", "concave_polygon"]
 
@@ -138,7 +138,7 @@ def object_contacts(shape, p, cutoff: float, *, hessian: bool = True):
     S : (m, 2, 2) Hessian of ``s`` in p, 1/m (None where :func:`object_sdf2` gives none).
 
     Unless ``shape`` is one polygon with a reflex vertex, there is one entry per point and
-    it is exactly :func:`handopt.objects.sdf2.object_sdf2`'s.
+    it is exactly :func:`handopt.families.fractal.kernels.distance.object_sdf2`'s.
     """
     p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 2))
     s, g, S = object_sdf2(shape, p, hessian=hessian)

@@ -1,6 +1,6 @@
 """Signed distance, gradient and Hessian of a shape at many points, in closed form.
 
-The fractal hands' compliant contact model (:mod:`handopt.model.fractal_grasp`) needs the
+The fractal hands' compliant contact model (:mod:`handopt.families.fractal.grasp`) needs the
 object's sdf, its gradient and its Hessian at every touching fingertip many times per
 solve. One compiled pass over the shape's primitive arrays gives all three: the Hessian
 of the distance to a curve of curvature κ at signed distance s is κ/(1 + κ s)·t tᵀ, t the
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..jit import kernel
+from handopt.jit import kernel
 
 __all__ = ["object_sdf2", "identity_cache"]
 

@@ -3,13 +3,13 @@
 The exact trust-region subproblem is solved in the Hessian's eigenbasis, so steps follow
 negative curvature and a symmetric start does not stay on a saddle; the region is an
 ellipsoid with semi-axes Δ·``box`` in the caller's scaled variables, so that no step moves
-a fingertip more than a few mm (see :mod:`handopt.model.fractal_grasp`). L-BFGS-B is a
+a fingertip more than a few mm (see :mod:`handopt.families.fractal.grasp`). L-BFGS-B is a
 fallback, bounded to a few trust boxes, for when the trust region collapses short of
 convergence.
 
 Two implementations of the Newton iteration: :func:`_newton`, in Python over any
 objective, and :func:`newton_grasp`, compiled, over the grasp potential only
-(:func:`handopt.model.grasp_potential.objective`). A solve makes hundreds of small steps
+(:func:`handopt.families.fractal.kernels.potential.objective`). A solve makes hundreds of small steps
 (some 30 variables at depth 4), where the Python one spent three quarters of its time
 around the arithmetic. The compiled one takes the same steps: its vector products are
 BLAS calls (ddot, dgemv) as numpy's are, through SciPy's OpenBLAS rather than numpy's,
@@ -25,7 +25,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from handopt.jit import kernel
-from handopt.model.grasp_potential import objective
+from handopt.families.fractal.kernels.potential import objective
 
 __all__ = ["minimise", "minimise_grasp", "newton_grasp", "MAX_ITER"]
 
@@ -218,7 +218,7 @@ def _clip(z, lo, hi):
 
 @kernel
 def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp):
-    """:func:`_newton` on the grasp objective (:func:`handopt.model.grasp_potential.objective`
+    """:func:`_newton` on the grasp objective (:func:`handopt.families.fractal.kernels.potential.objective`
     with u0, cols, sc, hand, shp), compiled: the same steps (its vector products are BLAS
     calls, as numpy's are); ``stop_at`` > 0 ends it when the object has moved that far
     from u0's pose. Returns (z, converged, iterations)."""
@@ -289,7 +289,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
 def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0):
     """:func:`minimise` of the grasp potential in one stage's variables, with the compiled
     Newton (:func:`newton_grasp`). ``problem`` is (u0, cols, sc, hand, shp) of
-    :func:`handopt.model.grasp_potential.objective`; ``stop_at`` as :func:`newton_grasp`'s."""
+    :func:`handopt.families.fractal.kernels.potential.objective`; ``stop_at`` as :func:`newton_grasp`'s."""
     u0, cols, sc, hand, shp = problem
     fun = lambda z, order: objective(order, z, u0, cols, sc, hand, shp)[:order + 1]  # noqa: E731
     stop = lambda z: bool(_escaped(z, sc, u0[:3], stop_at))  # noqa: E731

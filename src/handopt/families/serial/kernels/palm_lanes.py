@@ -5,16 +5,16 @@ widths share every collision test and boundary point of a pose. :func:`_lane_row
 every set's free component in one breadth-first search that carries the components as
 bits of an int64 mask (one lane per set, :data:`LANES` at a time), places each boundary
 point in every set whose component reaches its edge, and transforms each set's sources.
-Per set this is exactly the single-set computation of :mod:`handopt.model.freeset`, which
+Per set this is exactly the single-set computation of :mod:`handopt.families.serial.kernels.freeset`, which
 calls it, so the tables are the same bit for bit.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel, nrt_free
-from .boundary import _sources_at
-from .gridgraph import _pass
+from handopt.jit import kernel, nrt_free
+from handopt.families.serial.kernels.boundary import _sources_at
+from handopt.families.serial.kernels.gridgraph import _pass
 
 __all__ = ["LANES"]
 
