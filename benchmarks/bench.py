@@ -50,8 +50,9 @@ _COMPILE_SNIPPET = """
 import math, time
 t0 = time.perf_counter()
 from handopt.families.serial.evaluate import evaluate_serial, evaluate_serial_group
-from handopt.families.serial.design import Constants, SerialDesign
-from handopt.families.serial.grids import Resolution
+from handopt.config import Constants
+from handopt.families.serial.design import SerialDesign
+from handopt.config import Resolution
 from handopt.objects import builtin
 t1 = time.perf_counter()
 res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)

@@ -24,14 +24,15 @@ METRICS = ("manipulability", "manipulability_free", "manipulability_caged", "cag
 
 def evaluate(out_path: str) -> None:
     from handopt.families.serial.evaluate import evaluate_serial
-    from handopt.families.serial.design import Constants, SerialDesign
-    from handopt.families.serial.grids import Resolution
+    from handopt.config import Box, Constants
+    from handopt.families.serial.design import SerialDesign
+    from handopt.config import Resolution
     from handopt.objects import builtin
 
     rng = np.random.default_rng(2026)
     res = Resolution(joint_samples=8, pose_step=0.015, angle_step=math.radians(30), commands=64,
-                     pose_box_x=(-0.12, 0.12), pose_box_y=(-0.015, 0.21), test_box_x=(-0.075, 0.075),
-                     test_box_y=(0.0, 0.15), boundary_iterations=40)
+                     pose_box=Box(x=(-0.12, 0.12), y=(-0.015, 0.21)),
+                     test_box=Box(x=(-0.075, 0.075), y=(0.0, 0.15)), boundary_iterations=40)
     topos = ["RR", "RP", "PR", "RRR", "RRP", "RPR", "PRR", "PRP", "RPP", "PPR", "RRR", "RRP"]
     out = {}
     for i, topo in enumerate(topos):

@@ -27,8 +27,9 @@ from numba.core import types
 from numba.core.registry import CPUDispatcher
 import handopt
 from handopt.families.serial.evaluate import evaluate_serial, evaluate_serial_group
-from handopt.families.serial.design import Constants, SerialDesign
-from handopt.families.serial.grids import Resolution
+from handopt.config import Constants
+from handopt.families.serial.design import SerialDesign
+from handopt.config import Resolution
 from handopt.objects import builtin
 
 res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)

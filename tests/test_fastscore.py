@@ -5,14 +5,15 @@ import numpy as np
 import pytest
 
 from handopt.families.serial.evaluate import _scores, field_for
-from handopt.families.serial.design import Constants, SerialDesign
+from handopt.config import Constants
+from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.kernels.caging import _barrier_unionfind, escape_barrier
 from handopt.families.serial.kernels.scoring import (REL_TOL, _caged_at, _pose_rows, _radius, field_scores,
                                        pose_arrays, radius_fast)
 from handopt.families.serial.kernels.hull import hull_work
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.grids import Resolution
+from handopt.config import Resolution
 from handopt.families.serial.kernels.wrench import wrench_field
 from handopt.objects import builtin
 

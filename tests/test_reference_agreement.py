@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from handopt.families.serial.evaluate import evaluate_serial, field_for
-from handopt.families.serial.design import SERIAL_TOPOLOGIES, Constants, SerialDesign
+from handopt.config import Box, Constants
+from handopt.families.serial.design import SERIAL_TOPOLOGIES, SerialDesign
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.grids import Resolution
+from handopt.config import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
 from handopt.testing.reference import reference_evaluate
 
@@ -28,8 +29,9 @@ def random_case(seed):
                      angle_step=math.radians(60), commands=16,
                      # boxes offset by odd amounts: exact touching (a floating-point tie
                      # between the two geometries) must not be what a case tests
-                     pose_box_x=(-0.1203, 0.1197), pose_box_y=(-0.0493 if step == 0.05 else -0.0393, 0.2007),
-                     test_box_x=(-0.06, 0.06), test_box_y=(0.01 if step == 0.03 else 0.0, 0.13 if step == 0.03 else 0.15), boundary_iterations=40)
+                     pose_box=Box(x=(-0.1203, 0.1197), y=(-0.0493 if step == 0.05 else -0.0393, 0.2007)),
+                     test_box=Box(x=(-0.06, 0.06), y=(0.01 if step == 0.03 else 0.0, 0.13 if step == 0.03 else 0.15)),
+                     boundary_iterations=40)
     return design, obj, res
 
 

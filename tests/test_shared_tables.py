@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from handopt.families.serial.evaluate import _scores, evaluate_serial_group, field_for
-from handopt.families.serial.design import Constants, SerialDesign
+from handopt.config import Constants
+from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.grids import Resolution, pose_grid, sample_commands
+from handopt.config import Resolution
+from handopt.families.serial.grids import pose_grid, sample_commands
 from handopt.families.serial.fields import finger_model
 from handopt.families.serial.tables import mirror_angle, shared_hand_fields
 from handopt.objects import BUILTIN_IDS, builtin

@@ -387,8 +387,9 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
     import math
 
     from handopt.families.serial.evaluate import evaluate_serial
-    from handopt.families.serial.design import Constants, SerialDesign
-    from handopt.families.serial.grids import Resolution
+    from handopt.config import Constants
+    from handopt.families.serial.design import SerialDesign
+    from handopt.config import Resolution
     from handopt.objects import builtin
     from handopt.sweep.runner import orientation_warnings
     from handopt.sweep.tasks import resolve_objects

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from handopt.families.serial.evaluate import evaluate_serial
-from handopt.families.serial.design import SERIAL_TOPOLOGIES, Constants, SerialDesign
+from handopt.config import Constants
+from handopt.families.serial.design import SERIAL_TOPOLOGIES, SerialDesign
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.grids import Resolution
+from handopt.config import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
 
 C = Constants()

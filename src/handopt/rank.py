@@ -4,18 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from handopt.sweep.sampling import PARAM_COLUMNS
-from handopt.sweep.tasks import FRACTAL_METRICS, SERIAL_METRICS
+from handopt.families.registry import FAMILIES, get
 
-__all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "FAMILY_METRIC", "family_columns"]
-
-#: The metric each family ranks by when none is asked for.
-FAMILY_METRIC = {"serial": "H", "fractal": "stable_fraction"}
-_METRICS = {"serial": SERIAL_METRICS, "fractal": FRACTAL_METRICS}
+__all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "families_with", "coverage",
+           "expected_objects", "default_metric"]
 
 
-def family_columns(family: str) -> tuple[tuple, tuple]:
-    return PARAM_COLUMNS[family], _METRICS[family]
+def default_metric(family: str) -> str:
+    """The metric ``family`` ranks by when none is asked for (``H`` for serial)."""
+    return get(family).default_metric
 
 
 def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
@@ -27,20 +24,18 @@ def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
     object's manipulability divided by the best design's on that object in these results.
     """
     frames = []
-    for fam, sub in df.groupby("family", sort=True):
-        params, metrics = family_columns(fam)
+    for name, sub in df.groupby("family", sort=True):
+        if name not in FAMILIES:
+            continue  # rows of a family this handopt does not know: nothing to rank them by
+        fam = get(name)
+        params, metrics = [c for c in fam.param_columns if c in sub.columns], fam.metrics
         keys = ["design_id", "family", "topology"]
         g = sub.groupby(keys, sort=False)
         agg = g[list(metrics)].mean()
         agg["n_objects"] = g.size()
         agg["n_errors"] = g["error"].apply(lambda e: int((e != "").sum()))
         agg["valid"] = g["valid"].all()
-        agg = agg.join(g[list(params)].first())
-        if fam == "serial":
-            agg = agg.rename(columns={"manipulability": "H"})
-            best = sub.groupby("object")["manipulability"].transform("max")
-            norm = np.where(best > 0, sub["manipulability"] / best.where(best > 0, 1.0), 0.0)
-            agg["H_norm"] = pd.Series(norm, index=sub.index).groupby([sub[k] for k in keys]).mean()
+        agg = fam.aggregate(sub, agg.join(g[params].first()))
         frames.append(agg.reset_index())
     if not frames:
         return pd.DataFrame(columns=["design_id", "family", "topology"])
@@ -62,7 +57,7 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     keep = {fam: sub for fam, sub in subs.items() if not missing[fam]}
     if not keep:
         def metrics_of(fam, sub):
-            skip = set(PARAM_COLUMNS[fam]) | {"design_id", "family", "topology", "n_objects", "valid"}
+            skip = set(get(fam).param_columns) | {"design_id", "family", "topology", "n_objects", "valid"}
             return ", ".join(c for c in sub.columns if c not in skip)
 
         have = "; ".join(f"{fam}: {metrics_of(fam, sub)}" for fam, sub in subs.items())

@@ -1,72 +1,47 @@
-"""The ``handopt`` command line (thin: parsing, messages and exit codes; work is in the library).
+"""The ``handopt`` commands (thin: parsing, messages and exit codes; work is in the library).
 
-Exit codes: 0 success; 1 some evaluations failed (recorded as rows); 2 bad config, bad
-usage or an unusable output; 130 interrupted by Ctrl-C; 143 terminated by SIGTERM.
+Exit codes are :mod:`handopt.cli.common`'s: 0 success; 1 some evaluations failed
+(recorded as rows); 2 bad config, bad usage or an unusable output; 130 interrupted by
+Ctrl-C; 143 terminated by SIGTERM.
 """
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 import click
 
 from handopt import __version__
-
-EXIT_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 1, 2, 130, 143
-
-
-def _fail(msg: str, code: int = EXIT_USAGE):
-    click.echo(f"handopt: error: {msg}", err=True)
-    sys.exit(code)
-
-
-def _load_config(path):
-    from handopt.config import ConfigError, load_config
-
-    try:
-        return load_config(path)
-    except ConfigError as exc:
-        _fail(str(exc))
+from handopt.cli.common import (
+    EXIT_ERRORS,
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    emit,
+    fail,
+    finite,
+    json_default,
+    load_config,
+    read_results,
+)
+from handopt.cli.plot import plot
 
 
-def _json_default(o):
-    import numpy as np
+def _version_text() -> str:
+    from handopt.families.registry import FAMILIES
 
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    raise TypeError(type(o).__name__)
+    models = ", ".join(f"{f.name} model revision {f.revision}" for f in FAMILIES.values())
+    return f"handopt {__version__} ({models})"
 
 
-def _finite(x):
-    """JSON has no infinity: unbounded values are printed as null."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
-
-
-def _emit(df, fmt: str, floatfmt: str = "{:.4g}"):
-    if fmt == "csv":
-        click.echo(df.to_csv(index=False), nl=False)
-    elif fmt == "json":
-        click.echo(df.to_json(orient="records", indent=1, double_precision=15))
-    else:
-        if df.empty:
-            click.echo("(no rows)")
-            return
-        click.echo(df.to_string(index=False, float_format=lambda v: floatfmt.format(v)))
+def _print_version(ctx, _param, value):
+    if value and not ctx.resilient_parsing:
+        click.echo(_version_text())
+        ctx.exit()
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(__version__, prog_name="handopt")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
+              help="Show the version and each family's model revision, and exit.")
 def main():
     """Batch design optimizer for planar robot hands.
 
@@ -86,26 +61,28 @@ def main():
 @click.option("--list", "list_all", is_flag=True, help="List every design instead of counts per topology.")
 def designs(config, fmt, list_all):
     """Show the designs CONFIG samples, without evaluating them."""
-    cfg = _load_config(config)
+    cfg = load_config(config)
     import pandas as pd
 
+    from handopt.families.base import design_record
+    from handopt.families.registry import get
     from handopt.sweep.sampling import sample_designs
 
     ds = sample_designs(cfg)
-    df = pd.DataFrame([d.row() for d in ds])
+    df = pd.DataFrame([design_record(d, get(d.family)) for d in ds])
     if list_all:
         df = df.dropna(axis=1, how="all")
-        _emit(df, fmt)
+        emit(df, fmt)
         return
     counts = df.groupby(["family", "topology"], sort=False).size().reset_index(name="designs")
     if fmt == "table":
-        _emit(counts, fmt)
+        emit(counts, fmt)
         click.echo(f"total: {len(ds)} designs × {len(cfg.objects)} objects = {len(ds) * len(cfg.objects)} pairs")
     elif fmt == "json":
         click.echo(json.dumps({"total": len(ds), "objects": [o.key for o in cfg.objects],
                                "per_topology": counts.to_dict(orient="records")}, indent=1))
     else:
-        _emit(counts, fmt)
+        emit(counts, fmt)
 
 
 @main.command()
@@ -150,30 +127,35 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
     import shlex
 
     try:
-        cfg = _load_config(config)
+        cfg = load_config(config)
         if seed is not None:
             cfg = cfg.model_copy(update={"seed": seed})
         if not str(output).strip():
-            _fail("-o/--output: expected the path of a results directory, got an empty one")
+            fail("-o/--output: expected the path of a results directory, got an empty one")
         if jobs == 0 or jobs < -1:
-            _fail("--jobs must be a positive number of workers or -1 (all cores)")
+            fail("--jobs must be a positive number of workers or -1 (all cores)")
         # After the config: numba's kernels, pandas and the backends take seconds to load,
         # and a mistyped config should not wait for them.
         from handopt.sweep.backends import BackendError
-        from handopt.sweep.runner import SweepError, parse_size, run_sweep
-        from handopt.sweep.selection import SelectionError, read_design_list, select_designs
+        from handopt.sweep.memory import MemoryLimitError, parse_size
+        from handopt.sweep.runner import SweepError, run_sweep
+        from handopt.sweep.selection import (
+            SelectionError,
+            read_design_list,
+            select_designs,
+        )
         from handopt.sweep.store import StoreError
 
         try:
             limit_bytes = parse_size(max_memory)
         except ValueError as exc:
-            _fail(f"--max-memory: {exc}")
+            fail(f"--max-memory: {exc}")
         select = None
         if designs_file is not None:
             try:
                 table, first_line = read_design_list(designs_file)
             except SelectionError as exc:
-                _fail(f"--designs {exc}")
+                fail(f"--designs {exc}")
 
             def select(ds):
                 chosen = select_designs(ds, table, f"--designs {designs_file}", first_line)
@@ -182,18 +164,18 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE
         if backend == "dask":
             if scheduler and scheduler_file:
-                _fail("give --scheduler or --scheduler-file, not both")
+                fail("give --scheduler or --scheduler-file, not both")
             if jobs_given:
                 click.echo("handopt: note: -j is ignored with --backend dask (the cluster's workers run the tasks)",
                            err=True)
         elif scheduler or scheduler_file:
-            _fail("--scheduler and --scheduler-file need --backend dask")
+            fail("--scheduler and --scheduler-file need --backend dask")
         try:
             s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress,
                           backend=backend, max_memory=limit_bytes, scheduler=scheduler,
                           scheduler_file=scheduler_file, select=select)
-        except (StoreError, SweepError, BackendError, SelectionError) as exc:
-            _fail(str(exc))
+        except (StoreError, SweepError, MemoryLimitError, BackendError, SelectionError) as exc:
+            fail(str(exc))
     except KeyboardInterrupt:  # before or after the sweep proper: nothing half-done
         click.echo("handopt: interrupted (SIGINT)", err=True)
         sys.exit(EXIT_SIGINT)
@@ -225,7 +207,7 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
 @click.argument("results", type=click.Path())
 @click.option("--metric", help="Sort key (default: the family's metric, H for serial, stable_fraction for fractal).")
 @click.option("--top", type=click.IntRange(min=1), default=20, show_default=True)
-@click.option("--family", type=click.Choice(["serial", "fractal"]))
+@click.option("--family", help="Only this family's designs (serial, fractal).")
 @click.option("--topology", help="Only this topology (e.g. RRP, or n3 for fractal depth 3).")
 @click.option("--by-topology", is_flag=True, help="Summarise per topology: count, best, median.")
 @click.option("--pareto", help="Comma-separated metrics: mark designs on their Pareto front.")
@@ -239,33 +221,36 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     import pandas as pd
 
     from handopt import rank as rk
+    from handopt.families.registry import FAMILIES
 
-    designs = rk.aggregate_designs(_read_results(results))
+    if family and family not in FAMILIES:
+        fail(f"--family: expected one of {', '.join(FAMILIES)}, got {family!r}")
+    designs = rk.aggregate_designs(read_results(results))
     if family:
         designs = designs[designs["family"] == family]
         if designs.empty:
-            _fail(f"{results}: no {family} designs")
+            fail(f"{results}: no {family} designs")
     if topology:
         have = designs["topology"].unique().tolist()
         designs = designs[designs["topology"].str.upper() == topology.upper()]
         if designs.empty:
-            _fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
+            fail(f"--topology {topology}: no such designs in {results} (have: {', '.join(sorted(have))})")
     cols = None
     if pareto is not None:
         cols = [c.strip() for c in pareto.split(",") if c.strip()]
         if not cols:
-            _fail(f"--pareto: expected comma-separated metric names such as H,cageable_fraction, got {pareto!r}")
+            fail(f"--pareto: expected comma-separated metric names such as H,cageable_fraction, got {pareto!r}")
     try:
         keep, left_out = rk.families_with(designs, metric, cols or [])
     except KeyError as exc:
-        _fail(exc.args[0])
+        fail(exc.args[0])
     for fam, missing in left_out.items():
         click.echo(f"handopt: the {fam} designs are left out: {', '.join(missing)} "
                    f"{'is not a' if len(missing) == 1 else 'are not'} {fam} metric{'s' * (len(missing) > 1)}", err=True)
     expected = rk.expected_objects(results)
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():
-        m = metric or rk.FAMILY_METRIC[fam]
+        m = metric or rk.default_metric(fam)
         notes, short = rk.coverage(sub, fam, expected)
         for note in notes:
             click.echo(f"handopt: {note}", err=True)
@@ -285,37 +270,15 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     if docs:
         # one CSV header (the union of the families' columns, blank where a family has
         # none) or one JSON array: two documents in a row would not parse
-        _emit(pd.concat(docs, ignore_index=True, sort=False) if len(docs) > 1 else docs[0], fmt)
-
-
-def _read_results(path):
-    """The rows of a results dataset, or a one-line exit 2 (unreadable, or no rows yet)."""
-    from handopt.sweep.store import ResultsError, read_results
-
-    try:
-        df = read_results(path)
-    except ResultsError as exc:
-        _fail(str(exc))
-    except (OSError, ValueError) as exc:
-        _fail(f"{path}: cannot read results: {exc}")
-    if df.empty:
-        _fail(f"{path}: no results yet")
-    return df
+        emit(pd.concat(docs, ignore_index=True, sort=False) if len(docs) > 1 else docs[0], fmt)
 
 
 def _emit_part(df, fmt: str, docs: list):
     """A table prints at once under its family's header; csv/json parts wait in ``docs``."""
     if fmt == "table":
-        _emit(df, fmt)
+        emit(df, fmt)
     else:
         docs.append(df)
-
-
-def _parse_json(text, what):
-    try:
-        return json.loads(text)
-    except ValueError as exc:
-        _fail(f"--{what}: not valid JSON ({exc})")
 
 
 @main.command()
@@ -328,24 +291,15 @@ def inspect(design_text, object_key, pose, command_text, config_path):
     """Evaluate one design, object, pose and command; print JSON."""
     from handopt.inspection import InspectError, inspect_design
 
-    cfg = _load_config(config_path) if config_path else None
+    cfg = load_config(config_path) if config_path else None
     try:
         out = inspect_design(design_text, object_key, pose, command_text, cfg)
     except InspectError as exc:
-        _fail(str(exc))
-    click.echo(json.dumps(_finite(out), indent=1, default=_json_default))
+        fail(str(exc))
+    click.echo(json.dumps(finite(out), indent=1, default=json_default))
 
 
-def _register_plot():
-    from handopt.cli.plot import plot
-
-    main.add_command(plot)
-
-
-try:
-    _register_plot()
-except ImportError:  # pragma: no cover - plot_cli itself has no heavy imports
-    pass
+main.add_command(plot)
 
 
 if __name__ == "__main__":  # pragma: no cover

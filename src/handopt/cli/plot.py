@@ -8,20 +8,16 @@ from __future__ import annotations
 
 import click
 
+from handopt.cli.common import fail, load_config, read_results
+
 MISSING_MPL = "plotting needs matplotlib: pip install 'handopt[plot]'"
-
-
-def _fail(msg: str):
-    from handopt.cli.main import _fail as fail  # lazy: cli imports this module while it loads
-
-    fail(msg)
 
 
 def _plot_module():
     try:
         import matplotlib  # noqa: F401  (an explicit probe: other ImportErrors are real bugs)
     except ImportError:
-        _fail(MISSING_MPL)
+        fail(MISSING_MPL)
     from handopt import plot
 
     return plot
@@ -43,37 +39,38 @@ def _check_output(path: str):
 
     ext = os.path.splitext(path)[1].lower()
     if ext not in ("", ".png", ".svg"):
-        _fail(f"-o {path}: expected a .png or .svg file name")
+        fail(f"-o {path}: expected a .png or .svg file name")
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
-        _fail(f"-o {path}: directory {parent} does not exist")
+        fail(f"-o {path}: directory {parent} does not exist")
 
 
 def _save(P, fig, path, dpi):
     try:
         P.save(fig, path, dpi)
     except OSError as exc:
-        _fail(f"-o {path}: cannot write ({exc.strerror or exc})")
+        fail(f"-o {path}: cannot write ({exc.strerror or exc})")
     click.echo(f"handopt: wrote {path}", err=True)
 
 
 def _model(design_text, object_key, config_path):
-    """(cfg, Design, Shape, ModelSettings) as ``handopt inspect`` resolves them."""
-    from handopt.inspection import InspectError, _default_config, _shape, parse_design
-    from handopt.sweep.tasks import settings_from_config
+    """(cfg, Design, Shape, the design family's settings) as ``handopt inspect`` resolves them."""
+    from handopt.families.registry import get
+    from handopt.inspection import (
+        InspectError,
+        default_config,
+        load_shape,
+        parse_design,
+    )
 
-    cfg = None
-    if config_path:
-        from handopt.cli.main import _load_config
-
-        cfg = _load_config(config_path)
+    cfg = load_config(config_path) if config_path else None
     try:
         design = parse_design(design_text, cfg)
-        shape = _shape(object_key)
+        shape = load_shape(object_key)
     except InspectError as exc:
-        _fail(str(exc))
-    cfg = cfg or _default_config()
-    return cfg, design, shape, settings_from_config(cfg)
+        fail(str(exc))
+    cfg = cfg or default_config()
+    return cfg, design, shape, get(design.family).settings(cfg)
 
 
 def _pose(values):
@@ -82,24 +79,26 @@ def _pose(values):
     try:
         return (parse_length(values[0]), parse_length(values[1]), parse_angle(values[2]))
     except UnitError as exc:
-        _fail(f"--pose: {exc}")
+        fail(f"--pose: {exc}")
 
 
 def _serial_case(P, design, shape, st, kind):
-    if design.family != "serial":
-        _fail(f"plot {kind} needs a serial design (fractal hands have no energy map; "
-              "use plot design for them)")
+    from handopt.families.registry import FAMILIES, get
+
+    if not get(design.family).energy_maps:
+        have = " or ".join(f.name for f in FAMILIES.values() if f.energy_maps)
+        fail(f"plot {kind} needs a design with energy maps ({have}); {design.family} hands have none "
+             "(use plot design for them)")
     try:
         return P.serial_case(design, shape, st)
     except P.PlotError as exc:
-        _fail(str(exc))
+        fail(str(exc))
 
 
 def _designs(path):
-    from handopt.cli.main import _read_results
     from handopt.rank import aggregate_designs
 
-    return aggregate_designs(_read_results(path))
+    return aggregate_designs(read_results(path))
 
 
 _DESIGN = click.option("--design", "design_text", required=True,
@@ -142,16 +141,10 @@ def design(design_text, object_key, pose, command_text, config_path, output, siz
     _, d, shape, st = _model(design_text, object_key, config_path)
     q = _pose(pose)
     try:
-        if d.family == "fractal":
-            from handopt.sweep.tasks import _fractal_spec
-
-            if command_text:
-                click.echo("handopt: --command is ignored for fractal designs (one closing actuator)", err=True)
-            fig, _ = P.fractal_design_figure(_fractal_spec(d.params, st), shape, q, size=size)
-        else:
-            fig = P.design_figure(P.serial_case(d, shape, st), q, command_text, size=size)
+        fig = P.any_design_figure(d, shape, st, q, command_text, size=size,
+                                  note=lambda msg: click.echo(f"handopt: {msg}", err=True))
     except P.PlotError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _save(P, fig, output, dpi)
 
 
@@ -177,12 +170,12 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     try:
         th = parse_angle(theta)
     except UnitError as exc:
-        _fail(f"--theta: {exc}")
+        fail(f"--theta: {exc}")
     case = _serial_case(P, d, shape, st, "energy")
     try:
         fig, _ = P.energy_figure(case, command_text, th, size=size)
     except P.PlotError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _save(P, fig, output, dpi)
 
 
@@ -223,7 +216,7 @@ def ranking(results, metric, top, output, size, dpi):
     try:
         fig = P.ranking_figure(designs, metric, top, size=size)
     except P.PlotError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _save(P, fig, output, dpi)
 
 
@@ -231,19 +224,23 @@ def ranking(results, metric, top, output, size, dpi):
 @click.argument("results", type=click.Path())
 @click.option("--x", "x_metric", required=True, help="Metric on the x axis (maximised).")
 @click.option("--y", "y_metric", required=True, help="Metric on the y axis (maximised).")
-@click.option("--family", type=click.Choice(["serial", "fractal"]), help="Only this family's designs.")
+@click.option("--family", help="Only this family's designs (serial, fractal).")
 @_output_options
 def pareto(results, x_metric, y_metric, family, output, size, dpi):
     """Per-design aggregates of two metrics with their Pareto front; prints the front."""
     P = _plot_module()
     _check_output(output)
+    from handopt.families.registry import FAMILIES
+
+    if family and family not in FAMILIES:
+        fail(f"--family: expected one of {', '.join(FAMILIES)}, got {family!r}")
     designs = _designs(results)
     if family:
         designs = designs[designs["family"] == family]
     try:
         fig, front = P.pareto_figure(designs, x_metric, y_metric, size=size)
     except P.PlotError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _save(P, fig, output, dpi)
     click.echo(front[["design_id", "family", "topology", x_metric, y_metric]].to_string(
         index=False, float_format=lambda v: f"{v:.4g}"))

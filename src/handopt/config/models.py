@@ -179,6 +179,12 @@ class FractalFamily(_Frozen):
 
 
 class Families(_Frozen):
+    """The family blocks of a config. A YAML config may name the built-in families only
+    (the reader checks); a config built in Python may carry a block for any registered
+    family under its name (``Families(toy=...)``)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
     serial: Optional[SerialFamily] = None
     fractal: Optional[FractalFamily] = None
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from handopt.units import UnitError, parse_angle, parse_length, parse_quantity
-
 from handopt.config.models import DEG
+from handopt.units import UnitError, parse_angle, parse_length, parse_quantity
 
 
 @dataclass(frozen=True)

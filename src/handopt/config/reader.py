@@ -16,13 +16,28 @@ from typing import NoReturn
 import yaml
 from pydantic import ValidationError
 
+from handopt.config.models import (
+    DEG,
+    MAX_COUNT,
+    SERIAL_TOPOLOGIES,
+    Box,
+    Config,
+    ConfigError,
+    Constants,
+    Families,
+    FractalFamily,
+    ObjectRef,
+    ParamSpec,
+    Resolution,
+    SerialFamily,
+    _canon,
+    _rng,
+    _vals,
+)
+from handopt.config.quantities import _ANG, _FRACTAL_PARAMS, _LEN, _POS, _Q
 from handopt.units import UnitError
 from handopt.yamlio import DEFAULT_MAX_BYTES, Located, YamlError, load_yaml
 from handopt.yamlio import dotted as _dotted
-
-from handopt.config.models import (DEG, MAX_COUNT, SERIAL_TOPOLOGIES, Box, Config, ConfigError, Constants, Families,
-                     FractalFamily, ObjectRef, ParamSpec, Resolution, SerialFamily, _canon, _rng, _vals)
-from handopt.config.quantities import _ANG, _FRACTAL_PARAMS, _LEN, _POS, _Q
 
 __all__ = ["load_config", "load_config_text", "read_fractal_design"]
 

@@ -23,10 +23,10 @@ import os
 
 import numpy as np
 
-from handopt.units import UnitError, parse_angle, parse_length
-from handopt.yamlio import Located, YamlError, load_yaml
 from handopt.objects import primitives as pr
 from handopt.objects.shapes import Shape, shape_from_canonical
+from handopt.units import UnitError, parse_angle, parse_length
+from handopt.yamlio import Located, YamlError, load_yaml
 
 __all__ = ["ObjectFileError", "load_object_file", "parse_object", "shape_from_dict",
            "MAX_FILE_BYTES"]

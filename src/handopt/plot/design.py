@@ -13,7 +13,7 @@ from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 
 from handopt.plot.figure import _HAND, _OBJ, MM, PlotError, new_figure
 
-__all__ = ["SerialCase", "serial_case", "parse_command", "design_figure", "fractal_design_figure",
+__all__ = ["SerialCase", "serial_case", "parse_command", "design_figure", "fractal_design_figure", "any_design_figure",
            "energy_data", "energy_figure", "wrench_data", "wrench_figure"]
 
 
@@ -22,22 +22,20 @@ __all__ = ["SerialCase", "serial_case", "parse_command", "design_figure", "fract
 class SerialCase:
     """One serial design ready to evaluate: the library objects the figures need."""
 
-    design: object  # sweep.sampling.Design (carries the design_id that seeds commands)
-    sd: object  # hands.serial.SerialDesign
-    fm: object  # model.hand.FingerModel
+    design: object  # families.base.Design (carries the design_id that seeds commands)
+    sd: object  # families.serial.design.SerialDesign
+    fm: object  # families.serial.fields.FingerModel
     shape: object
-    st: object  # sweep.tasks.ModelSettings
+    st: object  # families.serial.family.SerialSettings
 
     @property
     def open_theta(self) -> np.ndarray:
         return self.fm.grid.node_values()[self.fm.open_idx]
 
     def sampled_commands(self) -> np.ndarray:
-        from handopt.families.serial.grids import command_seed, sample_commands
+        from handopt.families.serial.grids import design_commands
 
-        res = self.st.resolution
-        return sample_commands(self.fm.grid.is_prismatic, res.joint_samples, res.commands,
-                               res.symmetric_fraction, command_seed(self.st.seed, self.design.design_id))
+        return design_commands(self.fm, self.st.resolution, self.st.seed, self.design.design_id)
 
     def evaluate(self, grid, commands):
         from handopt.families.serial.evaluate import field_for
@@ -47,10 +45,10 @@ class SerialCase:
 
 
 def serial_case(design, shape, st) -> SerialCase:
+    from handopt.families.serial.family import design_from_params
     from handopt.families.serial.fields import finger_model
-    from handopt.sweep.sampling import serial_design_from_params
 
-    sd = serial_design_from_params(design.topology, design.params)
+    sd = design_from_params(design.topology, design.params)
     fm = finger_model(sd, st.constants, st.resolution.joint_samples)
     if not fm.valid:
         raise PlotError(f"design {design.design_id} ({design.topology}) has no admissible finger "
@@ -60,12 +58,13 @@ def serial_case(design, shape, st) -> SerialCase:
 
 def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
     """Set points snapped to the joint grid, exactly as ``inspect`` does
-    (:func:`handopt.inspection.parse_command`)."""
-    from handopt.inspection import InspectError, parse_command as parse
+    (:func:`handopt.families.serial.inspection.parse_command`)."""
+    from handopt.families.base import InputError
+    from handopt.families.serial.inspection import parse_command as parse
 
     try:
         return parse(text, fm)
-    except InspectError as exc:
+    except InputError as exc:
         raise PlotError(str(exc)) from None
 
 
@@ -172,10 +171,26 @@ def design_figure(case: SerialCase, pose, command: str | None = None, size=None)
     return fig
 
 
+def any_design_figure(design, shape, st, pose, command: str | None = None, size=None, note=print) -> Figure:
+    """The design figure of ``design``'s family (``st`` its settings): the serial hand
+    under ``command``, or the fractal hand after its grasp (``note`` says that a command
+    is ignored)."""
+    from handopt.families.fractal.family import FractalSettings, spec_from_params
+    from handopt.families.serial.family import SerialSettings
+
+    if isinstance(st, SerialSettings):
+        return design_figure(serial_case(design, shape, st), pose, command, size=size)
+    if isinstance(st, FractalSettings):
+        if command:
+            note(f"--command is ignored for {design.family} designs (one closing actuator)")
+        return fractal_design_figure(spec_from_params(design.params, st), shape, pose, size=size)[0]
+    raise PlotError(f"no design figure for the {design.family} family")
+
+
 def fractal_design_figure(spec, shape, pose, size=None) -> tuple[Figure, dict]:
     """Both fractal fingers (tree links, tip discs) after grasping, with the contacts."""
-    from handopt.families.fractal.evaluate import inspect_fractal
     from handopt.families.fractal.design import hand_fk, n_finger_joints, n_tips, tree
+    from handopt.families.fractal.evaluate import inspect_fractal
 
     rep = inspect_fractal(spec, shape, pose)
     Theta = np.r_[rep["theta_finger1"], rep["theta_finger2"], rep["opening"]]
@@ -234,7 +249,7 @@ def energy_data(case: SerialCase, nodes, theta: float = 0.0) -> dict:
     from handopt.families.serial.grids import pose_grid
 
     res = case.st.resolution
-    grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box_x[0], res.pose_box_y[0], theta))
+    grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box.x[0], res.pose_box.y[0], theta))
     ev = case.evaluate(grid, np.array([nodes], dtype=np.int64))
     t = int(np.argmin(np.abs(grid.thetas - theta)))
     return {"grid": grid, "t": t, "theta": float(grid.thetas[t]), "E": ev.field.E[0, :, :, t],
@@ -291,8 +306,8 @@ def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, siz
     segs = _mask_outline(d["caged"], xe, ye)
     ax.add_collection(LineCollection(segs, colors="#e41a1c", linewidths=1.6, zorder=5))
     tb = case.st.resolution
-    ax.add_patch(Rectangle((tb.test_box_x[0] * MM, tb.test_box_y[0] * MM), np.ptp(tb.test_box_x) * MM,
-                           np.ptp(tb.test_box_y) * MM, fc="none", ec="white", ls="--", lw=0.8, zorder=1))
+    ax.add_patch(Rectangle((tb.test_box.x[0] * MM, tb.test_box.y[0] * MM), np.ptp(tb.test_box.x) * MM,
+                           np.ptp(tb.test_box.y) * MM, fc="none", ec="white", ls="--", lw=0.8, zorder=1))
     op = case.open_theta
     draw_serial_hand(ax, case.sd, op, op, case.st.constants.r_link)
     handles = [Line2D([], [], color="#e41a1c", lw=1.6, label="caged poses"),

@@ -45,25 +45,23 @@ def check_metric(designs, m: str, what: str = "metric") -> None:
 def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) -> Figure:
     """Serial: ``metric`` (default H) by topology, box + strip, top designs starred.
     Fractal: the stability metrics by depth n. Both panels when both families are present."""
-    from handopt.families.serial.design import SERIAL_TOPOLOGIES
-    from handopt.rank import FAMILY_METRIC
-    from handopt.sweep.tasks import FRACTAL_METRICS
+    from handopt.families.registry import FAMILIES
 
-    fams = [f for f in ("serial", "fractal") if (designs["family"] == f).any()]
+    fams = [f for f in FAMILIES.values() if (designs["family"] == f.name).any()]
     if not fams:
         raise PlotError("no designs in these results")
     if metric is not None:
         check_metric(designs, metric)
-        if metric in FRACTAL_METRICS and "fractal" in fams:
-            fams = ["fractal"]  # the serial designs have none: no empty serial panel
+        own = [f for f in fams if metric in f.design_columns()]
+        fams = own or fams  # a metric of some families only: no empty panels for the others
     fig = new_figure(size)
     subs = fig.subfigures(len(fams), 1) if len(fams) > 1 else [fig]
     rng = np.random.default_rng(0)  # fixed jitter: the same results give the same picture
     for sf, fam in zip(subs, fams):
-        d = designs[designs["family"] == fam]
-        if fam == "serial":
-            m = metric if metric and metric in d.columns else FAMILY_METRIC["serial"]
-            topos = [t for t in SERIAL_TOPOLOGIES if (d["topology"] == t).any()]
+        d = designs[designs["family"] == fam.name]
+        if fam.topology_order:
+            m = metric if metric and metric in d.columns else fam.default_metric
+            topos = [t for t in fam.topology_order if (d["topology"] == t).any()]
             ax = sf.add_subplot()
             data = [d.loc[d["topology"] == t, m].dropna().to_numpy(float) for t in topos]
             for x, (vals, t) in enumerate(zip(data, topos)):
@@ -84,22 +82,23 @@ def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) 
             handles = [Patch(color=c, alpha=0.6, label=f"{k} joint{'s' if k > 1 else ''}") for k, c in JOINT_COLOURS.items()]
             ax.legend(handles=handles + [Line2D([], [], marker="*", ls="", mfc="gold", mec="k", ms=11,
                                                 label=f"top {len(best)}")], fontsize=7, loc="upper right")
-            ax.set_title(f"serial designs: {m} by topology ({len(d)} designs)", fontsize=9)
+            ax.set_title(f"{fam.name} designs: {m} by topology ({len(d)} designs)", fontsize=9)
             ax.grid(True, axis="y", lw=0.3)
         else:
-            ms = [metric] if metric in FRACTAL_METRICS else ["stable_fraction", "mean_min_stiffness", "mean_contacts"]
+            ms = [metric] if metric in fam.design_columns() else list(fam.summary_metrics)
             axes = sf.subplots(1, len(ms), squeeze=False)[0]
-            n = d["n"].astype(int)
+            level = fam.level_column or "topology"
+            n = d[level].astype(int) if fam.level_column else d[level]
             for ax, m in zip(axes, ms):
                 ns = sorted(n.unique())
                 ax.scatter(n + rng.uniform(-0.12, 0.12, len(n)), d[m], s=16, color="#7570b3", alpha=0.8)
                 ax.plot(ns, [d.loc[n == k, m].mean() for k in ns], "-o", color="k", ms=4, lw=1, label="mean")
                 ax.set_xticks(ns)
-                ax.set_xlabel("depth n")
+                ax.set_xlabel(f"level {level}")
                 ax.set_ylabel(m)
                 ax.grid(True, lw=0.3)
             axes[0].legend(fontsize=7)
-            sf.suptitle(f"fractal designs by depth ({len(d)} designs)", fontsize=9)
+            sf.suptitle(f"{fam.name} designs by {level} ({len(d)} designs)", fontsize=9)
     return fig
 
 
@@ -115,13 +114,17 @@ def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
     front = pareto_front(d, [x, y])
     fig = new_figure(size)
     ax = fig.add_subplot()
-    serial = d["family"] == "serial"
+    from handopt.families.registry import FAMILIES
+
+    # designs of families with joint topologies coloured by joint count, the others by family
+    serial = d["family"].map(lambda f: f in FAMILIES and bool(FAMILIES[f].topology_order))
     for k, c in JOINT_COLOURS.items():
         sel = serial & (d["topology"].str.len() == k)
         if sel.any():
             ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color=c, alpha=0.75, label=f"{k} joint{'s' if k > 1 else ''}")
-    if (~serial).any():
-        ax.scatter(d.loc[~serial, x], d.loc[~serial, y], s=18, color="#666666", marker="^", label="fractal")
+    for fam in sorted(d.loc[~serial, "family"].unique()):
+        sel = d["family"] == fam
+        ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color="#666666", marker="^", label=fam)
     f = d[front].sort_values([x, y], ascending=[True, False])
     # the staircase joins front designs: everything below-left of it is dominated
     sx = np.repeat(f[x].to_numpy(float), 2)[:-1]

@@ -12,7 +12,6 @@ task is then recorded as failed rows (see :func:`dead_rows`).
 from __future__ import annotations
 
 import collections
-import math
 import os
 import signal
 import threading
@@ -21,7 +20,7 @@ import uuid
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from handopt.sweep.tasks import ALL_METRICS, evaluate_group_rows
+from handopt.sweep.tasks import evaluate_task, failed_rows
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
            "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky", "hold_for_tests"]
@@ -56,7 +55,7 @@ def worker_task(i: int, designs: tuple, keys: tuple, objects: dict, st) -> tuple
     if any(os.environ.get("HANDOPT_TEST_KILL_DESIGN") == d.design_id for d in designs):
         os._exit(1)
     hold_for_tests()
-    return i, evaluate_group_rows(list(designs), [(k, objects[k]) for k in keys], st)
+    return i, evaluate_task(list(designs), [(k, objects[k]) for k in keys], st)
 
 
 _TASKS_RUN = [0]
@@ -75,14 +74,7 @@ def hold_for_tests() -> None:
 
 def dead_rows(designs, keys, reason: str = WORKER_DIED) -> list[dict]:
     """Failed rows for a task whose worker died twice."""
-    rows = []
-    for design, k in ((d, k) for d in designs for k in keys):
-        row = design.row()
-        row["object"] = k
-        row.update({m: math.nan for m in ALL_METRICS})
-        row.update(valid=False, error=reason, eval_seconds=math.nan)
-        rows.append(row)
-    return rows
+    return failed_rows(designs, keys, reason)
 
 
 def death_types() -> tuple:

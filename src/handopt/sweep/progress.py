@@ -12,7 +12,7 @@ import bisect
 import sys
 import time
 
-from handopt.sweep.cost import fractal_depth, object_orientations, pair_cost
+from handopt.sweep.cost import object_orientations, pair_cost
 
 __all__ = ["progress_display", "format_duration"]
 
@@ -41,21 +41,20 @@ class _Work:
         self._orient = object_orientations(objects, angle_step)
         # designs sharing a task share its finger tables; rows carry the design, not the task
         self._group = {d.design_id: len(ds) for ds, _ in tasks for d in ds}
-        self._depth = {d.design_id: fractal_depth(d) for ds, _ in tasks for d in ds}
+        self._design = {d.design_id: d for ds, _ in tasks for d in ds}
         self.pairs = sum(len(ds) * len(keys) for ds, keys in tasks)
         self.tasks = len(tasks)
-        self.total = sum(self.cost(d.family, d.topology, d.design_id, k) for ds, keys in tasks for d in ds
-                         for k in keys)
+        self.total = sum(self.cost(d.design_id, k) for ds, keys in tasks for d in ds for k in keys)
         self.pairs_done = 0
         self.done = 0
 
-    def cost(self, family, topology, design_id, key) -> int:
+    def cost(self, design_id, key) -> int:
         # whole hundredths, so that the sum of the rows' costs ends exactly at the total
-        return round(100 * pair_cost(family, topology, self._orient.get(key, 1), self._group.get(design_id, 1),
-                                     depth=self._depth.get(design_id)))
+        return round(100 * pair_cost(self._design[design_id], self._orient.get(key, 1),
+                                     self._group.get(design_id, 1)))
 
     def add(self, rows) -> int:
-        units = sum(self.cost(r["family"], r["topology"], r["design_id"], r["object"]) for r in rows)
+        units = sum(self.cost(r["design_id"], r["object"]) for r in rows)
         self.pairs_done += len(rows)
         self.done += units
         return units

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handopt.sweep.sampling import PARAM_COLUMNS, Design
+from handopt.families.base import Design
+from handopt.families.registry import FAMILIES, family_of_topology
 
 __all__ = ["SelectionError", "read_design_list", "select_designs", "TOLERANCE"]
 
@@ -56,16 +57,15 @@ def read_design_list(path) -> tuple[pd.DataFrame, int]:
         raise SelectionError(f"{p}: cannot read a design list: {' '.join(str(exc).split())}") from None
 
 
-def _family_of(topology: str) -> str:
-    return "fractal" if topology[:1] == "n" and topology[1:].isdigit() else "serial"
-
-
 def _row_key(row: dict, needed: dict, where: str) -> tuple:
     topo = str(row["topology"]).strip()
     fam = row.get("family")
-    fam = _family_of(topo) if fam is None or (isinstance(fam, float) and math.isnan(fam)) else str(fam).strip()
-    if fam not in PARAM_COLUMNS:
-        raise SelectionError(f"{where}: family {fam!r} is not serial or fractal")
+    if fam is None or (isinstance(fam, float) and math.isnan(fam)):
+        # no family column: the family whose topology it is; an unknown one is reported unmatched
+        fam = family_of_topology(topo) or next(iter(FAMILIES))
+    fam = str(fam).strip()
+    if fam not in FAMILIES:
+        raise SelectionError(f"{where}: family {fam!r} is not {' or '.join(FAMILIES)}")
     names = needed.get((fam, topo))
     if names is None:
         return fam, topo, None  # no such topology in the config: reported as unmatched
@@ -108,7 +108,7 @@ def select_designs(designs: list[Design], table: pd.DataFrame, source: str = "de
         groups = {}
         for d in designs:
             groups.setdefault((d.family, d.topology), []).append(d)
-        needed = {key: tuple(c for c in PARAM_COLUMNS[key[0]] if c in ds[0].params) for key, ds in groups.items()}
+        needed = {key: tuple(c for c in FAMILIES[key[0]].param_columns if c in ds[0].params) for key, ds in groups.items()}
         values = {key: np.array([[d.params[c] for c in needed[key]] for d in ds], float)
                   for key, ds in groups.items()}
     else:

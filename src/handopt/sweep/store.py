@@ -21,21 +21,35 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from handopt.sweep.sampling import FRACTAL_PARAM_COLUMNS, SERIAL_PARAM_COLUMNS
-from handopt.sweep.tasks import ALL_METRICS
+from handopt.families.base import COMMON_COLUMNS, ROW_TAIL
+from handopt.families.registry import FAMILIES, get
 
-__all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "SCHEMA", "MANIFEST"]
+__all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "results_schema", "MANIFEST",
+           "REQUIRED_COLUMNS"]
 
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
+#: Columns every results file has, whatever its families.
+REQUIRED_COLUMNS = COMMON_COLUMNS + ("object",) + ROW_TAIL
 
-SCHEMA = pa.schema(
-    [("design_id", pa.string()), ("family", pa.string()), ("topology", pa.string())]
-    + [(c, pa.float64()) for c in SERIAL_PARAM_COLUMNS + FRACTAL_PARAM_COLUMNS]
-    + [("object", pa.string())]
-    + [(m, pa.float64()) for m in ALL_METRICS]
-    + [("valid", pa.bool_()), ("error", pa.string()), ("eval_seconds", pa.float64())]
-)
+
+def results_schema(families) -> pa.Schema:
+    """The columns of a dataset of ``families`` (names): the common ones, each family's
+    parameters (int64 where the family says so) and metrics, in registration order.
+
+    Every part file of a dataset has this schema, so Parquet readers read the parts of a
+    mixed dataset as one table; a column of another family is null in a row.
+    """
+    fams = [get(name) for name in FAMILIES if name in set(families)]
+    params, metrics = {}, {}
+    for fam in fams:
+        for c in fam.param_columns:
+            kind = pa.int64() if c in fam.integer_columns else pa.float64()
+            params[c] = kind if params.get(c, kind) == kind else pa.float64()
+        metrics.update({m: pa.float64() for m in fam.metrics})
+    return pa.schema(
+        [(c, pa.string()) for c in COMMON_COLUMNS] + list(params.items()) + [("object", pa.string())]
+        + list(metrics.items()) + [("valid", pa.bool_()), ("error", pa.string()), ("eval_seconds", pa.float64())])
 
 
 class StoreError(RuntimeError):
@@ -79,6 +93,7 @@ class ResultStore:
     def __init__(self, path):
         self.path = Path(path)
         self._locked = False
+        self.schema = None  # the dataset's columns, known once opened
 
     # -- opening ---------------------------------------------------------------------
     def open(self, manifest: dict, overwrite: bool = False) -> None:
@@ -107,6 +122,12 @@ class ResultStore:
                     f"{self.path} holds results of a different config (hash {old.get('config_hash', '?')[:12]}, "
                     f"this one {manifest['config_hash'][:12]}); use --overwrite to replace them or choose another -o")
             other = _other_models(old, manifest)
+            self.schema = results_schema(manifest.get("model_revision") or {})
+            manifest = {**manifest, "columns": self.schema.names}
+            if old and not stale and not other and old.get("columns") != manifest["columns"] and not overwrite:
+                raise StoreError(
+                    f"{self.path} holds results in another column layout (an earlier handopt's), which "
+                    f"cannot be resumed; use --overwrite to recompute them or choose another -o")
             if other and not overwrite:
                 raise StoreError(
                     f"{self.path} holds results of another model ({other}): this handopt scores the same "
@@ -178,7 +199,7 @@ class ResultStore:
         for p in sorted(self.path.glob("part-*.parquet")):
             try:
                 t = pq.read_table(p)
-                if not t.schema.equals(SCHEMA, check_metadata=False):
+                if not t.schema.equals(self.schema, check_metadata=False):
                     raise ValueError("unexpected columns")
             except Exception as exc:  # truncated or garbled: recompute its pairs
                 bad.append(f"{p.name} ({type(exc).__name__})")
@@ -196,7 +217,7 @@ class ResultStore:
         key = "\n".join(sorted(f"{r['design_id']}|{r['object']}" for r in rows))
         name = f"part-{hashlib.sha256(key.encode()).hexdigest()[:16]}.parquet"
         tmp = self.path / f".tmp-{os.getpid()}-{name}"
-        table = pa.Table.from_pylist(rows, schema=SCHEMA)
+        table = pa.Table.from_pylist(rows, schema=self.schema)
         try:
             pq.write_table(table, tmp)
             with open(tmp, "rb") as fh:
@@ -227,7 +248,7 @@ def read_results(path) -> pd.DataFrame:
     """All rows of a results directory (or a single Parquet file), in a stable order.
 
     Raises :class:`ResultsError` for a missing path, an unreadable Parquet file, or one
-    whose columns are not this version's results columns (``SCHEMA``)."""
+    without the columns every results file has (:data:`REQUIRED_COLUMNS`)."""
     p = Path(path)
     if not p.exists():
         raise ResultsError(f"{p}: no such results dataset")
@@ -236,7 +257,7 @@ def read_results(path) -> pd.DataFrame:
         if not parts:
             if not (p / MANIFEST).exists() and any(p.iterdir()):
                 raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
-            return pd.DataFrame({f.name: pd.Series(dtype=object) for f in SCHEMA})
+            return pd.DataFrame({c: pd.Series(dtype=object) for c in REQUIRED_COLUMNS})
         df = pd.concat([_read_part(x) for x in parts], ignore_index=True)
     else:
         df = _read_part(p)
@@ -249,7 +270,7 @@ def _read_part(p: Path) -> pd.DataFrame:
     except (OSError, pa.ArrowException) as exc:
         why = " ".join(str(exc).split()).replace(f" '{p}'", "").replace(str(p), "the file")  # named once
         raise ResultsError(f"{p}: cannot read it as Parquet: {why[:200]}") from None
-    missing = [n for n in SCHEMA.names if n not in t.column_names]
+    missing = [n for n in REQUIRED_COLUMNS if n not in t.column_names]
     if missing:
         what = ("not a handopt results dataset" if {"design_id", "object"} - set(t.column_names) else
                 "results of another handopt version (re-run the sweep into a new output)")

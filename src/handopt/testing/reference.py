@@ -17,8 +17,9 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import LineString, Point, Polygon
 
-from handopt.families.serial.design import PALM_CLEARANCE_ANGLE, Constants, SerialDesign
-from handopt.families.serial.grids import Resolution, command_seed, pose_grid, sample_commands
+from handopt.config import Constants, Resolution
+from handopt.families.serial.design import PALM_CLEARANCE_ANGLE, SerialDesign
+from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
 
 __all__ = ["reference_evaluate", "ReferenceGeometry"]
 

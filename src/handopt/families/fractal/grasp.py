@@ -53,9 +53,19 @@ import numpy as np
 from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
 from handopt.families.fractal.kernels.contacts import object_contacts
 from handopt.families.fractal.kernels.distance import object_sdf2
+from handopt.families.fractal.kernels.potential import (
+    _assemble,
+    _fk_kernel,
+    hand_arrays,
+    potential_u,
+    shape_arrays,
+)
+from handopt.families.fractal.kernels.trust_region import (
+    _escaped,
+    minimise,
+    minimise_grasp,
+)
 from handopt.families.fractal.stiffness import object_stiffness
-from handopt.families.fractal.kernels.potential import _assemble, _fk_kernel, hand_arrays, potential_u, shape_arrays
-from handopt.families.fractal.kernels.trust_region import _escaped, minimise, minimise_grasp
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
 

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handopt.config.models import Constants
+
 __all__ = [
     "SERIAL_TOPOLOGIES",
-    "Constants",
     "SerialDesign",
     "FingerGrid",
     "finger_grid",
@@ -37,20 +38,6 @@ SERIAL_TOPOLOGIES = (
 #: penetrates the palm when its axis enters the palm capsule (radius r) outside the
 #: joint's own disc (radius 2r), i.e. when 2r·sin β < r: a heading within 30° of the palm.
 PALM_CLEARANCE_ANGLE = math.radians(30.0)
-
-
-@dataclass(frozen=True)
-class Constants:
-    """Actuator and geometry constants (SI), DESIGN.md §3 defaults."""
-
-    r_link: float = 0.005
-    stroke: float = 0.04
-    theta_min: float = -math.pi / 2
-    theta_max: float = math.pi / 2
-    torque: float = 0.1
-    force: float = 2.0
-    transmission: float = 1.0
-    eps_cage: float = 1e-3
 
 
 @dataclass(frozen=True)

@@ -6,18 +6,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handopt.families.serial.design import Constants, SerialDesign
+from handopt.config import Constants, Resolution
+from handopt.families.serial.design import SerialDesign
+from handopt.families.serial.fields import (
+    FingerModel,
+    HandField,
+    finger_model,
+    hand_field,
+)
+from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
 from handopt.families.serial.kernels.caging import escape_barrier
-from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.kernels.scoring import field_scores
-from handopt.families.serial.metrics import METRICS, aggregate
-from handopt.families.serial.grids import PoseGrid, Resolution, command_seed, pose_grid, sample_commands
-from handopt.families.serial.fields import FingerModel, HandField, finger_model, hand_field
-from handopt.families.serial.tables import iter_shared_hand_fields
 from handopt.families.serial.kernels.wrench import wrench_field
+from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.tables import iter_shared_hand_fields
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
-           "field_for", "METRICS"]
+           "field_for", "invalid_scores", "METRICS"]
 
 
 @dataclass
@@ -40,11 +45,6 @@ def _complete(fm: FingerModel, field: HandField, shape, constants: Constants) ->
     return Evaluation(fm, field, W, B, caged)
 
 
-def _commands(fm: FingerModel, res: Resolution, seed: int, design_id: str) -> np.ndarray:
-    return sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
-                           command_seed(seed, design_id))
-
-
 def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants,
               seed: int, design_id: str, grid: PoseGrid | None = None,
               commands: np.ndarray | None = None) -> Evaluation | None:
@@ -56,56 +56,23 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
     if not fm.valid:
         return None
     grid = grid if grid is not None else pose_grid(res, shape.symmetry_order)
-    commands = commands if commands is not None else _commands(fm, res, seed, design_id)
+    commands = commands if commands is not None else design_commands(fm, res, seed, design_id)
     return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants)
 
 
-def _origin_in_box(W: np.ndarray, use: np.ndarray) -> np.ndarray:
-    """Per pose, whether the origin is strictly inside the bounding box of the wrenches
-    of the commands in ``use`` (C, P) — a necessary condition for a non-zero radius."""
-    D = W.shape[-1]
-    ok = use & ~np.isnan(W).any(axis=-1)
-    with np.errstate(invalid="ignore"):
-        lo = np.where(ok[..., None], W, np.inf).min(axis=0)
-        hi = np.where(ok[..., None], W, -np.inf).max(axis=0)
-    return (lo < 0).all(axis=-1) & (hi > 0).all(axis=-1) & (ok.sum(axis=0) > D)
-
-
-def _field_scores(field: HandField, shape, constants: Constants) -> dict:
-    """The metrics of one field by the fast path (equal to ``_scores(_complete(...))`` to
-    1e-12, see tests/test_fastscore.py), plus ``valid``."""
-    g = field.grid
-    out = field_scores(field.E, field.feasible, g.test, g.steps, float(shape.L), shape.symmetry_order == 0,
-                       constants.eps_cage)
-    out["valid"] = True
+def invalid_scores() -> dict:
+    """The metrics of a design with no admissible configuration: every score 0."""
+    out = {m: 0.0 for m in METRICS}
+    out["valid"] = False
     return out
 
 
-def _scores(ev: Evaluation | None) -> dict:
-    """The metrics from a complete :class:`Evaluation` (wrenches and barriers at every
-    pose): the straightforward path, kept as the fast path's cross-check (tests)."""
-    if ev is None:
-        out = {m: 0.0 for m in METRICS}
-        out["valid"] = False
-        return out
-    grid = ev.field.grid
-    mask = np.broadcast_to(grid.test[:, :, None], grid.shape)
-    W = ev.W[:, mask]  # (C, P, D) over test poses
-    caged = ev.caged[:, mask]
-    feas = ev.field.feasible[mask]
-    # the hull is only built where the cheap test cannot already say "radius 0"
-    need = _origin_in_box(W, np.ones_like(caged)) & feas
-    need_c = _origin_in_box(W, caged) & feas
-    per_pose = []
-    for p in range(W.shape[1]):
-        if not feas[p]:
-            per_pose.append({"feasible": False, "cageable": False, "radius": 0.0, "radius_caged": 0.0})
-            continue
-        cg = bool(caged[:, p].any())
-        per_pose.append({"feasible": True, "cageable": cg,
-                         "radius": ball_radius(W[:, p]) if need[p] else 0.0,
-                         "radius_caged": ball_radius(W[caged[:, p], p]) if need_c[p] else 0.0})
-    out = aggregate(per_pose)
+def _field_scores(field: HandField, shape, constants: Constants) -> dict:
+    """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
+    of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), plus ``valid``."""
+    g = field.grid
+    out = field_scores(field.E, field.feasible, g.test, g.steps, float(shape.L), shape.symmetry_order == 0,
+                       constants.eps_cage)
     out["valid"] = True
     return out
 
@@ -143,7 +110,7 @@ def prepare_serial_group(designs: list[SerialDesign], res: Resolution, constants
     """What :func:`evaluate_serial_group` needs before the object: computed once for a
     sweep task, which scores the group on every object."""
     fms = [finger_model(d, constants, res.joint_samples) for d in designs]
-    return SerialGroup(tuple(fms), tuple(_commands(fm, res, seed, i) if fm.valid else None
+    return SerialGroup(tuple(fms), tuple(design_commands(fm, res, seed, i) if fm.valid else None
                                          for fm, i in zip(fms, design_ids)))
 
 
@@ -163,7 +130,7 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     results: list = [None] * len(designs)
     for i in range(len(designs)):
         if i not in live:
-            results[i] = _scores(None)
+            results[i] = invalid_scores()
     if live:
         grid = pose_grid(res, shape.symmetry_order)
         cmds = [prep.commands[i] for i in live]

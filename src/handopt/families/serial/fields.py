@@ -5,11 +5,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handopt.families.serial.design import (Constants, FingerGrid, SerialDesign, finger_frame_poses,
-                            finger_grid, open_configuration, palm_admissible)
+from handopt.config import Constants, Resolution
+from handopt.families.serial.design import (
+    FingerGrid,
+    SerialDesign,
+    finger_frame_poses,
+    finger_grid,
+    open_configuration,
+    palm_admissible,
+)
+from handopt.families.serial.grids import PoseGrid
 from handopt.families.serial.kernels.freeset import finger_energy_table
 from handopt.families.serial.kernels.geometry import pack_shape
-from handopt.families.serial.grids import PoseGrid, Resolution
 
 __all__ = ["FingerModel", "finger_model", "HandField", "hand_field", "finger_tables"]
 

@@ -1,4 +1,4 @@
-"""Resolution settings, the object pose grid and the sampled commands (DESIGN.md §4)."""
+"""The object pose grid and the sampled commands of a resolution (DESIGN.md §4)."""
 from __future__ import annotations
 
 import hashlib
@@ -8,23 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Resolution", "PoseGrid", "pose_grid", "sample_commands", "command_seed"]
+from handopt.config.models import Resolution
+from handopt.objects.orientations import orientation_count, orientations
 
-
-@dataclass(frozen=True)
-class Resolution:
-    """Discretisation of the model (SI). Defaults are DESIGN.md §4–6."""
-
-    joint_samples: int = 12
-    pose_step: float = 0.01
-    angle_step: float = math.radians(15.0)
-    pose_box_x: tuple = (-0.12, 0.12)
-    pose_box_y: tuple = (-0.02, 0.22)
-    test_box_x: tuple = (-0.08, 0.08)
-    test_box_y: tuple = (0.0, 0.16)
-    commands: int = 256
-    symmetric_fraction: float = 0.25
-    boundary_iterations: int = 30
+__all__ = ["PoseGrid", "pose_grid", "sample_commands", "command_seed", "design_commands", "orientations",
+           "orientation_count"]
 
 
 @dataclass(frozen=True)
@@ -66,18 +54,6 @@ def _axis(lo, hi, step, shift=0.0):
     return lo + shift + step * np.arange(n)
 
 
-def orientation_count(period: float, angle_step: float) -> int:
-    """Orientations of the pose grid over one symmetry ``period`` (rad): the equal steps
-    nearest ``angle_step`` (DESIGN.md §4), at least one."""
-    return max(1, int(round(period / angle_step)))
-
-
-def orientations(symmetry_order: int, angle_step: float) -> int:
-    """Orientations on the pose grid of an object of rotational ``symmetry_order``: 1 for
-    a circle (order 0, no θ axis), else :func:`orientation_count` of its period 2π/k."""
-    return 1 if not symmetry_order else orientation_count(2 * math.pi / symmetry_order, angle_step)
-
-
 def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     """The pose grid for an object of the given rotational symmetry order.
 
@@ -87,14 +63,14 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     h = res.pose_step
     sx = sy = st = 0.0
     if anchor is not None:
-        sx = (anchor[0] - res.pose_box_x[0]) - h * round((anchor[0] - res.pose_box_x[0]) / h)
-        sy = (anchor[1] - res.pose_box_y[0]) - h * round((anchor[1] - res.pose_box_y[0]) / h)
+        sx = (anchor[0] - res.pose_box.x[0]) - h * round((anchor[0] - res.pose_box.x[0]) / h)
+        sy = (anchor[1] - res.pose_box.y[0]) - h * round((anchor[1] - res.pose_box.y[0]) / h)
         # an anchor on the lattice up to rounding gives the unshifted grid, bit for bit, so a
         # pose inspected there and the same node of a sweep or map are the same numbers
         sx = 0.0 if abs(sx) <= 1e-9 * h else sx
         sy = 0.0 if abs(sy) <= 1e-9 * h else sy
-    xs = _axis(*res.pose_box_x, h, sx)
-    ys = _axis(*res.pose_box_y, h, sy)
+    xs = _axis(*res.pose_box.x, h, sx)
+    ys = _axis(*res.pose_box.y, h, sy)
     if symmetry_order == 0:
         period = 0.0
         thetas = np.array([anchor[2] if anchor is not None else 0.0])
@@ -107,8 +83,8 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
             st = 0.0 if abs(st) <= 1e-9 * ht else st
         thetas = st + ht * np.arange(nt)
     tol = 1e-9
-    tx = (xs >= res.test_box_x[0] - tol) & (xs <= res.test_box_x[1] + tol)
-    ty = (ys >= res.test_box_y[0] - tol) & (ys <= res.test_box_y[1] + tol)
+    tx = (xs >= res.test_box.x[0] - tol) & (xs <= res.test_box.x[1] + tol)
+    ty = (ys >= res.test_box.y[0] - tol) & (ys <= res.test_box.y[1] + tol)
     return PoseGrid(xs, ys, thetas, period, tx[:, None] & ty[None, :])
 
 
@@ -159,3 +135,17 @@ def sample_commands(is_prismatic, joint_samples: int, count: int, symmetric_frac
     pairs = np.stack([left, right], axis=1).astype(np.int64)
     extra = np.array([[open_node, open_node], [closed_node, closed_node]], dtype=np.int64)
     return np.concatenate([pairs, extra])
+
+
+def design_commands(fm, res: Resolution, seed: int, design_id: str) -> np.ndarray:
+    """The sampled command pairs of one design (DESIGN.md §4): :func:`sample_commands`
+    over the finger model ``fm``'s grid, seeded by the sweep seed and the design_id.
+
+    Returns
+    -------
+    (res.commands + 2, 2) int64
+        Flat grid-node indices (left, right); the last two rows are all-open and
+        all-closed.
+    """
+    return sample_commands(fm.grid.is_prismatic, res.joint_samples, res.commands, res.symmetric_fraction,
+                           command_seed(seed, design_id))

@@ -14,14 +14,14 @@ import math
 
 import numpy as np
 
-from handopt.families.serial.design import Constants
-from handopt.jit import kernel
-from handopt.objects.primitives import FIELDS
+from handopt.config import Constants, Resolution
+from handopt.families.serial.fields import FingerModel, HandField
+from handopt.families.serial.grids import PoseGrid
 from handopt.families.serial.kernels.collide import open_clear, palm_clear
 from handopt.families.serial.kernels.freeset import finger_energy_tables
 from handopt.families.serial.kernels.geometry import pack_shape
-from handopt.families.serial.grids import PoseGrid, Resolution
-from handopt.families.serial.fields import FingerModel, HandField
+from handopt.jit import kernel
+from handopt.objects.primitives import FIELDS
 
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
 

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from handopt.jit import kernel
 from handopt.families.fractal.kernels.distance import identity_cache, object_sdf2
+from handopt.jit import kernel
 
 __all__ = ["object_contacts", "concave_polygon"]
 

@@ -20,9 +20,13 @@ from functools import lru_cache
 import numpy as np
 
 from handopt.families.fractal.design import FractalSpec, n_finger_joints, n_tips, tree
-from handopt.jit import kernel
 from handopt.families.fractal.kernels.contacts import _contacts_kernel, concave_polygon
-from handopt.families.fractal.kernels.distance import _packed, _sdf2_kernel, identity_cache
+from handopt.families.fractal.kernels.distance import (
+    _packed,
+    _sdf2_kernel,
+    identity_cache,
+)
+from handopt.jit import kernel
 
 __all__ = ["hand_arrays", "shape_arrays", "potential_u", "objective"]
 

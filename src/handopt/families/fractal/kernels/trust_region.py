@@ -24,8 +24,8 @@ import math
 import numpy as np
 from scipy.optimize import minimize
 
-from handopt.jit import kernel
 from handopt.families.fractal.kernels.potential import objective
+from handopt.jit import kernel
 
 __all__ = ["minimise", "minimise_grasp", "newton_grasp", "MAX_ITER"]
 

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from handopt.jit import kernel, nrt_free
 from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
+from handopt.jit import kernel, nrt_free
 
 R_JOINT = 0
 P_JOINT = 1

@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from handopt.jit import kernel, nrt_free
 from handopt.families.serial.kernels.boundary import P_JOINT, R_JOINT
 from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
 from handopt.families.serial.kernels.gridgraph import _component
+from handopt.jit import kernel, nrt_free
 
 __all__ = ["open_clear", "palm_clear"]
 

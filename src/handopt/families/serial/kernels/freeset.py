@@ -30,11 +30,31 @@ import math
 
 import numpy as np
 
+from handopt.families.serial.kernels.boundary import (
+    _bisect,
+    _boundary_value,
+    _sources_at,
+)
+from handopt.families.serial.kernels.collide import (
+    _collide,
+    _live_prefixes,
+    _prepare,
+    _reachable,
+    _seg_penetrates,
+)
+from handopt.families.serial.kernels.gridgraph import (
+    _component_edges,
+    _neighbours,
+    _sources,
+    _transform,
+)
+from handopt.families.serial.kernels.palm_lanes import (
+    LANES,
+    _lane_rows,
+    _row_span,
+    _touched,
+)
 from handopt.jit import kernel
-from handopt.families.serial.kernels.boundary import _bisect, _boundary_value, _sources_at
-from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable, _seg_penetrates
-from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours, _sources, _transform
-from handopt.families.serial.kernels.palm_lanes import LANES, _lane_rows, _row_span, _touched
 
 __all__ = ["finger_energy_table", "finger_energy_tables", "finger_sources"]
 

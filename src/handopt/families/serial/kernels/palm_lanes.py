@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.jit import kernel, nrt_free
 from handopt.families.serial.kernels.boundary import _sources_at
 from handopt.families.serial.kernels.gridgraph import _pass
+from handopt.jit import kernel, nrt_free
 
 __all__ = ["LANES"]
 

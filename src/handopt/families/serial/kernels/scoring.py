@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.jit import kernel, nrt_free
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.kernels.caging import _border, _flood, _neighbours
 from handopt.families.serial.kernels.hull import EPS, _radius2, _radius3, hull_work
 from handopt.families.serial.metrics import aggregate_arrays
+from handopt.jit import kernel, nrt_free
 
 __all__ = ["field_scores", "pose_arrays", "radius_fast"]
 

@@ -1,0 +1,136 @@
+"""The serial (Model W) family as the registry sees it (DESIGN.md §3–6)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handopt.config.models import SERIAL_TOPOLOGIES, Constants, Resolution
+from handopt.families.base import Design, Family, design_id
+from handopt.families.sampling import allocate, space_points
+from handopt.families.serial.cost import serial_pair_cost
+from handopt.families.serial.metrics import METRICS
+
+__all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS", "design_from_params"]
+
+PARAM_COLUMNS = ("palm", "d_1", "d_2", "d_3", "phi_1", "phi_2", "phi_3")
+
+
+@dataclass(frozen=True)
+class SerialSettings:
+    """What a worker needs to evaluate serial designs: the config's own models."""
+
+    resolution: Resolution
+    constants: Constants
+    seed: int
+
+
+def design_from_params(topology: str, params: dict):
+    """A :class:`~handopt.families.serial.design.SerialDesign` from result-column
+    parameters (``palm``, ``d_j``, ``phi_j``; SI)."""
+    from handopt.families.serial.design import SerialDesign
+
+    k = len(topology)
+    return SerialDesign(topology, params["palm"], tuple(params[f"d_{j + 1}"] for j in range(k)),
+                        tuple(params[f"phi_{j + 1}"] for j in range(k)))
+
+
+class SerialFamily(Family):
+    """Two mirrored fingers of 1–3 R/P joints on a palm, scored by manipulability."""
+
+    name = "serial"
+    revision = 1
+    param_columns = PARAM_COLUMNS
+    metrics = METRICS
+    default_metric = "H"
+    summary_metrics = ("H",)
+    topology_order = SERIAL_TOPOLOGIES
+    energy_maps = True
+
+    def sample(self, cfg, block) -> list[Design]:
+        model = cfg.model_settings()
+        model["family"] = self.name
+        topos = list(block.topologies)
+        palm_discrete = block.palm.kind != "range"
+        dims = [2 * len(t) + (0 if palm_discrete else 1) for t in topos]
+        counts = allocate(block.count, dims, block.allocation) if block.sampler == "sobol" else [None] * len(topos)
+        out = []
+        for topo, count in zip(topos, counts):
+            if count == 0:
+                continue
+            specs, names = [], []
+            for j in range(len(topo)):
+                specs += list(block.space_for(j))
+                names += [f"d_{j + 1}", f"phi_{j + 1}"]
+            if not palm_discrete:
+                specs.append(block.palm)
+                names.append("palm")
+            points = space_points(specs, block.sampler, count, f"{cfg.seed}:serial:{topo}")
+            for palm in (block.palm.discrete() if palm_discrete else [None]):
+                for p in points:
+                    params = dict(zip(names, p))
+                    if palm is not None:
+                        params["palm"] = palm
+                    out.append(Design(design_id(self.name, topo, params, model), self.name, topo, params))
+        return out
+
+    def parse_design(self, raw: dict, cfg) -> Design:
+        from handopt.families.serial.inspection import parse_serial_design
+
+        return parse_serial_design(raw, cfg)
+
+    def settings(self, cfg) -> SerialSettings:
+        return SerialSettings(cfg.resolution, cfg.constants, int(cfg.seed))
+
+    def task_key(self, design: Design):
+        # designs differing only in palm width share their finger tables (tables.py)
+        return (design.topology,) + tuple((n, round(v, 12)) for n, v in sorted(design.params.items())
+                                          if n != "palm")
+
+    splittable = False  # a task's objects share its finger models and commands
+
+    def memory_bytes(self, cfg, objects: dict) -> tuple[float, str]:
+        from handopt.families.serial.resources import memory_bytes
+
+        return memory_bytes(cfg, objects)
+
+    def warnings(self, cfg, objects: dict) -> list[str]:
+        from handopt.families.serial.resources import orientation_warnings
+
+        return orientation_warnings(cfg, objects)
+
+    def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
+        return serial_pair_cost(design.topology, n_orientations, group_size)
+
+    def prepare(self, designs: list[Design], settings: SerialSettings):
+        from handopt.families.serial.evaluate import prepare_serial_group
+
+        return prepare_serial_group([design_from_params(d.topology, d.params) for d in designs],
+                                    settings.resolution, settings.constants, settings.seed,
+                                    [d.design_id for d in designs])
+
+    def evaluate(self, designs: list[Design], shape, settings: SerialSettings, prepared=None) -> list[dict]:
+        from handopt.families.serial.evaluate import evaluate_serial_group
+
+        return evaluate_serial_group([design_from_params(d.topology, d.params) for d in designs], shape,
+                                     settings.resolution, settings.constants, settings.seed,
+                                     [d.design_id for d in designs], prepared)
+
+    def inspect(self, design: Design, shape, pose, command: str | None, cfg) -> dict:
+        from handopt.families.serial.inspection import inspect_serial
+
+        return inspect_serial(design, shape, pose, command, self.settings(cfg))
+
+    def aggregate(self, rows, designs):
+        """``H`` (the mean manipulability over objects, the study's objective) and
+        ``H_norm`` (the mean of each object's manipulability over the best design's on
+        that object in these results, DESIGN.md §8)."""
+        designs = designs.rename(columns={"manipulability": "H"})
+        best = rows.groupby("object")["manipulability"].transform("max")
+        norm = np.where(best > 0, rows["manipulability"] / best.where(best > 0, 1.0), 0.0)
+        keys = [rows[k] for k in designs.index.names]
+        designs["H_norm"] = type(rows["manipulability"])(norm, index=rows.index).groupby(keys).mean()
+        return designs
+
+    def design_columns(self) -> tuple:
+        return ("H",) + self.metrics[1:] + ("H_norm",)
