@@ -46,7 +46,7 @@ def test_results_do_not_depend_on_the_tuning(tiny_serial, tmp_path):
     """tiny_serial ran in this process with the tuning; the same sweep without it."""
     out = tmp_path / "untuned.parquet"
     env = dict(os.environ, HANDOPT_MALLOC_TUNE="0")
-    proc = subprocess.run([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out), "-j", "1"],
+    proc = subprocess.run([sys.executable, "-m", "handopt", "sweep", str(TINY), "-o", str(out), "-j", "1"],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
 

@@ -42,7 +42,7 @@ def test_broken_config_exits_2_with_one_line(case, tmp_path):
     cfg = tmp_path / "broken.yaml"
     cfg.write_text(text)
     for cmd in (["designs", cfg], ["sweep", cfg, "-o", tmp_path / "out"]):
-        r = subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, cmd)], capture_output=True,
+        r = subprocess.run([sys.executable, "-m", "handopt", *map(str, cmd)], capture_output=True,
                            text=True, cwd=tmp_path, timeout=120)
         assert r.returncode == 2, (case, r.stderr)
         msg = r.stderr.strip()
@@ -56,16 +56,16 @@ def test_broken_config_exits_2_with_one_line(case, tmp_path):
 def test_good_config_is_accepted(tmp_path):
     cfg = tmp_path / "good.yaml"
     cfg.write_text(GOOD)
-    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "designs", str(cfg)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "handopt", "designs", str(cfg)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "total: 2 designs" in r.stdout
 
 
 def test_usage_errors_exit_2(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "sweep", str(tmp_path / "missing.yaml")],
+    r = subprocess.run([sys.executable, "-m", "handopt", "sweep", str(tmp_path / "missing.yaml")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "missing.yaml" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "rank", str(tmp_path / "none.parquet")],
+    r = subprocess.run([sys.executable, "-m", "handopt", "rank", str(tmp_path / "none.parquet")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
@@ -99,16 +99,16 @@ def test_broken_config_is_reported_before_the_kernels_load(tmp_path):
     ('{"family": "fractl"}', "family"),
 ])
 def test_inline_fractal_design_is_checked_like_a_config(text, key):
-    from handopt.inspection import InspectError, _default_config, parse_design
+    from handopt.inspection import InspectError, default_config, parse_design
 
     with pytest.raises(InspectError, match=rf"^--design: {key}: (expected|unknown key)"):
-        parse_design(text, _default_config())
+        parse_design(text, default_config())
 
 
 def test_inline_fractal_design_takes_units_and_the_defaults():
-    from handopt.inspection import _default_config, parse_design
+    from handopt.inspection import default_config, parse_design
 
-    d = parse_design('{"family": "fractal", "n": 2, "d_w": "30 mm", "theta_lim": "45 deg"}', _default_config())
+    d = parse_design('{"family": "fractal", "n": 2, "d_w": "30 mm", "theta_lim": "45 deg"}', default_config())
     assert d.topology == "n2" and d.params["d_w"] == pytest.approx(0.03) and d.params["d_p"] == 0.02
     assert d.params["theta_lim"] == pytest.approx(0.7853981633974483) and d.params["n"] == 2.0
 
@@ -120,16 +120,16 @@ def test_rank_and_plot_refuse_what_is_not_results_with_one_line(tmp_path):
     from click.testing import CliRunner
 
     from handopt.cli.main import main
-    from handopt.sweep.store import SCHEMA
+    from handopt.sweep.store import results_schema
 
     pd.DataFrame({"a": [1]}).to_parquet(tmp_path / "foreign.parquet")
     (tmp_path / "old.parquet").mkdir()
-    row = {f.name: (0.0 if str(f.type) == "double" else True if str(f.type) == "bool" else "x") for f in SCHEMA}
-    pd.DataFrame([row]).drop(columns=["max_radius"]).to_parquet(tmp_path / "old.parquet" / "part-0.parquet")
+    row = {f.name: (0.0 if str(f.type) == "double" else True if str(f.type) == "bool" else "x") for f in results_schema(["serial"])}
+    pd.DataFrame([row]).drop(columns=["eval_seconds"]).to_parquet(tmp_path / "old.parquet" / "part-0.parquet")
     (tmp_path / "garbled.parquet").write_text("not parquet")
     cases = {"foreign.parquet": "not a handopt results dataset: missing column(s) design_id",
              "old.parquet": "results of another handopt version (re-run the sweep into a new output): "
-                            "missing column(s) max_radius",
+                            "missing column(s) eval_seconds",
              "garbled.parquet": "cannot read it as Parquet", "missing": "missing: no such results dataset"}
     for name, expected in cases.items():
         for args in (["rank", name], ["plot", "ranking", name, "-o", "x.png"]):

@@ -25,7 +25,7 @@ def comparable(df):
 
 
 def handopt(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "handopt", *map(str, args)], capture_output=True, text=True,
                           cwd=ROOT, timeout=300, env=env)
 
 

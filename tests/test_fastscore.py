@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import _scores, field_for
+from handopt.families.serial.evaluate import field_for
+from handopt.testing.slow_scores import slow_scores as _scores
 from handopt.config import Constants
 from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.ball import ball_radius

@@ -12,7 +12,9 @@ from handopt.config import load_config_text
 from handopt.rank import aggregate_designs
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.store import StoreError, read_results
-from handopt.sweep.tasks import MODEL_REVISION
+from handopt.families.registry import FAMILIES
+
+MODEL_REVISION = {name: f.revision for name, f in FAMILIES.items()}
 
 MIXED = """\
 seed: 3

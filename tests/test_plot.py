@@ -48,7 +48,7 @@ families:
 
 
 def _sweep(cfg, out):
-    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", "sweep", str(cfg), "-o", str(out), "-j", "1",
+    r = subprocess.run([sys.executable, "-m", "handopt", "sweep", str(cfg), "-o", str(out), "-j", "1",
                         "--no-progress"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     return str(out)
@@ -119,11 +119,11 @@ def test_size_and_dpi_options(results, tmp_path):
 def test_energy_map_is_non_uniform_with_arrows_and_matches_inspect():
     from handopt import plot as P
     from handopt.config import load_config
-    from handopt.inspection import _shape, inspect_design, parse_design
+    from handopt.inspection import inspect_design, load_shape, parse_design
     from handopt.sweep.tasks import settings_from_config
 
     cfg = load_config(SMOKE)
-    case = P.serial_case(parse_design(RRR, cfg), _shape("T3"), settings_from_config(cfg))
+    case = P.serial_case(parse_design(RRR, cfg), load_shape("T3"), settings_from_config(cfg)["serial"])
     assert case.sd.n_joints == 3
     _, _, nodes = P.parse_command(CAGING, case.fm)
     d = P.energy_data(case, nodes, 0.0)

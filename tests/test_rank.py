@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from handopt.rank import aggregate_designs, pareto_front, rank
-from handopt.sweep.sampling import SERIAL_PARAM_COLUMNS
-from handopt.sweep.tasks import SERIAL_METRICS
+from handopt.families.serial.family import PARAM_COLUMNS as SERIAL_PARAM_COLUMNS
+from handopt.families.serial.metrics import METRICS as SERIAL_METRICS
 
 
 def _results(m):

@@ -21,8 +21,8 @@ from click.testing import CliRunner
 from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
 from handopt.sweep import store as store_mod
-from handopt.sweep.runner import (DEFAULT_MAX_MEMORY, MemoryLimitError, check_memory, estimate_memory,
-                                  parse_size, run_sweep)
+from handopt.sweep.memory import DEFAULT_MAX_MEMORY, MemoryLimitError, check_memory, estimate_memory, parse_size
+from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
 from handopt.sweep.store import read_results
 
@@ -36,7 +36,7 @@ def comparable(df):
 
 def sweep_proc(out, *extra, env=None):
     """The CLI in a subprocess, with SIGINT at its default (a background job may ignore it)."""
-    return subprocess.Popen([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out),
+    return subprocess.Popen([sys.executable, "-m", "handopt", "sweep", str(TINY), "-o", str(out),
                              "--no-progress", *map(str, extra)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))

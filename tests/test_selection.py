@@ -21,8 +21,16 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.yaml"
 
 
+def _row(d):
+    """A design's columns as a result row has them."""
+    from handopt.families.base import design_record
+    from handopt.families.registry import get
+
+    return design_record(d, get(d.family))
+
+
 def handopt(*args):
-    return subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "handopt", *map(str, args)], capture_output=True,
                           text=True, cwd=ROOT, timeout=600)
 
 
@@ -44,7 +52,7 @@ def test_a_list_from_another_resolution_selects_by_parameters(tmp_path):
     coarse = sample_designs(load_config(coarser(tmp_path, commands=6, joint_samples=3)))
     assert {d.design_id for d in fine}.isdisjoint(d.design_id for d in coarse)
     picked = [coarse[1], coarse[4], coarse[4]]  # a repeat is one design
-    table = pd.DataFrame([d.row() for d in picked])
+    table = pd.DataFrame([_row(d) for d in picked])
     table.to_csv(tmp_path / "list.csv", index=False)
     got = select_designs(fine, read_design_list(tmp_path / "list.csv")[0])
     assert [d.params for d in got] == [coarse[1].params, coarse[4].params]
@@ -58,7 +66,7 @@ def test_a_list_from_another_resolution_selects_by_parameters(tmp_path):
 
 def test_a_parameter_off_by_more_than_the_rounding_does_not_match(tmp_path):
     designs = sample_designs(load_config(TINY))
-    row = designs[3].row()
+    row = _row(designs[3])
     near = dict(row, d_1=row["d_1"] + 9e-7, phi_2=row["phi_2"] - 9e-7)  # within the tolerance
     assert [d.design_id for d in select_designs(designs, pd.DataFrame([near]))] == [designs[3].design_id]
     off = dict(row, d_1=row["d_1"] + 2e-6)
@@ -127,12 +135,12 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
 
     listed = tmp_path / "all.csv"
     designs = sample_designs(load_config(TINY))
-    pd.DataFrame([d.row() for d in designs][1:]).to_csv(listed, index=False)
+    pd.DataFrame([_row(d) for d in designs][1:]).to_csv(listed, index=False)
     out = tmp_path / "int.parquet"
     # the tasks after the first wait, so the signal finds the sweep running (a 10-pair
     # sweep can otherwise finish between the first part and the signal)
     env = dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1")
-    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out), "-j", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "handopt", "sweep", str(TINY), "-o", str(out), "-j", "1",
                              "--designs", str(listed), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 300
@@ -143,7 +151,7 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     assert proc.returncode == 143, err
     again = shlex.split(err.split("Resume with: ", 1)[1].splitlines()[0])
     assert again[again.index("--designs") + 1] == str(listed)
-    r = subprocess.run([sys.executable, "-m", "handopt.cli.main", *again[1:], "--no-progress"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "handopt", *again[1:], "--no-progress"], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     full = comparable(read_results(tiny_serial))
@@ -155,8 +163,8 @@ def test_fractal_designs_match_through_json_rounding():
     """Fractal parameters span 1e-3 (k_s) to 1e6 (k_c): a 15-digit JSON of them still
     matches, by a tolerance relative above 1."""
     designs = sample_designs(load_config(ROOT / "configs" / "fractal.yaml"))
-    rows = [dict(d.row(), k_c=d.row()["k_c"] * (1 + 3e-13), k_s=d.row()["k_s"] + 3e-16) for d in designs[1:3]]
+    rows = [dict(_row(d), k_c=_row(d)["k_c"] * (1 + 3e-13), k_s=_row(d)["k_s"] + 3e-16) for d in designs[1:3]]
     assert [d.design_id for d in select_designs(designs, pd.DataFrame(rows))] == [d.design_id for d in designs[1:3]]
-    far = [dict(designs[1].row(), k_c=designs[1].row()["k_c"] * (1 + 1e-5))]
+    far = [dict(_row(designs[1]), k_c=_row(designs[1])["k_c"] * (1 + 1e-5))]
     with pytest.raises(SelectionError, match=r"fractal n\d .*k_c=.* is not a design of this config"):
         select_designs(designs, pd.DataFrame(far))

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import _scores, evaluate_serial_group, field_for
+from handopt.families.serial.evaluate import evaluate_serial_group, field_for
+from handopt.testing.slow_scores import slow_scores as _scores
 from handopt.config import Constants
 from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.metrics import METRICS
@@ -125,17 +126,17 @@ def test_sets_computed_together_equal_each_set_alone(obj):
 def test_group_rows_equal_design_rows(tmp_path):
     from handopt.config import load_config
     from handopt.sweep.sampling import sample_designs
-    from handopt.sweep.tasks import evaluate_group_rows, evaluate_rows, finger_groups, resolve_objects, settings_from_config
+    from handopt.sweep.tasks import evaluate_task, resolve_objects, settings_from_config, task_groups
     from pathlib import Path
 
     cfg = load_config(Path(__file__).parent / "data" / "tiny.yaml")
     st = settings_from_config(cfg)
     objects = list(resolve_objects(cfg).items())
-    groups = finger_groups(sample_designs(cfg))
+    groups = task_groups(sample_designs(cfg))
     assert sorted(map(len, groups)) == [2, 2, 2]  # three finger geometries x two palms
     for g in groups:
-        grouped = evaluate_group_rows(g, objects, st)
-        single = [r for d in g for r in evaluate_rows(d, objects, st)]
+        grouped = evaluate_task(g, objects, st)
+        single = [r for d in g for r in evaluate_task([d], objects, st)]
         key = lambda r: (r["design_id"], r["object"])
         for a, b in zip(sorted(grouped, key=key), sorted(single, key=key)):
             assert key(a) == key(b) and a["error"] == b["error"] == ""

@@ -25,7 +25,7 @@ METRIC_COLS = ["manipulability", "manipulability_free", "manipulability_caged", 
 
 
 def handopt(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "handopt.cli.main", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "handopt", *map(str, args)], capture_output=True,
                           text=True, cwd=kw.pop("cwd", ROOT), timeout=kw.pop("timeout", 600), **kw)
 
 
@@ -76,7 +76,7 @@ def test_design_id_is_sha256_of_the_canonical_design():
 
 
 def test_tasks_cover_every_pair_once_longest_first():
-    from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.planning import plan_tasks
 
     ds = sample_designs(load_config(ROOT / "configs" / "modelw.yaml"))
     keys = ["T1", "T9"]
@@ -103,7 +103,7 @@ def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
     """Four fractal designs on two workers: a task per (design, object), so that the
     depth-4 design's pairs (twenty times a depth-1 design's) spread over both workers."""
     from handopt.sweep.cost import object_orientations, task_cost
-    from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.planning import plan_tasks
     from handopt.sweep.tasks import resolve_objects
 
     cfg = load_config(FRACTAL)
@@ -135,7 +135,8 @@ def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
 def test_many_fractal_designs_run_a_task_per_design():
     """From 8 fractal designs per worker on, a task per design: splitting would only
     multiply the part files. The count is of the designs left to run."""
-    from handopt.sweep.runner import FRACTAL_SPLIT_PER_WORKER, plan_tasks
+    from handopt.sweep.planning import SPLIT_PER_WORKER as FRACTAL_SPLIT_PER_WORKER
+    from handopt.sweep.planning import plan_tasks
 
     text = FRACTAL.read_text().replace("d_w: {values: [40 mm]}", "d_w: {values: [30 mm, 40 mm, 50 mm, 60 mm]}")
     cfg = load_config_text(text, str(FRACTAL))
@@ -162,8 +163,9 @@ def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
     from itertools import groupby
 
     from handopt.sweep.cost import object_orientations
-    from handopt.sweep.runner import plan_tasks
-    from handopt.sweep.tasks import finger_groups, resolve_objects
+    from handopt.sweep.planning import plan_tasks
+    from handopt.sweep.tasks import resolve_objects
+    from handopt.sweep.tasks import task_groups as finger_groups
 
     cfg = load_config(ROOT / "configs" / "modelw.yaml")
     by_joints = {}
@@ -243,7 +245,7 @@ def test_resume_skips_finished_pairs(tiny_serial, tmp_path):
 
 def test_killed_sweep_resumes_to_identical_results(tiny_serial, tmp_path):
     out = tmp_path / "killed.parquet"
-    proc = subprocess.Popen([sys.executable, "-m", "handopt.cli.main", "sweep", str(TINY), "-o", str(out), "-j", "1"],
+    proc = subprocess.Popen([sys.executable, "-m", "handopt", "sweep", str(TINY), "-o", str(out), "-j", "1"],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
     while time.time() < deadline and len(list(out.glob("part-*.parquet"))) < 2:
@@ -332,11 +334,11 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
     from handopt.families.serial.fields import finger_model
     from handopt.objects import builtin
-    from handopt.sweep.sampling import serial_design_from_params
+    from handopt.families.serial.family import design_from_params as serial_design_from_params
     from handopt.sweep.tasks import settings_from_config
 
     cfg = load_config(TINY)
-    st = settings_from_config(cfg)
+    st = settings_from_config(cfg)["serial"]
     res, const = st.resolution, st.constants
     df = read_results(tiny_serial)
     row = df[(df["topology"] == "RRR") & (df["object"] == "T3")].sort_values("palm").iloc[0]  # 60 mm palm
@@ -391,7 +393,7 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
     from handopt.families.serial.design import SerialDesign
     from handopt.config import Resolution
     from handopt.objects import builtin
-    from handopt.sweep.runner import orientation_warnings
+    from handopt.families.serial.resources import orientation_warnings
     from handopt.sweep.tasks import resolve_objects
 
     path = tmp_path / "c.yaml"
@@ -417,7 +419,12 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):
     from handopt.families.serial.grids import orientations
-    from handopt.sweep.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS, pair_cost
+    from handopt.families.base import Design
+    from handopt.families.serial.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS
+    from handopt.sweep.cost import pair_cost as cost
+
+    def pair_cost(family, topology, n_orient, group_size=5, depth=1):
+        return cost(Design("x", family, topology, {"n": float(depth)}), n_orient, group_size)
     from handopt.objects import builtin
 
     s = run_sweep(load_config(TINY), tmp_path / "r.parquet", jobs=1, progress=True)
@@ -447,7 +454,6 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert [c / by_depth[0] for c in by_depth] == pytest.approx(
         [1, 0.008 / 0.006, 0.038 / 0.006, 0.119 / 0.006, 3 * 0.119 / 0.006, 9 * 0.119 / 0.006])
     assert pair_cost("fractal", "n3", 24, group_size=1, depth=3) == by_depth[2]
-    assert pair_cost("fractal", "n1", 24) == by_depth[0]  # no depth given: depth 1
 
 
 def test_log_lines_pace_and_estimate(monkeypatch):
