@@ -1,3 +1,3 @@
 """handopt: batch design optimizer for planar robot hands."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
