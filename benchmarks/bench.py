@@ -23,15 +23,16 @@ topologies and all 10 objects at the config's resolution (the default one unless
   its share of the study, divided by the measured 2-worker speed-up.
 
     python benchmarks/bench.py [--pairs 28] [--reference-cases 3] [--skip-compile] [--config C]
+
+The compile time and the machine probe are in ``_bench_machine.py``, the tables' anatomy
+in ``_bench_tables.py`` (helper modules beside this script).
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -41,44 +42,14 @@ import numpy as np
 from numba import njit
 
 from handopt.families.serial.kernels.scoring import _wrenches
-from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
-from handopt.families.serial.kernels.gridgraph import _neighbours
 
-ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(HERE) not in sys.path:  # the helper modules beside this script (when imported, not run)
+    sys.path.insert(0, str(HERE))
 
-_COMPILE_SNIPPET = """
-import math, time
-t0 = time.perf_counter()
-from handopt.families.serial.evaluate import evaluate_serial, evaluate_serial_group
-from handopt.config import Constants
-from handopt.families.serial.design import SerialDesign
-from handopt.config import Resolution
-from handopt.objects import builtin
-t1 = time.perf_counter()
-res = Resolution(joint_samples=4, pose_step=0.03, angle_step=math.radians(60), commands=4)
-ds = [SerialDesign("RRP", p, (0.04, 0.04, 0.03), (0.0, 0.0, 0.0)) for p in (0.06, 0.08)]
-def calls():
-    for obj in ("T1", "T7", "T8", "T9"):
-        evaluate_serial(ds[0], builtin(obj), res)
-        evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
-calls()
-t2 = time.perf_counter()
-calls()
-t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2)
-"""
-
-
-def compile_time() -> tuple[float, float, float]:
-    """(import s, first calls s, same calls again s) in a fresh process with no numba cache."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, capture_output=True,
-                             text=True, check=True).stdout.split()
-        cold = [float(v) for v in out]
-        warm = [float(v) for v in subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env,
-                                                 capture_output=True, text=True, check=True).stdout.split()]
-    return cold, warm
+from _bench_machine import compile_time, machine_probe  # noqa: E402
+from _bench_tables import capturing_kernel_calls, table_anatomy  # noqa: E402
 
 
 def sample_pairs(n_pairs: int, seed: int = 0, config=ROOT / "configs" / "modelw.yaml"):
@@ -125,22 +96,23 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     part of that many copies of the row and counts 1/rows of the time. The finger models
     and sampled commands do not depend on the object, and the sweep makes them once per
     task, so a pair's share of them is 1/rows as well."""
-    from handopt.families.serial.evaluate import _commands
+    from handopt.families.base import result_row
+    from handopt.families.registry import get
+    from handopt.families.serial.family import design_from_params
+    from handopt.families.serial.fields import finger_model
+    from handopt.families.serial.grids import design_commands, pose_grid
     from handopt.families.serial.kernels import scoring as fs
     from handopt.families.serial.metrics import aggregate_arrays
-    from handopt.families.serial.grids import pose_grid
-    from handopt.families.serial.fields import finger_model
     from handopt.families.serial.tables import iter_shared_hand_fields
     from handopt.objects import builtin
-    from handopt.sweep.sampling import serial_design_from_params
-    from handopt.sweep.store import SCHEMA, ResultStore
+    from handopt.sweep.store import ResultStore, results_schema
 
     res, const = st.resolution, st.constants
     shape = builtin(key)
     t = [time.perf_counter()]
-    fms = [finger_model(serial_design_from_params(d.topology, d.params), const, res.joint_samples) for d in group]
+    fms = [finger_model(design_from_params(d.topology, d.params), const, res.joint_samples) for d in group]
     live = [i for i, fm in enumerate(fms) if fm.valid]
-    cmds = [_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
+    cmds = [design_commands(fms[i], res, st.seed, group[i].design_id) for i in live]
     t.append(time.perf_counter())
     me = [d.design_id for d in group].index(design.design_id)
     if not fms[me].valid:
@@ -163,12 +135,12 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     r, rc, cg, fe, _ = fs._score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, fs.REL_TOL)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
-    row = design.row()
-    row.update(object=key, valid=True, error="", eval_seconds=t[-1] - t[0], **metrics)
+    row = result_row(design, get(design.family), key, metrics, True, "", t[-1] - t[0])
     store = ResultStore(tmpdir)
     store.path.mkdir(exist_ok=True)
+    store.schema = results_schema([design.family])  # as ResultStore.open sets it for a serial-only sweep
     n_rows = len(group) * n_objects
-    store.write_part([{**{f.name: None for f in SCHEMA}, **row}] * n_rows)
+    store.write_part([row] * n_rows)
     t.append(time.perf_counter())
     d = np.diff(t)
     out = {"finger_model": d[0] / n_rows, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
@@ -179,122 +151,6 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     return out
 
 
-@njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
-def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link, palm, poses,
-                     rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
-    """The collision tests of :func:`handopt.families.serial.kernels.freeset.finger_energy_tables` alone, on
-    its own arguments: every wanted pose's :func:`_collide` pass. Returns (wanted poses,
-    poses touching a reachable node)."""
-    k = types.shape[0]
-    n = gvals.shape[1]
-    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
-    status = np.zeros((k, N), dtype=np.int8)
-    col = np.zeros(N, dtype=np.bool_)
-    nb = _neighbours(n, k, N, stride)
-    live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
-    wanted = 0
-    touched = 0
-    for p in range(poses.shape[0]):
-        if rowmap[:, p].max() < 0:
-            continue
-        wanted += 1
-        far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, poses[p, 0], poses[p, 1],
-                       math.cos(poses[p, 2]), math.sin(poses[p, 2]), N, stride, segs, reach, total_reach, live,
-                       status, col)
-        if not far and col.any():
-            touched += 1
-    return wanted, touched
-
-
-@contextlib.contextmanager
-def capturing_kernel_calls(calls: list):
-    """Record the arguments of every :func:`handopt.families.serial.kernels.freeset.finger_energy_tables`
-    call the sweep's table path (:mod:`handopt.families.serial.tables`) makes meanwhile."""
-    import handopt.families.serial.tables as shared
-
-    kernel = shared.finger_energy_tables
-
-    def capture(*a):
-        calls.append(a)
-        return kernel(*a)
-
-    shared.finger_energy_tables = capture
-    try:
-        yield calls
-    finally:
-        shared.finger_energy_tables = kernel
-
-
-def table_anatomy(calls, rounds: int = 3) -> dict:
-    """Seconds of the captured kernel calls replayed (:func:`capturing_kernel_calls`, so
-    exactly the calls a sweep makes): the collision tests alone, and the whole kernel with
-    the calls' boundary iterations (30 by default), 5 and 1, each the best of ``rounds``."""
-    from handopt.families.serial.kernels.freeset import finger_energy_tables
-
-    it = int(calls[0][20])
-    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
-    _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
-    # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        counts = [_collisions_only(*a) for a in calls]
-        out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
-        for iters in out["iters"]:
-            t0 = time.perf_counter()
-            for a in calls:
-                finger_energy_tables(*a[:20], iters, a[21])
-            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
-    out["wanted"] = sum(c[0] for c in counts)
-    out["touched"] = sum(c[1] for c in counts)
-    return out
-
-
-_PROBE_SNIPPET = """
-import sys, time
-import numpy as np
-start, slot = float(sys.argv[1]), float(sys.argv[2])
-a = np.ones(32 * 2 ** 20)  # 256 MiB: far beyond any cache
-b = np.empty_like(a)
-idx = np.random.default_rng(0).integers(0, a.size, 2 ** 22)
-
-def loop():
-    s = 0
-    for i in range(12_000_000):
-        s += i * i % 7
-
-def copy():
-    for _ in range(8):
-        np.copyto(b, a)
-
-def gather():
-    for _ in range(8):
-        a.take(idx)
-
-best = [float("inf")] * 3
-k = 0
-for _ in range(2):
-    for m, f in enumerate((loop, copy, gather)):
-        while time.time() < start + k * slot:  # every process starts each probe together
-            time.sleep(0.001)
-        t = time.perf_counter()
-        f()
-        best[m] = min(best[m], time.perf_counter() - t)
-        k += 1
-print(best[0], 2 * a.nbytes * 8 / best[1] / 1e9, 8 * idx.size / best[2] / 1e6)
-"""
-
-
-def machine_probe(copies: int, slot: float = 3.0) -> np.ndarray:
-    """(loop s, copy GB/s, random reads M/s) of each of ``copies`` processes that run
-    every probe at the same moment, best of two: a pure-Python loop, a 256 MiB memory copy
-    and random 8-byte reads from it. Against one process alone, they show how far the
-    machine's cores, memory bandwidth and memory latency hold up with two busy processes,
-    which bounds any code's 2-worker speed-up (a host's shared caches and other tenants
-    are not visible from inside a VM)."""
-    start = f"{time.time() + 2.0}"
-    procs = [subprocess.Popen([sys.executable, "-c", _PROBE_SNIPPET, start, str(slot)], stdout=subprocess.PIPE,
-                              text=True) for _ in range(copies)]
-    return np.array([[float(v) for v in p.communicate()[0].split()] for p in procs])
 
 
 def _peak_mib() -> float:
@@ -310,12 +166,12 @@ def _peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _group_seconds(group, keys, st):
+def _group_seconds(group, keys, settings):
     from handopt.objects import builtin
-    from handopt.sweep.tasks import evaluate_group_rows
+    from handopt.sweep.tasks import evaluate_task
 
     t0 = time.perf_counter()
-    evaluate_group_rows(group, [(k, builtin(k)) for k in keys], st)
+    evaluate_task(group, [(k, builtin(k)) for k in keys], settings)
     # the worker's own peak: loky keeps its workers alive, so RUSAGE_CHILDREN never sees them
     return time.perf_counter() - t0, _peak_mib()
 
@@ -324,12 +180,12 @@ def sweep_tasks(cfg, per_topology: int, seed: int = 1):
     """The sweep's own tasks for a seeded sample: ``per_topology`` finger groups (5 palm
     widths sharing finger tables) of every topology, each on every object, longest first
     as the sweep dispatches them."""
-    from handopt.sweep.runner import plan_tasks
+    from handopt.sweep.planning import plan_tasks
     from handopt.sweep.sampling import sample_designs
-    from handopt.sweep.tasks import finger_groups
+    from handopt.sweep.tasks import task_groups
 
     by_topo = {}
-    for g in finger_groups(sample_designs(cfg)):
+    for g in task_groups(sample_designs(cfg)):
         by_topo.setdefault(g[0].topology, []).append(g)
     rng = np.random.default_rng(seed)
     chosen = [d for gs in by_topo.values() for i in rng.choice(len(gs), per_topology, replace=False) for d in gs[i]]
@@ -337,12 +193,13 @@ def sweep_tasks(cfg, per_topology: int, seed: int = 1):
     return tasks
 
 
-def throughput(tasks, st, jobs: int) -> tuple[float, list, float]:
-    """(pairs per second, seconds per task, largest worker peak RSS MiB) running the sweep's group tasks on ``jobs`` workers."""
+def throughput(tasks, settings, jobs: int) -> tuple[float, list, float]:
+    """(pairs per second, seconds per task, largest worker peak RSS MiB) running the sweep's
+    group tasks on ``jobs`` workers (``settings``: :func:`handopt.sweep.tasks.settings_from_config`)."""
     from joblib import Parallel, delayed
 
     t0 = time.perf_counter()
-    out = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, st) for g, k in tasks)
+    out = Parallel(n_jobs=jobs, backend="loky")(delayed(_group_seconds)(g, k, settings) for g, k in tasks)
     wall = time.perf_counter() - t0
     return sum(len(g) * len(k) for g, k in tasks) / wall, [s_ for s_, _ in out], max(r for _, r in out)
 
@@ -400,11 +257,12 @@ def main(argv=None):
               f"(repeat in-process {cold[2]:.3f} s) -> compile ~{cold[1] - cold[2]:.1f} s; "
               f"with the cache filled: first calls {warm[1]:.2f} s")
     cfg, pairs, counts = sample_pairs(args.pairs, config=args.config)
-    st = settings_from_config(cfg)
+    settings = settings_from_config(cfg)
+    st = settings["serial"]
     from handopt.sweep.sampling import sample_designs
-    from handopt.sweep.tasks import finger_groups
+    from handopt.sweep.tasks import task_groups
 
-    by_finger = {d.design_id: g for g in finger_groups(sample_designs(cfg)) for d in g}
+    by_finger = {d.design_id: g for g in task_groups(sample_designs(cfg)) for d in g}
     n_obj = len(cfg.objects)
     phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp(), n_obj)  # warm the numba cache
     rows = []
@@ -449,8 +307,8 @@ def main(argv=None):
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
         tasks = sweep_tasks(cfg, args.tasks_per_topology)
-        tp1, secs, rss1 = throughput(tasks, st, 1)
-        tp2, _, rss2 = throughput(tasks, st, 2)
+        tp1, secs, _ = throughput(tasks, settings, 1)  # inline: its RSS is this process's
+        tp2, _, rss2 = throughput(tasks, settings, 2)
         n = sum(len(g) * len(k) for g, k in tasks)
         print(f"\nsweep tasks: {len(tasks)} finger groups ({args.tasks_per_topology} per topology; 5 palm widths "
               f"sharing finger tables) x every object, {n} pairs:")
@@ -460,7 +318,7 @@ def main(argv=None):
         print("per topology, grouped (mean s per pair):", ", ".join(f"{t} {per_pair[t]:.2f}" for t in counts))
         study_1 = sum(counts[t] * len(cfg.objects) * per_pair[t] for t in counts)
     else:
-        tp1 = tp2 = rss1 = rss2 = math.nan
+        tp1 = tp2 = rss2 = math.nan
     self_rss = _peak_mib()
     # the 1-worker run is in-process (joblib runs n_jobs=1 inline), so only the 2-worker
     # run's figure is a separate worker's

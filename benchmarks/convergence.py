@@ -31,11 +31,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _pair(design, key, res, settings):
     from handopt.objects import builtin
-    from handopt.sweep.tasks import evaluate_rows
+    from handopt.sweep.tasks import evaluate_task
 
-    st = dataclasses.replace(settings, resolution=res)
+    st = {**settings, "serial": dataclasses.replace(settings["serial"], resolution=res)}
     t0 = time.perf_counter()
-    row = evaluate_rows(design, [(key, builtin(key))], st)[0]
+    row = evaluate_task([design], [(key, builtin(key))], st)[0]
     return design.design_id, key, row["manipulability"], time.perf_counter() - t0
 
 
@@ -48,9 +48,9 @@ def _against(text, base):
     """The resolution named by --against: 'finer', or key=value pairs (pose_step in mm,
     angle_step in degrees) applied to the default."""
     if text == "finer":
-        return dataclasses.replace(base, joint_samples=int(round(base.joint_samples * 1.5)),
-                                   pose_step=base.pose_step / 1.5, angle_step=base.angle_step / 1.5,
-                                   commands=base.commands * 2)
+        return base.model_copy(update=dict(joint_samples=int(round(base.joint_samples * 1.5)),
+                                           pose_step=base.pose_step / 1.5, angle_step=base.angle_step / 1.5,
+                                           commands=base.commands * 2))
     changes = {}
     for item in text.split(","):
         key, sep, value = item.partition("=")
@@ -63,7 +63,7 @@ def _against(text, base):
             changes[key] = kind(value) * unit if kind is float else kind(value)
         except ValueError:
             raise SystemExit(f"convergence.py: error: --against {key}={value!r}: expected a number") from None
-    return dataclasses.replace(base, **changes)
+    return base.model_copy(update=changes)
 
 
 def _kept(a, b, frac):
@@ -102,10 +102,10 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed)
     pick = [designs[i] for i in sorted(rng.choice(len(designs), args.designs, replace=False))]
     st = settings_from_config(cfg)
-    base = st.resolution
+    base = st["serial"].resolution
     other = _against(args.against, base)
     print(f"# {len(pick)} designs x {len(args.objects)} objects, {args.jobs} workers, {os.cpu_count()} cores")
-    print(f"# default: {base}\n# other:   {other}")
+    print(f"# default: {base!r}\n# other:   {other!r}")
     out = {}
     for name, res in (("default", base), ("other", other)):
         ckey = hashlib.sha256(repr((res, [d.design_id for d in pick], args.objects)).encode()).hexdigest()[:16]

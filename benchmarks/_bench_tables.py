@@ -1,0 +1,85 @@
+"""The energy tables' anatomy for ``bench.py``: the finger-table kernel calls a sweep makes,
+captured and replayed with fewer boundary iterations, and their collision tests alone."""
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
+from handopt.families.serial.kernels.gridgraph import _neighbours
+
+__all__ = ["capturing_kernel_calls", "table_anatomy"]
+
+
+@njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
+def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link, palm, poses,
+                     rowmap, cmd_nodes, cmd_off, out_off, iters, bisect_all):
+    """The collision tests of :func:`handopt.families.serial.kernels.freeset.finger_energy_tables` alone, on
+    its own arguments: every wanted pose's :func:`_collide` pass. Returns (wanted poses,
+    poses touching a reachable node)."""
+    k = types.shape[0]
+    n = gvals.shape[1]
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    status = np.zeros((k, N), dtype=np.int8)
+    col = np.zeros(N, dtype=np.bool_)
+    nb = _neighbours(n, k, N, stride)
+    live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
+    wanted = 0
+    touched = 0
+    for p in range(poses.shape[0]):
+        if rowmap[:, p].max() < 0:
+            continue
+        wanted += 1
+        far = _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, poses[p, 0], poses[p, 1],
+                       math.cos(poses[p, 2]), math.sin(poses[p, 2]), N, stride, segs, reach, total_reach, live,
+                       status, col)
+        if not far and col.any():
+            touched += 1
+    return wanted, touched
+
+
+@contextlib.contextmanager
+def capturing_kernel_calls(calls: list):
+    """Record the arguments of every :func:`handopt.families.serial.kernels.freeset.finger_energy_tables`
+    call the sweep's table path (:mod:`handopt.families.serial.tables`) makes meanwhile."""
+    import handopt.families.serial.tables as shared
+
+    kernel = shared.finger_energy_tables
+
+    def capture(*a):
+        calls.append(a)
+        return kernel(*a)
+
+    shared.finger_energy_tables = capture
+    try:
+        yield calls
+    finally:
+        shared.finger_energy_tables = kernel
+
+
+def table_anatomy(calls, rounds: int = 3) -> dict:
+    """Seconds of the captured kernel calls replayed (:func:`capturing_kernel_calls`, so
+    exactly the calls a sweep makes): the collision tests alone, and the whole kernel with
+    the calls' boundary iterations (30 by default), 5 and 1, each the best of ``rounds``."""
+    from handopt.families.serial.kernels.freeset import finger_energy_tables
+
+    it = int(calls[0][20])
+    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
+    _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
+    # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        counts = [_collisions_only(*a) for a in calls]
+        out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
+        for iters in out["iters"]:
+            t0 = time.perf_counter()
+            for a in calls:
+                finger_energy_tables(*a[:20], iters, a[21])
+            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
+    out["wanted"] = sum(c[0] for c in counts)
+    out["touched"] = sum(c[1] for c in counts)
+    return out
