@@ -170,7 +170,7 @@ def test_pareto_prints_the_rank_front(results, tmp_path):
 
 @pytest.mark.parametrize("args, needle", [
     (["energy", "--design", '{"family": "fractal", "n": 2}', "--object", "T3", "--command", "closed"],
-     "needs a serial design"),
+     "needs a design with energy maps (serial); fractal hands have none"),
     (["design", "--design", '{"topology": "RRX"}', "--object", "T3", "--pose", 0, 0.05, 0],
      "--design: unknown topology 'RRX'; expected one of R, P,"),
     (["design", "--design", RRR, "--config", SMOKE, "--object", "T3", "--pose", 0, "5 furlongs", 0], "--pose"),

@@ -8,17 +8,14 @@ library's quantities stay SI. Importing this module needs matplotlib (``handopt[
 from __future__ import annotations
 
 from handopt.plot.design import (
-                     SerialCase,
-                     any_design_figure,
-                     design_figure,
-                     energy_data,
-                     energy_figure,
-                     fractal_design_figure,
-                     parse_command,
-                     serial_case,
-                     wrench_data,
-                     wrench_figure,
+           SerialCase,
+           any_design_figure,
+           design_figure,
+           fractal_design_figure,
+           parse_command,
+           serial_case,
 )
+from handopt.plot.fields import energy_data, energy_figure, wrench_data, wrench_figure
 from handopt.plot.figure import DEFAULT_DPI, DEFAULT_SIZE, PlotError, new_figure, save
 from handopt.plot.results import pareto_figure, ranking_figure
 

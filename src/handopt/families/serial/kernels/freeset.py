@@ -282,7 +282,7 @@ def finger_energy_table(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, 
     adm : (n**k,) bool
         Palm admissibility per node; ``open_idx`` the flat index of θ_open.
     circ, ell, cap, verts, offs
-        The packed object (see :func:`handopt.families.serial.kernels.geometry.pack_shape`); ``L`` its
+        The packed object (see :func:`handopt.families.serial.packing.pack_shape`); ``L`` its
         characteristic length (bounding radius about its centroid).
     r_link, palm : float
         Link radius and palm width (m); the palm is the segment (0,0)–(palm,0); a
