@@ -39,6 +39,8 @@ for obj in ("T1", "T7", "T9"):  # 2-D and 3-D wrench spaces, one- and two-set ta
     evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
 seen, literal, nrt_off, returns_array, options = 0, {}, set(), [], {}
 for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
+    if info.name.endswith("__main__"):
+        continue  # importing it runs the command line
     mod = importlib.import_module(info.name)
     for name, obj in vars(mod).items():
         if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name:

@@ -9,13 +9,13 @@ from handopt.testing.slow_scores import slow_scores as _scores
 from handopt.config import Constants
 from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.ball import ball_radius
-from handopt.families.serial.kernels.caging import _barrier_unionfind, escape_barrier
-from handopt.families.serial.kernels.scoring import (REL_TOL, _caged_at, _pose_rows, _radius, field_scores,
-                                       pose_arrays, radius_fast)
+from handopt.families.serial.caging import _barrier_unionfind, escape_barrier
+from handopt.families.serial.kernels.scoring import REL_TOL, _caged_at, _radius
+from handopt.families.serial.scoring import _pose_rows, field_scores, pose_arrays, radius_fast
 from handopt.families.serial.kernels.hull import hull_work
 from handopt.families.serial.metrics import METRICS
 from handopt.config import Resolution
-from handopt.families.serial.kernels.wrench import wrench_field
+from handopt.families.serial.wrench import wrench_field
 from handopt.objects import builtin
 
 C = Constants()

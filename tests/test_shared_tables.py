@@ -61,7 +61,7 @@ def test_group_metrics_equal_single_metrics():
 
 @pytest.mark.parametrize("obj", ["T3", "T7", "T10"])
 def test_bisect_all_mode_gives_the_same_table(obj):
-    from handopt.families.serial.kernels.freeset import finger_energy_table
+    from handopt.families.serial.energy_tables import finger_energy_table
     from handopt.families.serial.kernels.geometry import pack_shape
 
     d = SerialDesign("RPR", 0.08, (0.045, 0.04, 0.035), (0.1, -0.4, 0.3))
@@ -85,7 +85,8 @@ def test_bisect_all_mode_gives_the_same_table(obj):
 def test_sets_computed_together_equal_each_set_alone(obj):
     """finger_energy_tables runs several admissible sets through one masked search (in
     chunks of LANES); each set's table must be the single-set table, bit for bit."""
-    from handopt.families.serial.kernels.freeset import LANES, finger_energy_table, finger_energy_tables
+    from handopt.families.serial.energy_tables import finger_energy_table
+    from handopt.families.serial.kernels.freeset import LANES, finger_energy_tables
     from handopt.families.serial.kernels.geometry import pack_shape
 
     k = 3

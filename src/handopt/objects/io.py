@@ -23,7 +23,7 @@ import os
 
 import numpy as np
 
-from handopt.objects import primitives as pr
+import handopt.objects.primitives as pr
 from handopt.objects.shapes import Shape, shape_from_canonical
 from handopt.units import UnitError, parse_angle, parse_length
 from handopt.yamlio import Located, YamlError, load_yaml

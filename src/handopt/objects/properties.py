@@ -12,7 +12,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from scipy.special import erfc
 
-from handopt.objects import primitives as pr
+import handopt.objects.primitives as pr
 
 __all__ = ["boundary_samples", "union_quadrature", "mass_properties", "char_length", "symmetry_order"]
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from handopt.objects import primitives as pr
+import handopt.objects.primitives as pr
 from handopt.objects.properties import boundary_samples, char_length, mass_properties, symmetry_order
 
 __all__ = ["Shape", "MAX_SIZE"]

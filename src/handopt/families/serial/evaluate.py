@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handopt.config import Constants, Resolution
+from handopt.families.serial.caging import escape_barrier
 from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.fields import (
     FingerModel,
@@ -15,11 +16,10 @@ from handopt.families.serial.fields import (
     hand_field,
 )
 from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
-from handopt.families.serial.kernels.caging import escape_barrier
-from handopt.families.serial.kernels.scoring import field_scores
-from handopt.families.serial.kernels.wrench import wrench_field
 from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.scoring import field_scores
 from handopt.families.serial.tables import iter_shared_hand_fields
+from handopt.families.serial.wrench import wrench_field
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
            "field_for", "invalid_scores", "METRICS"]

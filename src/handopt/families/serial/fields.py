@@ -14,8 +14,8 @@ from handopt.families.serial.design import (
     open_configuration,
     palm_admissible,
 )
+from handopt.families.serial.energy_tables import finger_energy_table
 from handopt.families.serial.grids import PoseGrid
-from handopt.families.serial.kernels.freeset import finger_energy_table
 from handopt.families.serial.kernels.geometry import pack_shape
 
 __all__ = ["FingerModel", "finger_model", "HandField", "hand_field", "finger_tables"]

@@ -17,10 +17,10 @@ import numpy as np
 from handopt.config import Constants, Resolution
 from handopt.families.serial.fields import FingerModel, HandField
 from handopt.families.serial.grids import PoseGrid
+from handopt.families.serial.kernels.assemble import _assemble
 from handopt.families.serial.kernels.collide import open_clear, palm_clear
 from handopt.families.serial.kernels.freeset import finger_energy_tables
 from handopt.families.serial.kernels.geometry import pack_shape
-from handopt.jit import kernel
 from handopt.objects.primitives import FIELDS
 
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
@@ -203,33 +203,3 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
         el, er, E = _assemble(*args, fe, parts)
         yield HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm,
                         el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)
-
-
-@kernel
-def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
-    """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
-    the pose is infeasible (row by row: the tables are (poses, nodes), row-major);
-    without ``parts`` the left and right arrays are (1, 1) dummies."""
-    C = colsL.shape[0]
-    P = fe.shape[0]
-    el = np.empty((C, P) if parts else (1, 1))
-    er = np.empty((C, P) if parts else (1, 1))
-    E = np.empty((C, P))
-    for p in range(P):
-        if not fe[p]:
-            for c in range(C):
-                E[c, p] = np.inf
-                if parts:
-                    el[c, p] = np.inf
-                    er[c, p] = np.inf
-            continue
-        rl = rowsL[p]
-        rr = rowsR[p]
-        for c in range(C):
-            a = EgL[rl, colsL[c]]
-            b = EgR[rr, colsR[c]]
-            E[c, p] = a + b
-            if parts:
-                el[c, p] = a
-                er[c, p] = b
-    return el, er, E

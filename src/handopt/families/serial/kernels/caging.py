@@ -1,12 +1,13 @@
-"""Energy-bounded caging: escape barriers and cage depths (DESIGN.md §5).
+"""Numba kernels of energy-bounded caging: escape barriers (DESIGN.md §5).
 
 The barrier B_c(q) is the lowest "max energy along a path" over 6-connected grid paths
 from q to the border of the x/y box (θ wraps, infeasible poses block). It is computed by a
 flood from the border: a plain FIFO flood along non-descending steps settles almost every
 pose (B = E there), and a minimax Dijkstra with a small heap settles the rest (see
-:func:`_flood`). B is always one of the E values, so this equals, bit for bit, the original
-union–find formulation (adding poses in increasing energy; a component gets B = e when it
-first touches the border), kept as :func:`_barrier_unionfind` for the tests.
+:func:`_flood`). B is always one of the E values, so this equals, bit for bit, the
+union–find formulation of :func:`_barrier_all` (adding poses in increasing energy; a
+component gets B = e when it first touches the border), the tests' independent oracle.
+The public wrappers are in :mod:`handopt.families.serial.caging`.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from handopt.jit import kernel, nrt_free
 
-__all__ = ["escape_barrier", "cage_depth"]
+__all__: list[str] = []  # kernels only; the wrappers are public
 
 
 @nrt_free
@@ -296,37 +297,3 @@ def _flood_all(E, feas, nx, ny, nt):
     for c in range(C):
         _flood(E[c], nbr, border, out[c], seen, queue, hk, hv)
     return out
-
-
-def _barrier_unionfind(E: np.ndarray, feasible: np.ndarray) -> np.ndarray:
-    """The original argsort + union–find barrier (same contract as :func:`escape_barrier`);
-    kept as the independent formulation the flood is tested against."""
-    C, nx, ny, nt = E.shape
-    flat = np.ascontiguousarray(E.reshape(C, -1))
-    return _barrier_all(flat, np.ascontiguousarray(feasible.ravel()), nx, ny, nt).reshape(E.shape)
-
-
-def escape_barrier(E: np.ndarray, feasible: np.ndarray) -> np.ndarray:
-    """Escape barrier B_c(q) for every command.
-
-    Parameters
-    ----------
-    E : (C, nx, ny, nt) energies (J), +inf where infeasible.
-    feasible : (nx, ny, nt) bool.
-
-    Returns
-    -------
-    (C, nx, ny, nt) barrier (J); +inf where no path reaches the border, and at
-    infeasible poses.
-    """
-    C, nx, ny, nt = E.shape
-    flat = np.ascontiguousarray(E.reshape(C, -1), dtype=np.float64)
-    B = _flood_all(flat, np.ascontiguousarray(feasible.ravel(), dtype=np.bool_), nx, ny, nt)
-    return B.reshape(E.shape)
-
-
-def cage_depth(E: np.ndarray, B: np.ndarray, feasible: np.ndarray) -> np.ndarray:
-    """B − E at feasible poses (J), NaN at infeasible ones; +inf when fully enclosed."""
-    with np.errstate(invalid="ignore"):
-        depth = B - E
-    return np.where(feasible, depth, np.nan)

@@ -1,11 +1,14 @@
-"""Wrench fields: w(c; q) = −(∂E/∂x, ∂E/∂y, (1/L)∂E/∂θ) by finite differences (§3–4)."""
+"""Numba kernels of the wrench fields w(c; q) = −(∂E/∂x, ∂E/∂y, (1/L)∂E/∂θ) (§3–4).
+
+The public wrapper is :func:`handopt.families.serial.wrench.wrench_field`.
+"""
 from __future__ import annotations
 
 import numpy as np
 
 from handopt.jit import kernel, nrt_free
 
-__all__ = ["wrench_field"]
+__all__: list[str] = []  # kernels only; the wrapper is public
 
 
 @nrt_free
@@ -61,24 +64,3 @@ def _field(E, feas, hx, hy, ht, inv_L, D):
                         for a in range(D):
                             W[c, i, j, t, a] = np.nan
     return W
-
-
-def wrench_field(E: np.ndarray, feasible: np.ndarray, steps, L: float, two_d: bool) -> np.ndarray:
-    """Wrench of every command at every pose.
-
-    Parameters
-    ----------
-    E : (C, nx, ny, nt) energies (J), +inf where infeasible.
-    feasible : (nx, ny, nt) bool.
-    steps : (hx, hy, hθ) grid steps (m, m, rad).
-    L : characteristic length (m); torque is divided by it.
-    two_d : drop the torque axis (objects with continuous symmetry).
-
-    Returns
-    -------
-    (C, nx, ny, nt, D) float64, D = 2 or 3, in newtons; a NaN row means "no wrench" for
-    that command there (no valid difference along some axis).
-    """
-    hx, hy, ht = (float(s) for s in steps)
-    return _field(np.ascontiguousarray(E), np.ascontiguousarray(feasible), hx, hy, ht,
-                  1.0 / float(L), 2 if two_d else 3)

@@ -1,0 +1,42 @@
+"""Numba kernel that gathers hand energies from shared finger tables (DESIGN.md §10).
+
+Used by :func:`handopt.families.serial.tables.iter_shared_hand_fields`: the left and right
+fingers' rows of the shared (poses, nodes) tables are added pose by pose.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handopt.jit import kernel
+
+__all__: list[str] = []  # kernels only; the caller is public
+
+
+@kernel
+def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
+    """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
+    the pose is infeasible (row by row: the tables are (poses, nodes), row-major);
+    without ``parts`` the left and right arrays are (1, 1) dummies."""
+    C = colsL.shape[0]
+    P = fe.shape[0]
+    el = np.empty((C, P) if parts else (1, 1))
+    er = np.empty((C, P) if parts else (1, 1))
+    E = np.empty((C, P))
+    for p in range(P):
+        if not fe[p]:
+            for c in range(C):
+                E[c, p] = np.inf
+                if parts:
+                    el[c, p] = np.inf
+                    er[c, p] = np.inf
+            continue
+        rl = rowsL[p]
+        rr = rowsR[p]
+        for c in range(C):
+            a = EgL[rl, colsL[c]]
+            b = EgR[rr, colsR[c]]
+            E[c, p] = a + b
+            if parts:
+                el[c, p] = a
+                er[c, p] = b
+    return el, er, E
