@@ -1,8 +1,8 @@
 """The scalar quantities of a config: unit kind, bounds and the "expected ..." text.
 
-:mod:`handopt.config.reader` checks every scalar of a config (and of an inline fractal
-design) against one of these; a bound is part of the schema, so it lives beside its peers
-rather than at each use.
+:mod:`handopt.config.value_reader` checks every scalar of a config (and of an inline
+fractal design) against one of these; a bound is part of the schema, so it lives beside
+its peers rather than at each use.
 """
 from __future__ import annotations
 
