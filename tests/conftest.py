@@ -1,4 +1,5 @@
 """Fixtures shared by the end-to-end test modules."""
+import os
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +9,25 @@ from handopt.config import load_config
 from handopt.sweep.runner import run_sweep
 
 TINY = Path(__file__).resolve().parent / "data" / "tiny.yaml"
+PLUGINS = Path(__file__).resolve().parent / "plugins"
+
+
+def fault_env(base=None, kill: str | None = None, hold_after: int | None = None, foreign_workers=False) -> dict:
+    """An environment whose handopt processes load the fault plugin
+    (``tests/plugins/handopt_faults.py``): workers handed design ``kill`` die, and every
+    task after the first ``hold_after`` of a process waits. ``foreign_workers``: the
+    workers are not started by a handopt process (a Dask cluster's), so every process
+    that loads the plugin counts as a worker."""
+    env = dict(os.environ if base is None else base)
+    env["HANDOPT_PLUGINS"] = "handopt_faults"
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PLUGINS), env.get("PYTHONPATH", "")) if p)
+    if kill is not None:
+        env["HANDOPT_FAULT_KILL_DESIGN"] = kill
+    if hold_after is not None:
+        env["HANDOPT_FAULT_HOLD_AFTER"] = str(hold_after)
+    if foreign_workers:
+        env["HANDOPT_FAULT_PARENT"] = "-1"
+    return env
 
 
 @pytest.fixture(scope="session")

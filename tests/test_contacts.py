@@ -1,4 +1,5 @@
-"""Disc contacts at every local minimum of the boundary distance (objects/contacts.py),
+"""Disc contacts at every local minimum of the boundary distance
+(:mod:`handopt.families.fractal.contacts`),
 and the fractal grasp in concave corners, where one contact per tip left the potential
 kinked and the solver short of convergence."""
 import math
@@ -10,8 +11,8 @@ from handopt.families.fractal.evaluate import grasp_test_poses
 from handopt.families.fractal.design import FractalSpec, grasp_map, hand_jacobian, tip_contacts
 from handopt.families.fractal.grasp import potential, solve_grasp
 from handopt.objects import builtin
-from handopt.families.fractal.kernels.contacts import concave_polygon, object_contacts
-from handopt.families.fractal.kernels.distance import object_sdf2
+from handopt.families.fractal.contacts import concave_polygon, object_contacts
+from handopt.families.fractal.distance import object_sdf2
 
 RHO = 0.005
 

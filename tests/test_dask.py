@@ -10,6 +10,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
+from conftest import fault_env
 from handopt.config import load_config  # noqa: E402
 from handopt.sweep.runner import run_sweep  # noqa: E402
 from handopt.sweep.sampling import sample_designs  # noqa: E402
@@ -43,13 +44,14 @@ def cluster():
 
 @pytest.fixture
 def killer_cluster(monkeypatch):
-    # Its workers (and those the nannies restart) inherit the test-only hook that makes
-    # a worker die on VICTIM; the CLI process itself never runs tasks on dask.
+    # Its workers (and those the nannies restart) inherit the environment that loads the
+    # fault plugin, which makes a worker die on VICTIM; the CLI never runs tasks on dask.
     # allowed-failures 0: the scheduler gives up on the culprit at its first death (the
     # default, 3, only makes the test slower: each death restarts a worker).
     import dask
 
-    monkeypatch.setenv("HANDOPT_TEST_KILL_DESIGN", VICTIM)
+    for key, value in fault_env({}, kill=VICTIM, foreign_workers=True).items():
+        monkeypatch.setenv(key, value)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), local_cluster() as c:
         yield c
 

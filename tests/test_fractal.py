@@ -10,7 +10,7 @@ from handopt.families.fractal.design import (N_ACTUATORS, FractalSpec, finger_fk
                                    hand_fk, hand_jacobian, n_finger_joints, n_joints, n_tips,
                                    tip_contacts, tree)
 from handopt.families.fractal.stiffness import STABLE_REL_TOL
-from handopt.families.fractal.kernels.distance import object_sdf2
+from handopt.families.fractal.distance import object_sdf2
 from handopt.families.fractal.grasp import potential, solve_grasp
 from handopt.objects import builtin
 
@@ -140,8 +140,9 @@ SOLVER_CASES = [(2, "T9", 10), (3, "T3", 5), (3, "T3", 10), (3, "T10", 20), (4, 
 
 
 def test_compiled_grasp_solver_takes_the_reference_solvers_steps():
-    """The compiled trust-region Newton (model.trust_region.newton_grasp) against the
-    Python one over the composed potential: the same iterations and the same end state."""
+    """The compiled trust-region Newton
+    (:func:`handopt.families.fractal.kernels.trust_region.newton_grasp`) against the Python
+    one over the composed potential: the same iterations and the same end state."""
     from handopt.families.fractal.grasp import SETTLE_BOUND
 
     kinds = set()
@@ -163,7 +164,7 @@ def test_compiled_grasp_solver_takes_the_reference_solvers_steps():
 def test_minimise_falls_back_to_lbfgsb_when_the_given_newton_stalls():
     """With a compiled Newton passed in, a stall short of convergence still goes through
     the bounded L-BFGS-B and a second Newton, whose iterations add up."""
-    from handopt.families.fractal.kernels.trust_region import minimise
+    from handopt.families.fractal.solver import minimise
 
     target = np.array([0.3, -0.2])
     fun = lambda z, order: (float(((z - target) ** 2).sum()), 2 * (z - target))[:order + 1]  # noqa: E731

@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
+from conftest import fault_env
 from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
 from handopt.sweep import store as store_mod
@@ -68,7 +69,7 @@ def test_interrupt_keeps_parts_stops_workers_and_resumes(reference, tmp_path, si
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "int.parquet"
     # each worker's tasks after its first wait, so the signal lands part-way for sure
-    proc = sweep_proc(out, "-j", "2", env=dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1"))
+    proc = sweep_proc(out, "-j", "2", env=fault_env(hold_after=1))
     wait_for(lambda: len(parts(out)) >= 1 or proc.poll() is not None)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(sig)
@@ -270,7 +271,7 @@ def test_hostile_resolution_is_refused_with_the_default_limit(tmp_path):
 def test_worker_killed_mid_task_is_retried_once_then_recorded_failed(reference, tmp_path):
     victim = sample_designs(load_config(TINY))[2].design_id
     out = tmp_path / "k.parquet"
-    proc = sweep_proc(out, "-j", "2", env=dict(os.environ, HANDOPT_TEST_KILL_DESIGN=victim))
+    proc = sweep_proc(out, "-j", "2", env=fault_env(kill=victim))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err
     assert "a worker process died (exit code" in err and f"died again on design {victim}" in err, err

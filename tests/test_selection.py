@@ -1,7 +1,6 @@
 """Design lists (``handopt sweep --designs``): matching across resolutions, identical rows,
 resume to the whole study, and the errors a bad list gets."""
 import json
-import os
 import re
 import subprocess
 import sys
@@ -11,6 +10,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from conftest import fault_env
 from handopt.config import load_config
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
@@ -139,7 +139,7 @@ def test_an_interrupted_listed_sweep_says_how_to_resume_with_its_list(tiny_seria
     out = tmp_path / "int.parquet"
     # the tasks after the first wait, so the signal finds the sweep running (a 10-pair
     # sweep can otherwise finish between the first part and the signal)
-    env = dict(os.environ, HANDOPT_TEST_HOLD_AFTER="1")
+    env = fault_env(hold_after=1)
     proc = subprocess.Popen([sys.executable, "-m", "handopt", "sweep", str(TINY), "-o", str(out), "-j", "1",
                              "--designs", str(listed), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)

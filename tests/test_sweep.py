@@ -270,23 +270,19 @@ def test_other_config_into_same_output_is_refused(tiny_serial, tmp_path):
 
 
 def test_failing_evaluation_is_recorded_and_exit_code_1(tmp_path, monkeypatch):
-    import handopt.sweep.tasks as tasks
+    from handopt.families.registry import get
 
-    real = tasks._evaluate_one
+    serial = get("serial")
+    real = serial.evaluate
 
-    def flaky(design, shape, st):
-        if design.topology == "RR":
+    def flaky(designs, shape, st, prepared=None):
+        # a group with an RR design raises, so the task falls back to one design at a
+        # time, and the RR design alone raises again: its rows record the error
+        if any(d.topology == "RR" for d in designs):
             raise RuntimeError("boom")
-        return real(design, shape, st)
+        return real(designs, shape, st, prepared)
 
-    def flaky_group(sds, shape, st, ids, prepared=None):
-        if sds[0].topology == "RR":
-            raise RuntimeError("boom")  # the group falls back to one design at a time
-        return real_group(sds, shape, st, ids, prepared)
-
-    real_group = tasks._evaluate_group
-    monkeypatch.setattr(tasks, "_evaluate_one", flaky)
-    monkeypatch.setattr(tasks, "_evaluate_group", flaky_group)
+    monkeypatch.setattr(serial, "evaluate", flaky)
     out = tmp_path / "err.parquet"
     r = CliRunner().invoke(main, ["sweep", str(TINY), "-o", str(out), "-j", "1", "--no-progress"])
     assert r.exit_code == 1

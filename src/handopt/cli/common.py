@@ -12,7 +12,7 @@ import sys
 import click
 
 __all__ = ["EXIT_ERRORS", "EXIT_USAGE", "EXIT_SIGINT", "EXIT_SIGTERM", "fail", "load_config", "read_results",
-           "emit", "json_default", "finite", "parse_json"]
+           "emit", "json_default", "finite", "parse_json", "load_families"]
 
 EXIT_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 1, 2, 130, 143
 
@@ -89,3 +89,15 @@ def parse_json(text, what):
         return json.loads(text)
     except ValueError as exc:
         fail(f"--{what}: not valid JSON ({exc})")
+
+
+def load_families() -> dict:
+    """The registered families (:data:`handopt.families.registry.FAMILIES`), or exit 2
+    with one line when a plugin of ``HANDOPT_PLUGINS`` cannot be imported."""
+    from handopt.families.base import PluginError
+
+    try:
+        from handopt.families.registry import FAMILIES
+    except PluginError as exc:
+        fail(str(exc))
+    return FAMILIES

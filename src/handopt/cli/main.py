@@ -21,13 +21,14 @@ from handopt.cli.common import (
     finite,
     json_default,
     load_config,
+    load_families,
     read_results,
 )
 from handopt.cli.plot import plot
 
 
 def _version_text() -> str:
-    from handopt.families.registry import FAMILIES
+    FAMILIES = load_families()
 
     models = ", ".join(f"{f.name} model revision {f.revision}" for f in FAMILIES.values())
     return f"handopt {__version__} ({models})"
@@ -52,7 +53,11 @@ def main():
       handopt rank results.parquet --top 10      # which designs win
       handopt inspect --design '{"topology": "RRP", ...}' --object T3 \\
           --pose 0 0.08 0 --command '{"left": [...], "right": [...]}'
+
+    Plugin modules named in HANDOPT_PLUGINS (comma-separated) are imported with the
+    built-in families, in this process and in every worker, to register families.
     """
+    load_families()
 
 
 @main.command()

@@ -13,12 +13,16 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-__all__ = ["Design", "Family", "design_id", "result_row", "COMMON_COLUMNS", "ROW_TAIL", "canonical_float", "InputError", "design_record"]
+__all__ = ["Design", "Family", "design_id", "result_row", "COMMON_COLUMNS", "ROW_TAIL", "canonical_float", "InputError", "design_record", "PluginError"]
 
 #: Result columns every row has before the family's parameters ...
 COMMON_COLUMNS = ("design_id", "family", "topology")
 #: ... and after them: the object, then the family's metrics, then these.
 ROW_TAIL = ("valid", "error", "eval_seconds")
+
+
+class PluginError(ImportError):
+    """A module named in ``HANDOPT_PLUGINS`` cannot be imported (the message is one line)."""
 
 
 class InputError(ValueError):

@@ -8,12 +8,20 @@
 """
 from __future__ import annotations
 
-from handopt.families.base import Family
+import importlib
+import os
+
+from handopt.families.base import Family, PluginError
 from handopt.families.fractal.family import FractalFamily
 from handopt.families.serial.family import SerialFamily
 
 __all__ = ["FAMILIES", "register", "unregister", "get", "in_config", "revisions", "family_of_topology",
-           "UnknownFamily"]
+           "UnknownFamily", "PluginError", "PLUGINS_ENV"]
+
+#: Environment variable naming plugin modules (comma-separated) that the registry imports
+#: once the built-in families are registered, in every process that loads it: the
+#: command line's and every worker's, local or on a Dask cluster (they inherit it).
+PLUGINS_ENV = "HANDOPT_PLUGINS"
 
 #: name → :class:`~handopt.families.base.Family`, in registration order (which orders
 #: result columns, rankings and figures).
@@ -71,5 +79,19 @@ def family_of_topology(topology: str) -> str | None:
     return None
 
 
+def _load_plugins(names: str) -> None:
+    """Import each plugin module of ``names`` (comma-separated); a plugin registers or
+    adapts families through this module's functions."""
+    for name in (n.strip() for n in names.split(",")):
+        if not name:
+            continue
+        try:
+            importlib.import_module(name)
+        except Exception as exc:
+            raise PluginError(f"{PLUGINS_ENV}: cannot import plugin {name!r} "
+                              f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+
+
 register(SerialFamily())
 register(FractalFamily())
+_load_plugins(os.environ.get(PLUGINS_ENV, ""))

@@ -31,10 +31,10 @@ from handopt.sweep.dask_backend import (
     connect_dask,
     share_dask,
 )
-from handopt.sweep.worker import dead_rows, hold_for_tests, worker_init, worker_task
+from handopt.sweep.worker import dead_rows, worker_init, worker_task
 
 __all__ = ["BackendError", "DASK_MISSING", "worker_task", "dead_rows", "death_types",
-           "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky", "hold_for_tests"]
+           "connect_dask", "share_dask", "parallel_round", "isolated_retry", "shutdown_loky"]
 
 
 def death_types() -> tuple:

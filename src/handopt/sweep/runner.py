@@ -14,7 +14,6 @@ from handopt.families.registry import in_config, revisions
 from handopt.sweep.backends import (
     BackendError,
     death_types,
-    hold_for_tests,
     isolated_retry,
     parallel_round,
     shutdown_loky,
@@ -63,7 +62,6 @@ class SweepSummary:
 
 
 def _task(designs: tuple, objects: list, st: dict) -> list[dict]:
-    hold_for_tests()
     return evaluate_task(list(designs), objects, st)
 
 

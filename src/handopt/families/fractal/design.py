@@ -38,7 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from handopt.families.fractal.kernels.contacts import object_contacts
+from handopt.families.fractal.contacts import object_contacts
 
 __all__ = [
     "FractalSpec",
@@ -327,7 +327,7 @@ def tip_contacts(spec: FractalSpec, shape, Theta, q) -> dict:
     -------
     dict with, per contact (one per tip at its nearest boundary point, and one more for
     every further wall a tip is within ρ of in a concave corner,
-    :func:`handopt.families.fractal.kernels.contacts.object_contacts`): ``tip`` (m,) its tip, ascending;
+    :func:`handopt.families.fractal.contacts.object_contacts`): ``tip`` (m,) its tip, ascending;
     ``delta`` (m,) overlap ρ − distance, m (touching when > 0); ``normal`` (m, 2) world
     outward object normal; ``point`` (m, 2) the boundary point (the contact point), m;
     ``sdf``, ``grad_obj``; and ``p_obj`` (2nt, 2), the tip centres in the object frame,

@@ -5,7 +5,7 @@ Model (DESIGN.md §7; paper §VI)
 Generalised coordinates u = (q, Θ) = (x, y, θ_o, θ₁, θ₂, a): the object pose (m, m, rad)
 then the hand joint vector (rad…, m).  Tip k overlaps the object by
 δ_k = ρ − sdf(R(−θ_o)(c_k − x)), c_k the tip disc centre; in a concave corner of a polygon
-a tip touches each wall, with one overlap per wall (:mod:`handopt.families.fractal.kernels.contacts`), so
+a tip touches each wall, with one overlap per wall (:mod:`handopt.families.fractal.contacts`), so
 the sum below runs over contacts.  Total potential
 
     U(u) = Σ_k φ(δ_k) + ½ k_s Σ θ² + F_a·a,
@@ -25,8 +25,9 @@ Grasp (two stages)
    held).
 
 Both stages use a projected trust-region Newton method with the exact subproblem solved in
-the Hessian's eigenbasis (:mod:`handopt.families.fractal.kernels.trust_region`, compiled together with
-the potential: :mod:`handopt.families.fractal.kernels.potential`). The trust region never lets
+the Hessian's eigenbasis (:mod:`handopt.families.fractal.solver`; its Newton iteration is compiled
+together with the potential: :mod:`handopt.families.fractal.kernels.trust_region`,
+:mod:`handopt.families.fractal.kernels.potential`). The trust region never lets
 a tip move more than 2 mm per step, so no tip can tunnel through the object (whose
 potential is a barrier ≫ F_a·opening), and it follows negative curvature, so the result is
 a local minimum and not the saddle a symmetric start would otherwise sit on. (With the
@@ -37,7 +38,7 @@ fallback, bounded to a few trust boxes, if the trust region collapses short of
 convergence; Newton then polishes again. Near a minimum the decrease a step promises can
 fall below the rounding of U (≈ 1e-16·F_a·a); such a step is judged by the projected
 gradient instead, so the solve converges rather than stalling. A stage that has not
-converged after ``trust_region.MAX_ITER`` steps (the object is still sliding out) is
+converged after ``solver.MAX_ITER`` steps (the object is still sliding out) is
 reported as not converged.
 
 Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
@@ -50,21 +51,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handopt.families.fractal.contacts import object_contacts
 from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
-from handopt.families.fractal.kernels.contacts import object_contacts
-from handopt.families.fractal.kernels.distance import object_sdf2
-from handopt.families.fractal.kernels.potential import (
-    _assemble,
-    _fk_kernel,
-    hand_arrays,
-    potential_u,
-    shape_arrays,
-)
-from handopt.families.fractal.kernels.trust_region import (
-    _escaped,
-    minimise,
-    minimise_grasp,
-)
+from handopt.families.fractal.distance import object_sdf2
+from handopt.families.fractal.kernels.potential import _assemble, _fk_kernel, potential_u
+from handopt.families.fractal.kernels.trust_region import _escaped
+from handopt.families.fractal.potential import hand_arrays, shape_arrays
+from handopt.families.fractal.solver import minimise, minimise_grasp
 from handopt.families.fractal.stiffness import object_stiffness
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
@@ -101,7 +94,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: 
     Returns
     -------
     dict with ``U`` (J); per contact (m of them: one per tip, and one more for every
-    further wall a tip touches in a concave corner, see :mod:`handopt.families.fractal.kernels.contacts`)
+    further wall a tip touches in a concave corner, see :mod:`handopt.families.fractal.contacts`)
     ``tip`` (m,) its tip, ascending; ``delta`` (m,) overlaps, m; ``force`` (m,) N;
     ``normal`` (m, 2) world outward object normals; ``point`` (m, 2) contact points (object
     boundary), m; ``active`` (m,) bool; for order ≥ 1 ``grad`` (3 + nΘ,); for order 2

@@ -10,25 +10,20 @@ kernels from Python cost more than the arithmetic; :func:`objective` is the form
 compiled trust-region solver (:func:`handopt.families.fractal.kernels.trust_region.newton_grasp`) calls.
 
 The hand and shape arguments are tuples of arrays, built once per spec and per shape
-(:func:`hand_arrays`, :func:`shape_arrays`).
+(:func:`handopt.families.fractal.potential.hand_arrays`,
+:func:`handopt.families.fractal.potential.shape_arrays`).
 """
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
-from handopt.families.fractal.design import FractalSpec, n_finger_joints, n_tips, tree
-from handopt.families.fractal.kernels.contacts import _contacts_kernel, concave_polygon
-from handopt.families.fractal.kernels.distance import (
-    _packed,
-    _sdf2_kernel,
-    identity_cache,
-)
+from handopt.families.fractal.kernels.contacts import _contacts_kernel
+from handopt.families.fractal.kernels.distance import _sdf2_kernel
 from handopt.jit import kernel
 
-__all__ = ["hand_arrays", "shape_arrays", "potential_u", "objective"]
+__all__ = ["potential_u", "objective"]
 
 
 @kernel
@@ -173,36 +168,6 @@ def _assemble(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, k_c, hert
         for j in range(2 * nj):
             H[3 + j, 3 + j] += k_s
     return U, grad, H, K1, force, normal
-
-
-@lru_cache(maxsize=None)
-def _tables(n):
-    t = tree(n)
-    nt = 2 ** (n - 1)
-    chain = np.array([np.flatnonzero(t.anc[k]) for k in range(nt)], dtype=np.int64).reshape(nt, n)
-    return np.ascontiguousarray(t.parent.astype(np.int64)), np.ascontiguousarray(t.side.astype(np.float64)), chain
-
-
-@identity_cache
-def hand_arrays(spec: FractalSpec) -> tuple:
-    """The hand argument of :func:`potential_u`: (nj, nt, n, d_w, d_p, r, ρ, parent, side,
-    chain, k_c, hertz, k_s, F_a), with the tree's tables and the level geometry as arrays."""
-    parent, side, chain = _tables(spec.n)
-    return (n_finger_joints(spec), n_tips(spec), spec.n, np.asarray(spec.d_w + (0.0,), dtype=float),
-            np.asarray(spec.d_p + (0.0,), dtype=float), float(spec.r), float(spec.rho), parent, side, chain,
-            float(spec.k_c), spec.contact == "hertz", float(spec.k_s), float(spec.F_a))
-
-
-@identity_cache
-def shape_arrays(shape) -> tuple | None:
-    """The shape argument of :func:`potential_u`: the sdf kernel's primitive arrays, the
-    vertices of a concave polygon ((0, 2) when there is none) and whether it is one; None
-    for a shape without primitive arrays (its potential is composed in Python)."""
-    packed = _packed(shape)
-    if packed is None:
-        return None
-    V = concave_polygon(shape)
-    return packed + ((np.zeros((0, 2)), False) if V is None else (V, True))
 
 
 @kernel

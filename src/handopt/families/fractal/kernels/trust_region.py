@@ -1,35 +1,27 @@
-"""Projected trust-region Newton for the fractal grasp's stiff, non-convex potentials.
+"""Compiled projected trust-region Newton on the fractal grasp potential.
 
-The exact trust-region subproblem is solved in the Hessian's eigenbasis, so steps follow
-negative curvature and a symmetric start does not stay on a saddle; the region is an
-ellipsoid with semi-axes Δ·``box`` in the caller's scaled variables, so that no step moves
-a fingertip more than a few mm (see :mod:`handopt.families.fractal.grasp`). L-BFGS-B is a
-fallback, bounded to a few trust boxes, for when the trust region collapses short of
-convergence.
-
-Two implementations of the Newton iteration: :func:`_newton`, in Python over any
-objective, and :func:`newton_grasp`, compiled, over the grasp potential only
-(:func:`handopt.families.fractal.kernels.potential.objective`). A solve makes hundreds of small steps
-(some 30 variables at depth 4), where the Python one spent three quarters of its time
-around the arithmetic. The compiled one takes the same steps: its vector products are
-BLAS calls (ddot, dgemv) as numpy's are, through SciPy's OpenBLAS rather than numpy's,
-and on the machine it was written on every float agreed (``tests/test_fractal.py``
-checks the two against each other). A grasp evaluation is 3.5× (depth 4) to 10× (depth
-2) faster. The grasp solver uses the compiled one; the Python one is its reference.
+:func:`newton_grasp` is the Newton iteration of :func:`handopt.families.fractal.solver._newton`
+over the grasp objective only (:func:`handopt.families.fractal.kernels.potential.objective`),
+compiled: a solve makes hundreds of small steps (some 30 variables at depth 4), where the
+Python one spent three quarters of its time around the arithmetic. It takes the same
+steps: its vector products are BLAS calls (ddot, dgemv) as numpy's are, through SciPy's
+OpenBLAS rather than numpy's, and on the machine it was written on every float agreed
+(``tests/test_fractal.py`` checks the two against each other). A grasp evaluation is 3.5×
+(depth 4) to 10× (depth 2) faster. The Python iteration calls the same :func:`_eigh` and
+:func:`_tr_step`. The public solver, with its L-BFGS-B fallback, is
+:mod:`handopt.families.fractal.solver`.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 
 from handopt.families.fractal.kernels.potential import objective
 from handopt.jit import kernel
 
-__all__ = ["minimise", "minimise_grasp", "newton_grasp", "MAX_ITER"]
+__all__ = ["newton_grasp"]
 
-MAX_ITER = 1000           # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
 _NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
 _RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost in its rounding
 
@@ -89,105 +81,6 @@ def _tr_step(w, c, delta):
     return s
 
 
-def _held(z, g, lo, hi):
-    """The variables on a bound whose gradient points outward (held by the bound)."""
-    return ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
-
-
-def _proj_gmax(z, g, lo, hi):
-    """max |g| over the variables not held at a bound."""
-    return float(np.max(np.abs(np.where(_held(z, g, lo, hi), 0.0, g))))
-
-
-def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
-    """Projected trust-region Newton (exact subproblem via the eigen-decomposition).
-
-    ``fun(z, order)`` returns (U, g) for order 1 (L-BFGS-B's) and (U, g, H) for order 2,
-    in scaled variables z.  The trust region is an ellipsoid with semi-axes Δ·``box`` (Δ ≤ 1), so no
-    step moves a tip more than a few mm: a tip can never tunnel through the object.
-    Exact trust-region steps follow negative curvature, so the result is a local minimum,
-    not a saddle (a symmetric start would otherwise stay on the symmetric saddle).
-    Variables on a bound whose gradient points outward are held; steps are clipped to the
-    bounds and judged by the ratio of actual to predicted decrease.  Converged when the
-    projected gradient is ≤ gtol and the free Hessian has no eigenvalue below
-    −NEG_CURV·max|λ|.  Returns (z, converged, iterations); ``stop(z)`` may end it early.
-    """
-    z = np.clip(np.asarray(z0, dtype=float), lo, hi)
-    delta = 1.0
-    U, g, H = fun(z, 2)
-    it = 0
-    while it < maxit:
-        if stop is not None and stop(z):
-            return z, False, it
-        fr = np.flatnonzero(~_held(z, g, lo, hi))
-        if fr.size == 0:  # every variable held by a bound: a KKT point
-            return z, True, it
-        B = box[fr]
-        gy = g[fr] * B
-        w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
-        wmax = max(float(np.max(np.abs(w))), 1e-30)
-        if np.max(np.abs(g[fr])) <= gtol and w[0] >= -_NEG_CURV * wmax:
-            return z, True, it
-        c = V.T @ gy
-        while it < maxit:
-            it += 1
-            sy = _tr_step(w, c, delta)
-            dz = np.zeros_like(z)
-            dz[fr] = (V @ sy) * B
-            zn = np.clip(z + dz, lo, hi)
-            dz = zn - z
-            pred = -(g @ dz + 0.5 * dz @ (H @ dz))
-            # the trial with its derivatives: most trials are accepted, and one call costs
-            # less than two (the value is the same as order 0's)
-            trial = fun(zn, 2)
-            Un = trial[0]
-            rho = (U - Un) / pred if pred > 0 else -1.0
-            if rho < 0.25:
-                delta = 0.25 * float(np.linalg.norm(sy)) if rho < 0 or pred <= 0 else 0.5 * delta
-            elif rho > 0.75 and np.linalg.norm(sy) > 0.9 * delta:
-                delta = min(2.0 * delta, 1.0)
-            if rho > 1e-4 and Un < U:
-                z = zn
-                U, g, H = trial
-                break
-            if 0.0 < pred < _RESOLVE * abs(U):
-                # U cannot resolve this decrease (F_a·a dwarfs it): judge the step by the
-                # projected gradient instead, which still falls towards the minimum
-                if _proj_gmax(zn, trial[1], lo, hi) < _proj_gmax(z, g, lo, hi):
-                    z = zn
-                    U, g, H = trial
-                    break
-            if delta < 1e-12:
-                conv = bool(np.max(np.abs(g[fr])) <= 100 * gtol)
-                return z, conv, it
-    return z, _proj_gmax(z, g, lo, hi) <= gtol, it
-
-
-def _lbfgsb(fun, z0, lo, hi, box):
-    # bounded to a few trust boxes around z0: an unbounded quasi-Newton line search can
-    # carry a free object far along a flat (frictionless) direction or a tip through it
-    lo_b, hi_b = np.maximum(lo, z0 - 10 * box), np.minimum(hi, z0 + 10 * box)
-    res = minimize(lambda z: fun(z, 1)[:2], z0, jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lo_b, hi_b)), options={"maxiter": 500, "ftol": 1e-15, "gtol": 1e-12})
-    return np.clip(res.x, lo, hi)
-
-
-def minimise(fun, z0, lo, hi, box, gtol, stop=None, newton=None):
-    """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again.
-
-    ``newton(z)`` → (z, converged, iterations) replaces :func:`_newton` (the compiled
-    solver of :func:`minimise_grasp`); ``fun`` then serves L-BFGS-B only."""
-    if newton is None:
-        newton = lambda z_: _newton(fun, z_, lo, hi, box, gtol, stop=stop)  # noqa: E731
-    z, conv, it = newton(z0)
-    if not conv and it < MAX_ITER and not (stop is not None and stop(z)):
-        z = _lbfgsb(fun, z, lo, hi, box)
-        z, conv, it2 = newton(z)
-        it += it2
-    return z, conv, it
-
-
-# ------------------------------------------------------------------ the compiled solver
 @kernel(inline="always")
 def _held_one(z, g, lo, hi):
     return (z <= lo + 1e-12 and g > 0) or (z >= hi - 1e-12 and g < 0)
@@ -218,8 +111,8 @@ def _clip(z, lo, hi):
 
 @kernel
 def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp):
-    """:func:`_newton` on the grasp objective (:func:`handopt.families.fractal.kernels.potential.objective`
-    with u0, cols, sc, hand, shp), compiled: the same steps (its vector products are BLAS
+    """:func:`handopt.families.fractal.solver._newton` on the grasp objective
+    (:func:`handopt.families.fractal.kernels.potential.objective` with u0, cols, sc, hand, shp), compiled: the same steps (its vector products are BLAS
     calls, as numpy's are); ``stop_at`` > 0 ends it when the object has moved that far
     from u0's pose. Returns (z, converged, iterations)."""
     m = z0.shape[0]
@@ -284,15 +177,3 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
             if delta < 1e-12:
                 return z, gfree <= 100 * gtol, it
     return z, _proj_gmax_c(z, g, lo, hi) <= gtol, it
-
-
-def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0):
-    """:func:`minimise` of the grasp potential in one stage's variables, with the compiled
-    Newton (:func:`newton_grasp`). ``problem`` is (u0, cols, sc, hand, shp) of
-    :func:`handopt.families.fractal.kernels.potential.objective`; ``stop_at`` as :func:`newton_grasp`'s."""
-    u0, cols, sc, hand, shp = problem
-    fun = lambda z, order: objective(order, z, u0, cols, sc, hand, shp)[:order + 1]  # noqa: E731
-    stop = lambda z: bool(_escaped(z, sc, u0[:3], stop_at))  # noqa: E731
-    newton = lambda z: newton_grasp(np.ascontiguousarray(z, dtype=float), lo, hi, box, gtol, MAX_ITER,  # noqa: E731
-                                    float(stop_at), u0, cols, sc, hand, shp)
-    return minimise(fun, z0, lo, hi, box, gtol, stop=stop, newton=newton)
