@@ -98,7 +98,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     task, so a pair's share of them is 1/rows as well."""
     from handopt.families.base import result_row
     from handopt.families.registry import get
-    from handopt.families.serial.family import design_from_params
+    from handopt.families.serial.design import design_from_params
     from handopt.families.serial.fields import finger_model
     from handopt.families.serial.grids import design_commands, pose_grid
     from handopt.families.serial.kernels import scoring as fs

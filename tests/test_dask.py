@@ -10,7 +10,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from conftest import fault_env
+from conftest import PLUGINS, fault_env
 from handopt.config import load_config  # noqa: E402
 from handopt.sweep.runner import run_sweep  # noqa: E402
 from handopt.sweep.sampling import sample_designs  # noqa: E402
@@ -52,6 +52,8 @@ def killer_cluster(monkeypatch):
 
     for key, value in fault_env({}, kill=VICTIM, foreign_workers=True).items():
         monkeypatch.setenv(key, value)
+    # the nannies start their workers with this process's sys.path, not PYTHONPATH's
+    monkeypatch.syspath_prepend(str(PLUGINS))
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), local_cluster() as c:
         yield c
 

@@ -330,7 +330,7 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
     from handopt.families.serial.fields import finger_model
     from handopt.objects import builtin
-    from handopt.families.serial.family import design_from_params as serial_design_from_params
+    from handopt.families.serial.design import design_from_params as serial_design_from_params
     from handopt.sweep.tasks import settings_from_config
 
     cfg = load_config(TINY)

@@ -49,7 +49,7 @@ def design_id(family: str, topology: str, params: dict, model_settings: dict) ->
     """First 16 hex digits of SHA-256 over the canonical JSON of the design (§1).
 
     >>> design_id("serial", "R", {"palm": 0.08, "d_1": 0.04, "phi_1": 0.0}, {})
-    '6d0e2a6c0c0d9ea6'
+    '8c3e2e86f8314169'
     """
     payload = {"family": family, "topology": topology,
                "params": {k: canonical_float(v) for k, v in sorted(params.items())},

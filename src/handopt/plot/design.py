@@ -43,7 +43,7 @@ class SerialCase:
 
 
 def serial_case(design, shape, st) -> SerialCase:
-    from handopt.families.serial.family import design_from_params
+    from handopt.families.serial.design import design_from_params
     from handopt.families.serial.fields import finger_model
 
     sd = design_from_params(design.topology, design.params)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from handopt.config.models import Constants
+from handopt.config.models import SERIAL_TOPOLOGIES, Constants
 
 __all__ = [
     "SERIAL_TOPOLOGIES",
@@ -26,12 +26,9 @@ __all__ = [
     "open_configuration",
     "finger_frame_poses",
     "world_link_segments",
+    "design_from_params",
 ]
 
-SERIAL_TOPOLOGIES = (
-    "R", "P", "RR", "RP", "PR", "PP",
-    "RRR", "RRP", "RPR", "RPP", "PRR", "PRP", "PPR", "PPP",
-)
 
 #: Angle (rad) that link 1 must keep from the palm direction. Link 1 is jointed at the
 #: palm's end, so the two capsules overlap near the joint by construction; the link
@@ -256,3 +253,14 @@ def world_link_segments(design: SerialDesign, theta_left, theta_right) -> tuple[
     right[:, [0, 2]] = design.palm / 2 - right[:, [0, 2]]
     return left, right
 
+
+def design_from_params(topology: str, params: dict) -> SerialDesign:
+    """A :class:`SerialDesign` from result-column parameters (``palm``, ``d_j``,
+    ``phi_j``; SI).
+
+    >>> design_from_params("RP", {"palm": 0.08, "d_1": 0.04, "d_2": 0.03, "phi_1": 0.0, "phi_2": 0.5}).d
+    (0.04, 0.03)
+    """
+    k = len(topology)
+    return SerialDesign(topology, params["palm"], tuple(params[f"d_{j + 1}"] for j in range(k)),
+                        tuple(params[f"phi_{j + 1}"] for j in range(k)))

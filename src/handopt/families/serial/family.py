@@ -9,9 +9,10 @@ from handopt.config.models import SERIAL_TOPOLOGIES, Constants, Resolution
 from handopt.families.base import Design, Family, design_id
 from handopt.families.sampling import allocate, space_points
 from handopt.families.serial.cost import serial_pair_cost
+from handopt.families.serial.design import design_from_params
 from handopt.families.serial.metrics import METRICS
 
-__all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS", "design_from_params"]
+__all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS"]
 
 PARAM_COLUMNS = ("palm", "d_1", "d_2", "d_3", "phi_1", "phi_2", "phi_3")
 
@@ -23,16 +24,6 @@ class SerialSettings:
     resolution: Resolution
     constants: Constants
     seed: int
-
-
-def design_from_params(topology: str, params: dict):
-    """A :class:`~handopt.families.serial.design.SerialDesign` from result-column
-    parameters (``palm``, ``d_j``, ``phi_j``; SI)."""
-    from handopt.families.serial.design import SerialDesign
-
-    k = len(topology)
-    return SerialDesign(topology, params["palm"], tuple(params[f"d_{j + 1}"] for j in range(k)),
-                        tuple(params[f"phi_{j + 1}"] for j in range(k)))
 
 
 class SerialFamily(Family):

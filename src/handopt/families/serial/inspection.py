@@ -12,7 +12,7 @@ import numpy as np
 from handopt.config.models import SERIAL_TOPOLOGIES
 from handopt.families.base import Design, InputError, design_id
 from handopt.families.serial.ball import ball_radius
-from handopt.families.serial.family import design_from_params
+from handopt.families.serial.design import design_from_params
 from handopt.units import UnitError, parse_angle, parse_length
 
 __all__ = ["parse_serial_design", "parse_command", "inspect_serial"]
