@@ -214,7 +214,8 @@ def test_metrics_are_numeric_columns_and_a_fractal_one_plots_its_family_only(res
     designs = aggregate_designs(read_results(mixed))
     assert set(designs["family"]) == {"serial", "fractal"}
     assert len(ranking_figure(designs, "stable_fraction").axes) == 1
-    assert len(ranking_figure(designs, "H").axes) == 1 + 3  # the serial panel, the fractal defaults
+    assert len(ranking_figure(designs, "H").axes) == 1  # a serial metric: the serial panel only
+    assert len(ranking_figure(designs).axes) == 1 + 3  # no metric: each family's default panel
     assert run("ranking", mixed, "--metric", "stable_fraction", "-o", tmp_path / "m.png").exit_code == 0
 
 

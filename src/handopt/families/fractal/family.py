@@ -56,7 +56,7 @@ class FractalFamily(Family):
     """Two tree-shaped passive fingers on one closing actuator, scored by grasp stability."""
 
     name = "fractal"
-    revision = 2  # 2: a tip in a concave corner touches both walls; no stop where U cannot resolve a step
+    revision = 2
     param_columns = PARAM_COLUMNS
     integer_columns = frozenset({"n"})
     metrics = METRICS
