@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from handopt.families.serial.kernels.scoring import _wrenches
+from handopt.families.serial.kernels.scoring import pose_wrenches
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -81,7 +81,7 @@ def _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D):
     n = 0
     for p in range(ti.shape[0]):
         if feas[ti[p], tj[p], tt[p]]:
-            _wrenches(E, feas, ti[p], tj[p], tt[p], hx, hy, ht, inv_L, D, W, ok)
+            pose_wrenches(E, feas, ti[p], tj[p], tt[p], hx, hy, ht, inv_L, D, W, ok)
             n += ok.sum()
     return n
 
@@ -128,11 +128,11 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     ti, tj, tt = (a.astype(np.int64) for a in np.nonzero(mask))
     hx, hy, ht = (float(v) for v in grid.steps)
     D, inv_L = (2 if shape.symmetry_order == 0 else 3), 1.0 / float(shape.L)
-    caged = fs._caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, (ti * ny + tj) * nt + tt, const.eps_cage)
+    caged = fs.caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, (ti * ny + tj) * nt + tt, const.eps_cage)
     t.append(time.perf_counter())
     _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D)
     t.append(time.perf_counter())
-    r, rc, cg, fe, _ = fs._score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, fs.REL_TOL)
+    r, rc, cg, fe, _ = fs.score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, fs.REL_TOL)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
     row = result_row(design, get(design.family), key, metrics, True, "", t[-1] - t[0])

@@ -32,8 +32,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    from handopt.families.fractal.evaluate import grasp_test_poses
     from handopt.families.fractal.design import FractalSpec
+    from handopt.families.fractal.evaluate import grasp_test_poses
     from handopt.families.fractal.grasp import SETTLE_BOUND, solve_grasp
     from handopt.objects import builtin
 

@@ -23,10 +23,9 @@ METRICS = ("manipulability", "manipulability_free", "manipulability_caged", "cag
 
 
 def evaluate(out_path: str) -> None:
-    from handopt.families.serial.evaluate import evaluate_serial
-    from handopt.config import Box, Constants
+    from handopt.config import Box, Constants, Resolution
     from handopt.families.serial.design import SerialDesign
-    from handopt.config import Resolution
+    from handopt.families.serial.evaluate import evaluate_serial
     from handopt.objects import builtin
 
     rng = np.random.default_rng(2026)

@@ -4,13 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import field_for
-from handopt.config import Constants
-from handopt.families.serial.design import SerialDesign
+from handopt.config import Constants, Resolution
 from handopt.families.serial.ball import ball_radius
-from handopt.config import Resolution
-from handopt.families.serial.grids import pose_grid
+from handopt.families.serial.design import SerialDesign
+from handopt.families.serial.evaluate import field_for
 from handopt.families.serial.fields import finger_model, finger_tables
+from handopt.families.serial.grids import pose_grid
 from handopt.objects import builtin
 
 C = Constants()

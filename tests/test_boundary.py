@@ -12,10 +12,18 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.kernels.boundary import R_JOINT, _bisect, _edge_links, _edge_step, _isolate, _moving, _sources_at
+from handopt.families.serial.kernels.boundary import (
+    R_JOINT,
+    _bisect,
+    _edge_links,
+    _edge_step,
+    _isolate,
+    _moving,
+    _sources_at,
+)
 from handopt.families.serial.kernels.collide import _collide, _prepare
-from handopt.families.serial.kernels.geometry import pack_shape
 from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours
+from handopt.families.serial.packing import pack_shape
 from handopt.objects import builtin
 
 R_LINK = 0.005

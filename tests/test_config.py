@@ -13,8 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from handopt.config import (SERIAL_TOPOLOGIES, Config, ConfigError, ParamSpec, load_config,
-                            load_config_text)
+from handopt.config import SERIAL_TOPOLOGIES, Config, ConfigError, ParamSpec, load_config, load_config_text
 
 REPO = Path(__file__).resolve().parents[1]
 DEG = math.pi / 180

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.fractal.evaluate import grasp_test_poses
+from handopt.families.fractal.contacts import concave_polygon, object_contacts
 from handopt.families.fractal.design import FractalSpec, grasp_map, hand_jacobian, tip_contacts
+from handopt.families.fractal.distance import object_sdf2
+from handopt.families.fractal.evaluate import grasp_test_poses
 from handopt.families.fractal.grasp import potential, solve_grasp
 from handopt.objects import builtin
-from handopt.families.fractal.contacts import concave_polygon, object_contacts
-from handopt.families.fractal.distance import object_sdf2
 
 RHO = 0.005
 

@@ -11,6 +11,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from conftest import PLUGINS, fault_env
+
 from handopt.config import load_config  # noqa: E402
 from handopt.sweep.runner import run_sweep  # noqa: E402
 from handopt.sweep.sampling import sample_designs  # noqa: E402

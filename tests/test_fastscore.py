@@ -4,19 +4,18 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import field_for
-from handopt.testing.slow_scores import slow_scores as _scores
-from handopt.config import Constants
-from handopt.families.serial.design import SerialDesign
+from handopt.config import Constants, Resolution
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.caging import _barrier_unionfind, escape_barrier
-from handopt.families.serial.kernels.scoring import REL_TOL, _caged_at, _radius
-from handopt.families.serial.scoring import _pose_rows, field_scores, pose_arrays, radius_fast
+from handopt.families.serial.design import SerialDesign
+from handopt.families.serial.evaluate import field_for
 from handopt.families.serial.kernels.hull import hull_work
+from handopt.families.serial.kernels.scoring import REL_TOL, caged_at, pose_radius
 from handopt.families.serial.metrics import METRICS
-from handopt.config import Resolution
+from handopt.families.serial.scoring import _pose_rows, field_scores, pose_arrays, radius_fast
 from handopt.families.serial.wrench import wrench_field
 from handopt.objects import builtin
+from handopt.testing.slow_scores import slow_scores as _scores
 
 C = Constants()
 RES = Resolution(joint_samples=6, pose_step=0.02, angle_step=math.radians(30), commands=32)
@@ -121,7 +120,7 @@ def test_flood_barrier_equals_unionfind(seed):
     tidx = np.flatnonzero(rng.random(nx * ny * nt) < 0.5)
     with np.errstate(invalid="ignore"):
         ref = (feas[None] & (B - E >= eps)).reshape(6, -1)[:, tidx]
-    got = _caged_at(E.reshape(6, -1), feas.ravel(), nx, ny, nt, tidx, eps)
+    got = caged_at(E.reshape(6, -1), feas.ravel(), nx, ny, nt, tidx, eps)
     assert np.array_equal(got, ref)
 
 
@@ -229,7 +228,7 @@ def test_radius_fast_equals_ball_radius(kind, D):
         ref = ball_radius(X)
         assert abs(radius_fast(X) - ref) <= 1e-12
         Y = np.ascontiguousarray(X[~np.isnan(X).any(axis=1)])
-        fast += not _radius(Y, len(Y), D, REL_TOL, np.empty_like(Y), hull_work(max(len(Y), 1)))[0]
+        fast += not pose_radius(Y, len(Y), D, REL_TOL, np.empty_like(Y), hull_work(max(len(Y), 1)))[0]
         nonzero += ref > 0
     if kind != "flat":  # flat-ish sets are decided by numpy's eigenvalue by design
         assert fast >= 140  # the numba path itself decides almost everything

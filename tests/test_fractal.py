@@ -5,13 +5,24 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.fractal.evaluate import evaluate_fractal, grasp_test_poses, inspect_fractal
-from handopt.families.fractal.design import (N_ACTUATORS, FractalSpec, finger_fk, finger_jacobian, grasp_map,
-                                   hand_fk, hand_jacobian, n_finger_joints, n_joints, n_tips,
-                                   tip_contacts, tree)
-from handopt.families.fractal.stiffness import STABLE_REL_TOL
+from handopt.families.fractal.design import (
+    N_ACTUATORS,
+    FractalSpec,
+    finger_fk,
+    finger_jacobian,
+    grasp_map,
+    hand_fk,
+    hand_jacobian,
+    n_finger_joints,
+    n_joints,
+    n_tips,
+    tip_contacts,
+    tree,
+)
 from handopt.families.fractal.distance import object_sdf2
+from handopt.families.fractal.evaluate import evaluate_fractal, grasp_test_poses, inspect_fractal
 from handopt.families.fractal.grasp import potential, solve_grasp
+from handopt.families.fractal.stiffness import STABLE_REL_TOL
 from handopt.objects import builtin
 
 H = 1e-6

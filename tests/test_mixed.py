@@ -9,10 +9,10 @@ from click.testing import CliRunner
 
 from handopt.cli.main import main
 from handopt.config import load_config_text
+from handopt.families.registry import FAMILIES
 from handopt.rank import aggregate_designs
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.store import StoreError, read_results
-from handopt.families.registry import FAMILIES
 
 MODEL_REVISION = {name: f.revision for name, f in FAMILIES.items()}
 

@@ -11,8 +11,15 @@ import pytest
 import shapely
 from scipy.optimize import minimize, minimize_scalar
 
-from handopt.objects import (BUILTIN_IDS, BUILTIN_NAMES, ObjectFileError, Shape, builtin,
-                             load_object_file, shape_from_dict)
+from handopt.objects import (
+    BUILTIN_IDS,
+    BUILTIN_NAMES,
+    ObjectFileError,
+    Shape,
+    builtin,
+    load_object_file,
+    shape_from_dict,
+)
 
 MM = 1e-3
 POLY_IDS = ["T3", "T4", "T5", "T6", "T9", "T10"]
@@ -534,7 +541,8 @@ def test_decide_mode_agrees_with_exact_comparison(oid):
     """The kernels' penetration tests may stop at a bound (ellipses: the scaled-ellipse
     sandwich; polygons: the first boundary distance below r); the decision must be the one
     the exact distance gives, including thresholds a hair either side of the distance."""
-    from handopt.families.serial.kernels.geometry import pack_shape, shape_segment_distance
+    from handopt.families.serial.kernels.geometry import shape_segment_distance
+    from handopt.families.serial.packing import pack_shape
     named = dict((n, s) for n, s in ELLIPSES if s is not None)
     s = named[oid] if oid in named else builtin(oid)
     packed = pack_shape(s)
@@ -585,7 +593,7 @@ def test_ellipse_segment_distance_with_skipped_ends(name, shape):
     tangent-parallel point, or one end): the exact distance must equal, bit for bit, the
     minimum over both ends and both interior candidates (a wrong choice would return a
     farther candidate, or a near-side tangent point of a line that meets the ellipse)."""
-    from handopt.families.serial.kernels.geometry import point_ellipse_dist, seg_ellipse_dist
+    from handopt.families.serial.kernels.ellipses import point_ellipse_dist, seg_ellipse_dist
     s = _ellipse_shape(name, shape)
     cx, cy, a, b, ang = s.ellipses[0]
     c, sn = math.cos(ang), math.sin(ang)
@@ -620,7 +628,7 @@ def test_ellipse_segment_distance_near_tangent(name, shape):
     """Long segments that graze the ellipse (within 0–1e-15 m of a tangent line, touching
     point inside the segment) are that close to it. Rounding sways the test of whether
     such a line meets the ellipse; a wrong choice returns an end's distance (mm)."""
-    from handopt.families.serial.kernels.geometry import seg_ellipse_dist
+    from handopt.families.serial.kernels.ellipses import seg_ellipse_dist
     s = _ellipse_shape(name, shape)
     cx, cy, a, b, ang = s.ellipses[0]
     c, sn = math.cos(ang), math.sin(ang)
@@ -642,7 +650,8 @@ def test_ellipse_segment_distance_near_tangent(name, shape):
 def test_pack_shape_splits_axis_parallel_polygons_into_boxes(oid, n_boxes, mirror):
     """The L and the T become two boxes each, the rectangles one, other polygons stay;
     the pieces' union is the (mirrored) polygon, and every piece is seen as a box."""
-    from handopt.families.serial.kernels.geometry import _is_box, pack_shape
+    from handopt.families.serial.kernels.geometry import _is_box
+    from handopt.families.serial.packing import pack_shape
     s = builtin(oid)
     verts, offs = pack_shape(s, mirror=mirror)[3:5]
     pieces = [verts[offs[i]:offs[i + 1]] for i in range(len(offs) - 1)]
@@ -657,7 +666,7 @@ def test_pack_shape_splits_axis_parallel_polygons_into_boxes(oid, n_boxes, mirro
 def test_rectilinear_pieces_of_a_u_shape_merge_slabs():
     """A U: three horizontal slabs; the two arms run through two of them and are one box
     each, the base is the third."""
-    from handopt.families.serial.kernels.geometry import _rectilinear_pieces
+    from handopt.families.serial.packing import _rectilinear_pieces
     u = np.array([[0, 0], [3, 0], [3, 3], [2, 3], [2, 1], [1, 1], [1, 2], [1, 3], [0, 3]], float)
     verts, offs = _rectilinear_pieces(u, np.array([0, len(u)]))
     boxes = sorted(tuple(verts[offs[i]:offs[i + 1]].min(0)) + tuple(verts[offs[i]:offs[i + 1]].max(0))
@@ -670,7 +679,8 @@ def test_box_segment_distance_matches_shapely_and_its_bound(oid):
     """seg_box_dist is the exact distance (shapely's) to the filled box, 0 when the segment
     meets it, and with ``skip_above`` below the bounding-box gap it returns that gap: a
     lower bound of the distance, above ``skip_above``."""
-    from handopt.families.serial.kernels.geometry import pack_shape, seg_box_dist
+    from handopt.families.serial.kernels.geometry import seg_box_dist
+    from handopt.families.serial.packing import pack_shape
     s = builtin(oid)
     verts, offs = pack_shape(s)[3:5]
     r = rng(29)

@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handopt.rank import aggregate_designs, pareto_front, rank
 from handopt.families.serial.family import PARAM_COLUMNS as SERIAL_PARAM_COLUMNS
 from handopt.families.serial.metrics import METRICS as SERIAL_METRICS
+from handopt.rank import aggregate_designs, pareto_front, rank
 
 
 def _results(m):

@@ -4,11 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import evaluate_serial, field_for
-from handopt.config import Box, Constants
+from handopt.config import Box, Constants, Resolution
 from handopt.families.serial.design import SERIAL_TOPOLOGIES, SerialDesign
+from handopt.families.serial.evaluate import evaluate_serial, field_for
 from handopt.families.serial.metrics import METRICS
-from handopt.config import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
 from handopt.testing.reference import reference_evaluate
 

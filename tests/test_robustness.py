@@ -17,8 +17,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-
 from conftest import fault_env
+
 from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
 from handopt.sweep import store as store_mod

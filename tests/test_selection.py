@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-
 from conftest import fault_env
+
 from handopt.config import load_config
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs

@@ -4,16 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import evaluate_serial_group, field_for
-from handopt.testing.slow_scores import slow_scores as _scores
-from handopt.config import Constants
+from handopt.config import Constants, Resolution
 from handopt.families.serial.design import SerialDesign
-from handopt.families.serial.metrics import METRICS
-from handopt.config import Resolution
-from handopt.families.serial.grids import pose_grid, sample_commands
+from handopt.families.serial.evaluate import evaluate_serial_group, field_for
 from handopt.families.serial.fields import finger_model
+from handopt.families.serial.grids import pose_grid, sample_commands
+from handopt.families.serial.metrics import METRICS
 from handopt.families.serial.tables import mirror_angle, shared_hand_fields
 from handopt.objects import BUILTIN_IDS, builtin
+from handopt.testing.slow_scores import slow_scores as _scores
 
 C = Constants()
 RES = Resolution(joint_samples=5, pose_step=0.02, angle_step=math.radians(30), commands=16)
@@ -62,7 +61,7 @@ def test_group_metrics_equal_single_metrics():
 @pytest.mark.parametrize("obj", ["T3", "T7", "T10"])
 def test_bisect_all_mode_gives_the_same_table(obj):
     from handopt.families.serial.energy_tables import finger_energy_table
-    from handopt.families.serial.kernels.geometry import pack_shape
+    from handopt.families.serial.packing import pack_shape
 
     d = SerialDesign("RPR", 0.08, (0.045, 0.04, 0.035), (0.1, -0.4, 0.3))
     fm = finger_model(d, C, 6)
@@ -87,7 +86,7 @@ def test_sets_computed_together_equal_each_set_alone(obj):
     chunks of LANES); each set's table must be the single-set table, bit for bit."""
     from handopt.families.serial.energy_tables import finger_energy_table
     from handopt.families.serial.kernels.freeset import LANES, finger_energy_tables
-    from handopt.families.serial.kernels.geometry import pack_shape
+    from handopt.families.serial.packing import pack_shape
 
     k = 3
     designs = [SerialDesign("RRR", p, (0.045, 0.04, 0.035), (0.6, -0.9, 0.3)) for p in (0.02, 0.05, 0.08, 0.12)]
@@ -125,10 +124,11 @@ def test_sets_computed_together_equal_each_set_alone(obj):
 
 
 def test_group_rows_equal_design_rows(tmp_path):
+    from pathlib import Path
+
     from handopt.config import load_config
     from handopt.sweep.sampling import sample_designs
     from handopt.sweep.tasks import evaluate_task, resolve_objects, settings_from_config, task_groups
-    from pathlib import Path
 
     cfg = load_config(Path(__file__).parent / "data" / "tiny.yaml")
     st = settings_from_config(cfg)

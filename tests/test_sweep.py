@@ -325,12 +325,12 @@ def test_rank_aggregates_per_design(tiny_serial):
 def test_inspect_matches_the_sweep_grid(tiny_serial):
     """At a node of the sweep's pose grid, inspect reports the very energy, wrench, cage
     status and radius the sweep's scores were computed from."""
-    from handopt.families.serial.evaluate import evaluate_serial, field_for
     from handopt.families.serial.ball import ball_radius
-    from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
-    from handopt.families.serial.fields import finger_model
-    from handopt.objects import builtin
     from handopt.families.serial.design import design_from_params as serial_design_from_params
+    from handopt.families.serial.evaluate import evaluate_serial, field_for
+    from handopt.families.serial.fields import finger_model
+    from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
+    from handopt.objects import builtin
     from handopt.sweep.tasks import settings_from_config
 
     cfg = load_config(TINY)
@@ -384,12 +384,11 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
     the sweep warns, naming the objects, and those objects do score 0 (why it warns)."""
     import math
 
-    from handopt.families.serial.evaluate import evaluate_serial
-    from handopt.config import Constants
+    from handopt.config import Constants, Resolution
     from handopt.families.serial.design import SerialDesign
-    from handopt.config import Resolution
-    from handopt.objects import builtin
+    from handopt.families.serial.evaluate import evaluate_serial
     from handopt.families.serial.resources import orientation_warnings
+    from handopt.objects import builtin
     from handopt.sweep.tasks import resolve_objects
 
     path = tmp_path / "c.yaml"
@@ -414,9 +413,9 @@ def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
 
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):
-    from handopt.families.serial.grids import orientations
     from handopt.families.base import Design
     from handopt.families.serial.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS
+    from handopt.families.serial.grids import orientations
     from handopt.sweep.cost import pair_cost as cost
 
     def pair_cost(family, topology, n_orient, group_size=5, depth=1):

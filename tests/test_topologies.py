@@ -4,11 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from handopt.families.serial.evaluate import evaluate_serial
-from handopt.config import Constants
+from handopt.config import Constants, Resolution
 from handopt.families.serial.design import SERIAL_TOPOLOGIES, SerialDesign
+from handopt.families.serial.evaluate import evaluate_serial
 from handopt.families.serial.metrics import METRICS
-from handopt.config import Resolution
 from handopt.objects import BUILTIN_IDS, builtin
 
 C = Constants()

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from handopt.families.fractal.distance import identity_cache, object_sdf2
-from handopt.families.fractal.kernels.contacts import _contacts_kernel
+from handopt.families.fractal.kernels.contacts import contacts_kernel
 
 __all__ = ["object_contacts", "concave_polygon"]
 
@@ -78,4 +78,4 @@ def object_contacts(shape, p, cutoff: float, *, hessian: bool = True):
     V = concave_polygon(shape)
     if V is None:
         return np.arange(p.shape[0], dtype=np.int64), s, g, S
-    return _contacts_kernel(V, p, float(cutoff), s, g, S)
+    return contacts_kernel(V, p, float(cutoff), s, g, S)

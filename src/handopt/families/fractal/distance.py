@@ -13,7 +13,7 @@ import functools
 
 import numpy as np
 
-from handopt.families.fractal.kernels.distance import _sdf2_kernel
+from handopt.families.fractal.kernels.distance import sdf2_kernel
 
 __all__ = ["object_sdf2", "identity_cache"]
 
@@ -82,7 +82,7 @@ def object_sdf2(shape, p, *, hessian: bool = True, fd_step: float = 1e-6):
     if packed is not None:
         m = p.shape[0]
         s, g, S = np.empty(m), np.empty((m, 2)), np.empty((m, 2, 2))
-        _sdf2_kernel(p, *packed, s, g, S)
+        sdf2_kernel(p, *packed, s, g, S)
         return s, g, S
     s = np.asarray(shape.sdf(p), dtype=float)
     g = np.asarray(shape.sdf_grad(p), dtype=float)

@@ -54,8 +54,8 @@ import numpy as np
 from handopt.families.fractal.contacts import object_contacts
 from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
 from handopt.families.fractal.distance import object_sdf2
-from handopt.families.fractal.kernels.potential import _assemble, _fk_kernel, potential_u
-from handopt.families.fractal.kernels.trust_region import _escaped
+from handopt.families.fractal.kernels.potential import assemble_potential, fk_kernel, potential_u
+from handopt.families.fractal.kernels.trust_region import escaped
 from handopt.families.fractal.potential import hand_arrays, shape_arrays
 from handopt.families.fractal.solver import minimise, minimise_grasp
 from handopt.families.fractal.stiffness import object_stiffness
@@ -107,7 +107,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: 
     if shp is not None and not reference:
         U, grad, H, K1, force, normal, tip, sdf, C = potential_u(order, q, Theta, hand, shp)
     else:  # the same steps composed here (a shape known only by its sdf needs this path)
-        P, C = _fk_kernel(Theta, *hand[:9])
+        P, C = fk_kernel(Theta, *hand[:9])
         chain = hand[9]
         c0, s0 = math.cos(q[2]), math.sin(q[2])
         v = C - q[:2]
@@ -115,7 +115,7 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: 
         tip, sdf, g, S = object_contacts(shape, p, spec.rho, hessian=order >= 2)
         if S is None:
             S = np.zeros((sdf.shape[0], 2, 2))
-        U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, tip, sdf, g, S, spec.rho,
+        U, grad, H, K1, force, normal = assemble_potential(order, q, Theta, P, C, chain, tip, sdf, g, S, spec.rho,
                                                   spec.k_c, spec.contact == "hertz", spec.k_s, spec.F_a)
     delta = spec.rho - sdf
     out = {"U": float(U), "delta": delta, "force": force, "active": delta > 0, "normal": normal,
@@ -209,7 +209,7 @@ def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at
         g = r["grad"][cols] * sc
         return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc, sc))
 
-    return minimise(fun, z0, lo, hi, box, gtol, stop=lambda z: bool(_escaped(z, sc, u0[:3], stop_at)))
+    return minimise(fun, z0, lo, hi, box, gtol, stop=lambda z: bool(escaped(z, sc, u0[:3], stop_at)))
 
 
 def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> GraspResult:

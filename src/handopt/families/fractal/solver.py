@@ -22,12 +22,12 @@ from scipy.optimize import minimize
 
 from handopt.families.fractal.kernels.potential import objective
 from handopt.families.fractal.kernels.trust_region import (
-    _NEG_CURV,
-    _RESOLVE,
-    _eigh,
-    _escaped,
-    _tr_step,
+    NEG_CURV,
+    RESOLVE,
+    escaped,
     newton_grasp,
+    symmetric_eigh,
+    trust_region_step,
 )
 
 __all__ = ["minimise", "minimise_grasp", "MAX_ITER"]
@@ -70,14 +70,14 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
             return z, True, it
         B = box[fr]
         gy = g[fr] * B
-        w, V = _eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
+        w, V = symmetric_eigh(np.ascontiguousarray(H[np.ix_(fr, fr)] * np.outer(B, B)))
         wmax = max(float(np.max(np.abs(w))), 1e-30)
-        if np.max(np.abs(g[fr])) <= gtol and w[0] >= -_NEG_CURV * wmax:
+        if np.max(np.abs(g[fr])) <= gtol and w[0] >= -NEG_CURV * wmax:
             return z, True, it
         c = V.T @ gy
         while it < maxit:
             it += 1
-            sy = _tr_step(w, c, delta)
+            sy = trust_region_step(w, c, delta)
             dz = np.zeros_like(z)
             dz[fr] = (V @ sy) * B
             zn = np.clip(z + dz, lo, hi)
@@ -96,7 +96,7 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
                 z = zn
                 U, g, H = trial
                 break
-            if 0.0 < pred < _RESOLVE * abs(U):
+            if 0.0 < pred < RESOLVE * abs(U):
                 # U cannot resolve this decrease (F_a·a dwarfs it): judge the step by the
                 # projected gradient instead, which still falls towards the minimum
                 if _proj_gmax(zn, trial[1], lo, hi) < _proj_gmax(z, g, lo, hi):
@@ -141,7 +141,7 @@ def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0):
     :func:`~handopt.families.fractal.kernels.trust_region.newton_grasp`'s."""
     u0, cols, sc, hand, shp = problem
     fun = lambda z, order: objective(order, z, u0, cols, sc, hand, shp)[:order + 1]  # noqa: E731
-    stop = lambda z: bool(_escaped(z, sc, u0[:3], stop_at))  # noqa: E731
+    stop = lambda z: bool(escaped(z, sc, u0[:3], stop_at))  # noqa: E731
     newton = lambda z: newton_grasp(np.ascontiguousarray(z, dtype=float), lo, hi, box, gtol, MAX_ITER,  # noqa: E731
                                     float(stop_at), u0, cols, sc, hand, shp)
     return minimise(fun, z0, lo, hi, box, gtol, stop=stop, newton=newton)

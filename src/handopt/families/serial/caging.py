@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.caging import _barrier_all, _flood_all
+from handopt.families.serial.kernels.caging import barrier_all, flood_all
 
 __all__ = ["escape_barrier", "cage_depth"]
 
@@ -20,7 +20,7 @@ def _barrier_unionfind(E: np.ndarray, feasible: np.ndarray) -> np.ndarray:
     kept as the independent formulation the flood is tested against."""
     C, nx, ny, nt = E.shape
     flat = np.ascontiguousarray(E.reshape(C, -1))
-    return _barrier_all(flat, np.ascontiguousarray(feasible.ravel()), nx, ny, nt).reshape(E.shape)
+    return barrier_all(flat, np.ascontiguousarray(feasible.ravel()), nx, ny, nt).reshape(E.shape)
 
 
 def escape_barrier(E: np.ndarray, feasible: np.ndarray) -> np.ndarray:
@@ -38,7 +38,7 @@ def escape_barrier(E: np.ndarray, feasible: np.ndarray) -> np.ndarray:
     """
     C, nx, ny, nt = E.shape
     flat = np.ascontiguousarray(E.reshape(C, -1), dtype=np.float64)
-    B = _flood_all(flat, np.ascontiguousarray(feasible.ravel(), dtype=np.bool_), nx, ny, nt)
+    B = flood_all(flat, np.ascontiguousarray(feasible.ravel(), dtype=np.bool_), nx, ny, nt)
     return B.reshape(E.shape)
 
 

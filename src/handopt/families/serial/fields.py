@@ -16,7 +16,7 @@ from handopt.families.serial.design import (
 )
 from handopt.families.serial.energy_tables import finger_energy_table
 from handopt.families.serial.grids import PoseGrid
-from handopt.families.serial.kernels.geometry import pack_shape
+from handopt.families.serial.packing import pack_shape
 
 __all__ = ["FingerModel", "finger_model", "HandField", "hand_field", "finger_tables"]
 

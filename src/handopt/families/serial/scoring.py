@@ -22,7 +22,7 @@ import numpy as np
 
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.kernels.hull import hull_work
-from handopt.families.serial.kernels.scoring import REL_TOL, _caged_at, _radius, _score_poses, _wrenches
+from handopt.families.serial.kernels.scoring import REL_TOL, caged_at, pose_radius, pose_wrenches, score_poses
 from handopt.families.serial.metrics import aggregate_arrays
 
 __all__ = ["field_scores", "pose_arrays", "radius_fast"]
@@ -32,7 +32,7 @@ def _pose_rows(E, feas, i, j, t, hs, inv_L, D):
     """(C, D) wrench rows at one pose with NaN rows, exactly as wrench_field has them."""
     W = np.empty((E.shape[0], D))
     ok = np.empty(E.shape[0], np.bool_)
-    _wrenches(E, feas, i, j, t, hs[0], hs[1], hs[2], inv_L, D, W, ok)
+    pose_wrenches(E, feas, i, j, t, hs[0], hs[1], hs[2], inv_L, D, W, ok)
     W[~ok] = np.nan
     return W
 
@@ -84,8 +84,8 @@ def pose_arrays(E, feasible, test, steps, L, two_d, eps_cage):
     mask = np.broadcast_to(np.asarray(test, bool)[:, :, None], (nx, ny, nt))
     ti, tj, tt = (a.astype(np.int64) for a in np.nonzero(mask))  # C order: the means sum alike
     tidx = (ti * ny + tj) * nt + tt
-    caged = _caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, float(eps_cage))
-    r, rc, cg, fe, fb = _score_poses(E, feas, ti, tj, tt, hs[0], hs[1], hs[2], inv_L, D, caged, REL_TOL)
+    caged = caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, float(eps_cage))
+    r, rc, cg, fe, fb = score_poses(E, feas, ti, tj, tt, hs[0], hs[1], hs[2], inv_L, D, caged, REL_TOL)
     for p in np.flatnonzero(fb):  # decisions too close to call: the reference decides
         W = _pose_rows(E, feas, ti[p], tj[p], tt[p], hs, inv_L, D)
         if fb[p] & 1:
@@ -104,5 +104,5 @@ def radius_fast(points: np.ndarray) -> float:
     """
     W = np.asarray(points, dtype=np.float64)
     X = np.ascontiguousarray(W[~np.isnan(W).any(axis=1)])
-    back, r = _radius(X, X.shape[0], X.shape[1], REL_TOL, np.empty_like(X), hull_work(max(X.shape[0], 1)))
+    back, r = pose_radius(X, X.shape[0], X.shape[1], REL_TOL, np.empty_like(X), hull_work(max(X.shape[0], 1)))
     return ball_radius(W) if back else r

@@ -17,10 +17,10 @@ import numpy as np
 from handopt.config import Constants, Resolution
 from handopt.families.serial.fields import FingerModel, HandField
 from handopt.families.serial.grids import PoseGrid
-from handopt.families.serial.kernels.assemble import _assemble
+from handopt.families.serial.kernels.assemble import assemble_hand_energy
 from handopt.families.serial.kernels.collide import open_clear, palm_clear
 from handopt.families.serial.kernels.freeset import finger_energy_tables
-from handopt.families.serial.kernels.geometry import pack_shape
+from handopt.families.serial.packing import pack_shape
 from handopt.objects.primitives import FIELDS
 
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
@@ -200,6 +200,6 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
                 args += [empty, np.zeros(n, np.int64), np.zeros(len(cm), np.int64)]
             else:
                 args += [Eg, rows.astype(np.int64), np.searchsorted(nd, cm[:, side]).astype(np.int64)]
-        el, er, E = _assemble(*args, fe, parts)
+        el, er, E = assemble_hand_energy(*args, fe, parts)
         yield HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm,
                         el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)

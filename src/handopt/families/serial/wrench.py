@@ -1,13 +1,13 @@
 """Wrench fields: w(c; q) = −(∂E/∂x, ∂E/∂y, (1/L)∂E/∂θ) by finite differences (§3–4).
 
 :func:`wrench_field` is the documented wrapper over the numba kernel
-:func:`handopt.families.serial.kernels.wrench._field`.
+:func:`handopt.families.serial.kernels.wrench.wrench_grid`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.wrench import _field
+from handopt.families.serial.kernels.wrench import wrench_grid
 
 __all__ = ["wrench_field"]
 
@@ -29,5 +29,5 @@ def wrench_field(E: np.ndarray, feasible: np.ndarray, steps, L: float, two_d: bo
     that command there (no valid difference along some axis).
     """
     hx, hy, ht = (float(s) for s in steps)
-    return _field(np.ascontiguousarray(E), np.ascontiguousarray(feasible), hx, hy, ht,
+    return wrench_grid(np.ascontiguousarray(E), np.ascontiguousarray(feasible), hx, hy, ht,
                   1.0 / float(L), 2 if two_d else 3)

@@ -3,7 +3,7 @@
 For a simple polygon the local minima of the distance from an outside point p to the
 boundary are the perpendicular feet on edges with p on their outer side, and the convex
 vertices whose normal cone holds p; a reflex vertex never is one. :func:`_polygon_features`
-lists those closer than a cutoff for one point; :func:`_contacts_kernel` does so for every
+lists those closer than a cutoff for one point; :func:`contacts_kernel` does so for every
 point, keeping the sdf's contact where there is none. Why every local minimum is a
 contact, and the public wrapper, are in :mod:`handopt.families.fractal.contacts`.
 """
@@ -61,7 +61,7 @@ def _polygon_features(V, px, py, cutoff, out_d, out_g, out_S):
 
 
 @kernel
-def _contacts_kernel(V, p, cutoff, s, g, S):
+def contacts_kernel(V, p, cutoff, s, g, S):
     P = p.shape[0]
     cap = P + 2 * P * V.shape[0]
     tip = np.empty(cap, dtype=np.int64)

@@ -1,6 +1,6 @@
 """Compiled signed distance, gradient and Hessian of a packed shape at many points.
 
-:func:`_sdf2_kernel` is one pass over a shape's primitive arrays (circles, ellipses,
+:func:`sdf2_kernel` is one pass over a shape's primitive arrays (circles, ellipses,
 capsules, polygons; packed by :mod:`handopt.families.fractal.distance`) giving all three
 in closed form: the Hessian of the distance to a curve of curvature κ at signed distance
 s is κ/(1 + κ s)·t tᵀ, t the tangent (polygon vertices and capsule ends are κ = ∞).
@@ -65,7 +65,7 @@ def _seg(px, py, ax, ay, bx, by):
 
 
 @kernel
-def _sdf2_kernel(P, C, E, K, V, offs, out_s, out_g, out_S):
+def sdf2_kernel(P, C, E, K, V, offs, out_s, out_g, out_S):
     for i in range(P.shape[0]):
         px, py = P[i, 0], P[i, 1]
         best = np.inf

@@ -19,15 +19,15 @@ import math
 
 import numpy as np
 
-from handopt.families.fractal.kernels.contacts import _contacts_kernel
-from handopt.families.fractal.kernels.distance import _sdf2_kernel
+from handopt.families.fractal.kernels.contacts import contacts_kernel
+from handopt.families.fractal.kernels.distance import sdf2_kernel
 from handopt.jit import kernel
 
 __all__ = ["potential_u", "objective"]
 
 
 @kernel
-def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
+def fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
     """World joint positions (2, nj, 2) and tip centres (2nt, 2) of both fingers."""
     a = Theta[-1]
     P = np.zeros((2, nj, 2))
@@ -63,7 +63,7 @@ def _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side):
 
 
 @kernel
-def _assemble(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
+def assemble_potential(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, k_c, hertz, k_s, F_a):
     """Potential, gradient, Hessian and K¹ over u = (q, Θ) (see ``potential``)."""
     nT = Theta.shape[0]
     nj = (nT - 1) // 2
@@ -177,7 +177,7 @@ def potential_u(order, q, Theta, hand, shp):
     (2nt, 2); ``order`` as :func:`handopt.families.fractal.grasp.potential`'s."""
     nj, nt, n, dw, dp, r, rho, parent, side, chain, k_c, hertz, k_s, F_a = hand
     C_, E_, K_, V_, offs, Vc, concave = shp
-    P, C = _fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side)
+    P, C = fk_kernel(Theta, nj, nt, n, dw, dp, r, rho, parent, side)
     c0, s0 = math.cos(q[2]), math.sin(q[2])
     m = C.shape[0]
     p = np.empty((m, 2))
@@ -188,12 +188,12 @@ def potential_u(order, q, Theta, hand, shp):
     s = np.empty(m)
     g = np.empty((m, 2))
     S = np.empty((m, 2, 2))
-    _sdf2_kernel(p, C_, E_, K_, V_, offs, s, g, S)
+    sdf2_kernel(p, C_, E_, K_, V_, offs, s, g, S)
     if concave:
-        tip, s, g, S = _contacts_kernel(Vc, p, rho, s, g, S)
+        tip, s, g, S = contacts_kernel(Vc, p, rho, s, g, S)
     else:
         tip = np.arange(m)
-    U, grad, H, K1, force, normal = _assemble(order, q, Theta, P, C, chain, tip, s, g, S, rho, k_c, hertz,
+    U, grad, H, K1, force, normal = assemble_potential(order, q, Theta, P, C, chain, tip, s, g, S, rho, k_c, hertz,
                                               k_s, F_a)
     return U, grad, H, K1, force, normal, tip, s, C
 

@@ -7,8 +7,8 @@ Python one spent three quarters of its time around the arithmetic. It takes the 
 steps: its vector products are BLAS calls (ddot, dgemv) as numpy's are, through SciPy's
 OpenBLAS rather than numpy's, and on the machine it was written on every float agreed
 (``tests/test_fractal.py`` checks the two against each other). A grasp evaluation is 3.5×
-(depth 4) to 10× (depth 2) faster. The Python iteration calls the same :func:`_eigh` and
-:func:`_tr_step`. The public solver, with its L-BFGS-B fallback, is
+(depth 4) to 10× (depth 2) faster. The Python iteration calls the same :func:`symmetric_eigh` and
+:func:`trust_region_step`. The public solver, with its L-BFGS-B fallback, is
 :mod:`handopt.families.fractal.solver`.
 """
 from __future__ import annotations
@@ -22,12 +22,12 @@ from handopt.jit import kernel
 
 __all__ = ["newton_grasp"]
 
-_NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
-_RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost in its rounding
+NEG_CURV = 1e-7          # relative curvature below which a stationary point is a saddle
+RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost in its rounding
 
 
 @kernel
-def _eigh(A):
+def symmetric_eigh(A):
     # compiled LAPACK call: numpy's threaded BLAS costs ~5 ms per small eigh on a loaded host
     return np.linalg.eigh(A)
 
@@ -42,7 +42,7 @@ def _step_norm(w, c, lam):
 
 
 @kernel
-def _tr_step(w, c, delta):
+def trust_region_step(w, c, delta):
     """Minimiser of cᵀs + ½ sᵀ diag(w) s over |s| ≤ delta (eigen-coordinates; Moré–Sorensen).
 
     Compiled: the bisection on λ evaluates |s(λ)| some 40 times per step, which in numpy
@@ -96,7 +96,7 @@ def _proj_gmax_c(z, g, lo, hi):
 
 
 @kernel
-def _escaped(z, sc, q0, stop_at):
+def escaped(z, sc, q0, stop_at):
     """Has the object (z's first two variables, scaled by sc) gone ``stop_at`` from q0?"""
     return stop_at > 0.0 and math.hypot(z[0] * sc[0] - q0[0], z[1] * sc[1] - q0[1]) >= stop_at
 
@@ -123,7 +123,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
     it = 0
     fr = np.empty(m, dtype=np.int64)
     while it < maxit:
-        if _escaped(z, sc, q0, stop_at):
+        if escaped(z, sc, q0, stop_at):
             return z, False, it
         nf = 0
         for i in range(m):
@@ -147,12 +147,12 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
         wmax = 1e-30
         for i in range(nf):
             wmax = max(wmax, abs(w[i]))
-        if gfree <= gtol and w[0] >= -_NEG_CURV * wmax:
+        if gfree <= gtol and w[0] >= -NEG_CURV * wmax:
             return z, True, it
         c = np.dot(V.T, gy)
         while it < maxit:
             it += 1
-            sy = _tr_step(w, c, delta)
+            sy = trust_region_step(w, c, delta)
             Vs = np.dot(V, sy)
             dz = np.zeros(m)
             for i in range(nf):
@@ -170,7 +170,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
             if rho > 1e-4 and Un < U:
                 z, U, g, H = zn, Un, gn, Hn
                 break
-            if 0.0 < pred < _RESOLVE * abs(U):
+            if 0.0 < pred < RESOLVE * abs(U):
                 if _proj_gmax_c(zn, gn, lo, hi) < _proj_gmax_c(z, g, lo, hi):
                     z, U, g, H = zn, Un, gn, Hn
                     break

@@ -13,7 +13,7 @@ __all__: list[str] = []  # kernels only; the caller is public
 
 
 @kernel
-def _assemble(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
+def assemble_hand_energy(EgL, rowsL, colsL, EgR, rowsR, colsR, fe, parts):
     """(C, P) left, right and hand energies gathered from the sets' tables, +inf where
     the pose is infeasible (row by row: the tables are (poses, nodes), row-major);
     without ``parts`` the left and right arrays are (1, 1) dummies."""

@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 
-from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
+from handopt.families.serial.kernels.geometry import shape_segment_distance
+from handopt.families.serial.kernels.segments import pt_seg_dist
 from handopt.jit import kernel, nrt_free
 
 R_JOINT = 0

@@ -5,7 +5,7 @@ from q to the border of the x/y box (θ wraps, infeasible poses block). It is co
 flood from the border: a plain FIFO flood along non-descending steps settles almost every
 pose (B = E there), and a minimax Dijkstra with a small heap settles the rest (see
 :func:`_flood`). B is always one of the E values, so this equals, bit for bit, the
-union–find formulation of :func:`_barrier_all` (adding poses in increasing energy; a
+union–find formulation of :func:`barrier_all` (adding poses in increasing energy; a
 component gets B = e when it first touches the border), the tests' independent oracle.
 The public wrappers are in :mod:`handopt.families.serial.caging`.
 """
@@ -106,7 +106,7 @@ def _barrier_one(E, feas, nx, ny, nt, B, parent, escaped, head, tail, nxt, added
 
 
 @kernel
-def _barrier_all(E, feas, nx, ny, nt):
+def barrier_all(E, feas, nx, ny, nt):
     C = E.shape[0]
     P = E.shape[1]
     out = np.empty((C, P))
@@ -285,7 +285,7 @@ def _pop(hk, hv, n):
 
 
 @kernel
-def _flood_all(E, feas, nx, ny, nt):
+def flood_all(E, feas, nx, ny, nt):
     C, P = E.shape
     nbr = _neighbours(feas, nx, ny, nt)
     border = _border(feas, nx, ny, nt)

@@ -14,8 +14,9 @@ import math
 import numpy as np
 
 from handopt.families.serial.kernels.boundary import P_JOINT, R_JOINT
-from handopt.families.serial.kernels.geometry import pt_seg_dist, shape_segment_distance
+from handopt.families.serial.kernels.geometry import shape_segment_distance
 from handopt.families.serial.kernels.gridgraph import _component
+from handopt.families.serial.kernels.segments import pt_seg_dist
 from handopt.jit import kernel, nrt_free
 
 __all__ = ["open_clear", "palm_clear"]

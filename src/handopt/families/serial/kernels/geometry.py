@@ -10,8 +10,7 @@ This module holds the polygon and box distances and :func:`shape_segment_distanc
 which takes the minimum over a shape's primitives. The point and segment kernels live in
 :mod:`~handopt.families.serial.kernels.segments`, the ellipse kernels in
 :mod:`~handopt.families.serial.kernels.ellipses` and the packing in
-:mod:`handopt.families.serial.packing`; they are imported here too, because other
-kernels and the tests import them from this module.
+:mod:`handopt.families.serial.packing`.
 """
 from __future__ import annotations
 
@@ -19,16 +18,11 @@ import math
 
 import numpy as np
 
-from handopt.families.serial.kernels.ellipses import _seg_ellipse_dist, point_ellipse_dist, seg_ellipse_dist
+from handopt.families.serial.kernels.ellipses import _seg_ellipse_dist
 from handopt.families.serial.kernels.segments import _cross, _pt_seg_dist2, pt_seg_dist, seg_seg_dist
-from handopt.families.serial.packing import (
-    _rectilinear_pieces,  # noqa: F401  (the tests import it from here)
-    pack_shape,
-)
 from handopt.jit import kernel, nrt_free
 
-__all__ = ["pack_shape", "shape_segment_distance", "pt_seg_dist", "seg_seg_dist", "seg_box_dist",
-           "seg_polygon_dist", "point_ellipse_dist", "seg_ellipse_dist"]
+__all__ = ["shape_segment_distance", "seg_box_dist", "seg_polygon_dist"]
 
 
 @nrt_free

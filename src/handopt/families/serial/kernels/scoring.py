@@ -22,7 +22,7 @@ ACCURACY = 5e-13  # N: certified radii must be this tight (half the 1e-12 contra
 
 
 @nrt_free
-def _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok):
+def pose_wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok):
     """Wrenches of every command at pose (i, j, t) into W (C, D) (N); ok[c] False where
     :func:`handopt.families.serial.wrench.wrench_field` would give a NaN row. Same rule and
     arithmetic as :func:`handopt.families.serial.kernels.wrench._diff`."""
@@ -160,7 +160,7 @@ def _gather(W, ok, caged, p, which, D, X):
 
 
 @kernel
-def _radius(X, m, D, rel_tol, Y, work):
+def pose_radius(X, m, D, rel_tol, Y, work):
     """ball_radius of X[:m] (no NaN rows) → (fallback, r): fallback True means "ask
     ball_radius", r is final otherwise. Y is a work buffer like X."""
     if m < D + 1:
@@ -208,7 +208,7 @@ def _radius(X, m, D, rel_tol, Y, work):
 
 
 @kernel
-def _caged_at(E, feas, nx, ny, nt, tidx, eps):
+def caged_at(E, feas, nx, ny, nt, tidx, eps):
     """Caged flags (C, P) at the flat pose indices ``tidx``: feasible and B − E ≥ eps."""
     C, Pall = E.shape
     nbr = _neighbours(feas, nx, ny, nt)
@@ -240,7 +240,7 @@ def _caged_at(E, feas, nx, ny, nt, tidx, eps):
 
 
 @kernel
-def _score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
+def score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
     """Per test pose: radius, caged radius (N), cageable, feasible, fallback bits
     (1: radius, 2: caged radius must come from ball_radius)."""
     C = E.shape[0]
@@ -260,14 +260,14 @@ def _score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
         if not feas[i, j, t]:
             continue
         fe[p] = True
-        _wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok)
+        pose_wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok)
         for which in range(2):  # all commands, then the caged ones
             m, any_caged = _gather(W, ok, caged, p, which, D, X)
             if any_caged:
                 cg[p] = True
             if which == 1 and not cg[p]:
                 break
-            back, v = _radius(X, m, D, rel_tol, Y, work)
+            back, v = pose_radius(X, m, D, rel_tol, Y, work)
             if which == 0:
                 r[p] = v
             else:

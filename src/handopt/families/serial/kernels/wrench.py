@@ -43,7 +43,7 @@ def _diff(E, feas, c, i, j, t, axis, h, nx, ny, nt):
 
 
 @kernel
-def _field(E, feas, hx, hy, ht, inv_L, D):
+def wrench_grid(E, feas, hx, hy, ht, inv_L, D):
     C, nx, ny, nt = E.shape
     W = np.full((C, nx, ny, nt, D), np.nan)
     hs = (hx, hy, ht)
