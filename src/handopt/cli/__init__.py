@@ -1,4 +1,4 @@
 """The ``handopt`` command line: :func:`main` is the click group (``handopt.cli.main``)."""
-from .main import main
+from handopt.cli.main import main
 
 __all__ = ["main"]
