@@ -150,6 +150,15 @@ class Family:
         """One-line warnings about a config this family cannot score well."""
         return []
 
+    def kernels_cached(self) -> bool:
+        """Whether the family's compiled kernels are in numba's cache (default: it has
+        none). When not, a sweep announces the compile and runs :meth:`warm_up` first."""
+        return True
+
+    def warm_up(self, cfg, objects: dict) -> None:
+        """Compile the family's kernels in this process (a tiny evaluation), so that a
+        sweep's workers load them from the cache instead of each compiling them."""
+
     def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
         """Relative cost of one (design, object) pair in the sweep's cost units
         (:mod:`handopt.sweep.cost`); ``group_size`` designs share the task."""

@@ -163,7 +163,6 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
     store = ResultStore(out)
     summary = SweepSummary(len(designs) * len(objects), 0, 0, 0, 0.0, [])
     sig = _Signals(store)
-    clean = False
     try:
         with sig:
             try:
@@ -178,6 +177,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                     log(f"handopt: resuming: {summary.skipped} of {summary.total_pairs} pairs already done")
                 if backend == "loky":
                     jobs = _loky_workers(jobs, len(tasks), estimate_memory(cfg, objects), log)
+                if backend == "loky" and tasks:
+                    _compile_first(cfg, objects, log)
                 bar = progress_display(tasks, objects, cfg.resolution.angle_step, progress, log)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
@@ -191,14 +192,17 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                     rows_iter.close()
                     if bar is not None:
                         bar.close()
-                clean = True
+                if backend == "loky":
+                    # while the handlers still hold: a signal during the shutdown is an
+                    # interrupt like any other, and none can find live workers after it
+                    shutdown_loky()
             except KeyboardInterrupt:
                 summary.interrupted = "SIGINT"
             except Terminated:
                 summary.interrupted = "SIGTERM"
             finally:
-                if not clean and backend == "loky":
-                    shutdown_loky()  # interrupted or failed: no worker outlives the sweep
+                if backend == "loky":
+                    shutdown_loky()  # interrupted or failed too: no worker outlives the sweep
                 if own_client:
                     _close_client(client)
                 store.close()
@@ -209,6 +213,20 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
         raise
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _compile_first(cfg, objects: dict, log) -> None:
+    """Compile the kernels in this process when numba's cache lacks them (a first run),
+    saying so: the workers then load them instead of each compiling them, and the
+    progress display's rate and time left are the work's, not the compile's."""
+    cold = [fam for fam, _ in in_config(cfg) if not fam.kernels_cached()]
+    if not cold:
+        return
+    log("handopt: compiling kernels (first run only, about 1–2 min)")
+    t0 = time.perf_counter()
+    for fam in cold:
+        fam.warm_up(cfg, objects)
+    log(f"handopt: kernels compiled in {time.perf_counter() - t0:.0f} s")
 
 
 def _from_dask(exc) -> bool:

@@ -107,6 +107,25 @@ class FractalFamily(Family):
         return FractalSettings(tuple(r.fractal_offsets), float(r.fractal_angle_step), float(block.opening_max),
                                block.contact)
 
+    def kernels_cached(self) -> bool:
+        import importlib
+
+        from handopt.jit import kernels_cached
+
+        return kernels_cached([importlib.import_module(f"handopt.families.fractal.kernels.{n}")
+                               for n in ("contacts", "distance", "potential", "trust_region")])
+
+    def warm_up(self, cfg, objects: dict) -> None:
+        import math
+
+        from handopt.families.fractal.evaluate import evaluate_fractal
+
+        settings = self.settings(cfg)
+        block = self.defaults(cfg)
+        spec = spec_from_params({c: 2.0 if c == "n" else float(getattr(block, c).lo) for c in PARAM_COLUMNS}, settings)
+        for shape in objects.values():
+            evaluate_fractal(spec, shape, offsets=(0.0,), angle_step=2 * math.pi)
+
     def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
         return _depth_seconds(int(design.params["n"])) / UNIT_SECONDS * max(1, n_orientations)
 

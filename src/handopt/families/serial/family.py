@@ -90,6 +90,30 @@ class SerialFamily(Family):
 
         return orientation_warnings(cfg, objects)
 
+    def kernels_cached(self) -> bool:
+        import importlib
+
+        from handopt.jit import kernels_cached
+
+        names = ("assemble", "boundary", "caging", "collide", "ellipses", "freeset", "geometry", "gridgraph",
+                 "hull", "palm_lanes", "scoring", "segments", "wrench")
+        return kernels_cached([importlib.import_module(f"handopt.families.serial.kernels.{n}") for n in names])
+
+    def warm_up(self, cfg, objects: dict) -> None:
+        from handopt.config.models import Box
+        from handopt.families.serial.design import SerialDesign
+        from handopt.families.serial.evaluate import evaluate_serial_group
+
+        # every kernel at every argument type a sweep uses: R and P joints, a group of
+        # palms (the shared tables), and the config's objects (circles, polygons, ellipses)
+        res = cfg.resolution.model_copy(update=dict(
+            joint_samples=3, pose_step=0.04, commands=4, pose_box=Box(x=(-0.08, 0.08), y=(-0.02, 0.14)),
+            test_box=Box(x=(-0.04, 0.04), y=(0.0, 0.1))))
+        designs = [SerialDesign("RPR", p, (0.04, 0.03, 0.03), (0.1, 0.0, -0.2)) for p in (0.06, 0.08)]
+        for key, shape in objects.items():
+            evaluate_serial_group(designs, shape, res, cfg.constants, 0, ["a", "b"])
+            evaluate_serial_group(designs[:1], shape, res, cfg.constants, 0, ["a"])
+
     def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
         return serial_pair_cost(design.topology, n_orientations, group_size)
 
