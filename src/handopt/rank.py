@@ -7,7 +7,7 @@ import pandas as pd
 from handopt.families.registry import FAMILIES, get
 
 __all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "families_with", "coverage",
-           "expected_objects", "default_metric"]
+           "expected_objects", "expected_designs", "missing_designs", "default_metric"]
 
 
 def default_metric(family: str) -> str:
@@ -107,6 +107,35 @@ def expected_objects(path) -> int | None:
         return None
     objects = (ResultStore(path).manifest() or {}).get("objects")
     return len(objects) if isinstance(objects, list) and objects else None
+
+
+def expected_designs(path) -> int | None:
+    """How many designs the config of a results directory has (its manifest's
+    ``designs_total``), or None for a single file or a manifest without it."""
+    from pathlib import Path
+
+    from handopt.sweep.store import ResultStore
+
+    if not Path(path).is_dir():
+        return None
+    total = (ResultStore(path).manifest() or {}).get("designs_total")
+    return total if isinstance(total, int) and not isinstance(total, bool) and total > 0 else None
+
+
+def missing_designs(df: pd.DataFrame, expected: int | None) -> str | None:
+    """A one-line note when fewer designs than ``expected`` (the config's, see
+    :func:`expected_designs`) have any row in the results ``df``, else None.
+
+    Designs without a single row are in no aggregate, so :func:`coverage` cannot see them.
+    """
+    if not expected:
+        return None
+    have = int(df["design_id"].nunique())
+    if have >= expected:
+        return None
+    return (f"{have} of {expected} designs have results; {expected - have} "
+            f"{'has' if expected - have == 1 else 'have'} none yet (an unfinished sweep: re-run it to resume; "
+            f"a sweep with --limit or --designs has only the designs it chose)")
 
 
 def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str | None = None,

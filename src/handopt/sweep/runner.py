@@ -166,11 +166,15 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
     try:
         with sig:
             try:
-                store.open(manifest, overwrite=overwrite)
+                store.open(manifest, overwrite=overwrite, log=log)
                 done, bad = store.finished()
                 summary.corrupt_parts = bad
                 for b in bad:
                     log(f"handopt: corrupt part file {b} removed; its pairs will be recomputed")
+                if store.foreign_removed:
+                    n = len(store.foreign_removed)
+                    log(f"handopt: --overwrite: {n} part file{'s' * (n > 1)} of another config removed "
+                        f"({', '.join(store.foreign_removed[:3])}{f' and {n - 3} more' if n > 3 else ''})")
                 tasks, summary.skipped = plan_tasks(designs, list(objects), done, _slots(jobs, backend, client),
                                                     object_orientations(objects, cfg.resolution.angle_step))
                 if summary.skipped:

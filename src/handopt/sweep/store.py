@@ -7,7 +7,16 @@ Layout of ``results.parquet/``::
     part-<hash>.parquet   one per finished task, written to a temp name then renamed
 
 Files starting with ``_`` or ``.`` are ignored by Parquet readers, so
-``pandas.read_parquet("results.parquet")`` reads exactly the parts.
+``pandas.read_parquet("results.parquet")`` reads exactly the parts. A part being written
+is ``.tmp-<pid>-part-<hash>.parquet.partial``: it does not end in ``.parquet`` either, so
+a glob such as DuckDB's ``'results.parquet/*.parquet'`` never matches a half-written file.
+
+Every part file carries, in its Parquet schema metadata, the hash of the config it was
+computed for (:data:`HASH_KEY`) and the families' model revisions (:data:`REVISION_KEY`):
+a part copied in from another config's dataset is found (by the sweep and by
+:func:`read_results`) instead of being counted as done, and a damaged manifest can be
+rebuilt when every part says it is this config's. Parts written before hashes were kept
+carry none; they are accepted as the manifest's.
 """
 from __future__ import annotations
 
@@ -25,10 +34,14 @@ from handopt.families.base import COMMON_COLUMNS, ROW_TAIL
 from handopt.families.registry import FAMILIES, get
 
 __all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "results_schema", "MANIFEST",
-           "REQUIRED_COLUMNS"]
+           "REQUIRED_COLUMNS", "HASH_KEY", "REVISION_KEY", "part_stamp"]
 
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
+#: Parquet schema-metadata key of a part file: the config hash its rows are of.
+HASH_KEY = "handopt.config_hash"
+#: Parquet schema-metadata key of a part file: the model revisions (JSON) it was scored with.
+REVISION_KEY = "handopt.model_revision"
 #: Columns every results file has, whatever its families.
 REQUIRED_COLUMNS = COMMON_COLUMNS + ("object",) + ROW_TAIL
 
@@ -76,6 +89,24 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
 
 
+def part_stamp(metadata) -> tuple[str | None, dict | None]:
+    """The config hash and model revisions a part file's schema ``metadata`` (bytes keys
+    and values, or None) records; ``(None, None)`` for a part written before they were kept."""
+    meta = metadata or {}
+    h = meta.get(HASH_KEY.encode())
+    rev = meta.get(REVISION_KEY.encode())
+    try:
+        rev = json.loads(rev) if rev is not None else None
+    except ValueError:
+        rev = None
+    return (h.decode(errors="replace") if h is not None else None), rev
+
+
+def _read_stamp(p: Path) -> tuple[str | None, dict | None]:
+    """:func:`part_stamp` of the part file ``p`` (its footer only); raises for an unreadable file."""
+    return part_stamp(pq.read_schema(p).metadata)
+
+
 def _other_models(old: dict | None, new: dict) -> str:
     """The families whose model revision differs between two manifests, as text ('' if
     none). A manifest from before revisions were kept holds revision 1 of every family."""
@@ -94,10 +125,19 @@ class ResultStore:
         self.path = Path(path)
         self._locked = False
         self.schema = None  # the dataset's columns, known once opened
+        self.config_hash = None  # the config this sweep is of, known once opened
+        self.overwrite = False
+        self._stamp = {}  # the schema metadata every part file carries (config hash, model revisions)
+        #: part files of another config removed by :meth:`finished` (under ``overwrite``)
+        self.foreign_removed: list[str] = []
 
     # -- opening ---------------------------------------------------------------------
-    def open(self, manifest: dict, overwrite: bool = False) -> None:
-        """Create or reuse the directory; refuse a different config unless ``overwrite``."""
+    def open(self, manifest: dict, overwrite: bool = False, log=None) -> None:
+        """Create or reuse the directory; refuse a different config unless ``overwrite``.
+
+        An unreadable manifest is rebuilt (and ``log`` told so) when every part file
+        carries this config's hash and model revisions; otherwise it is refused unless
+        ``overwrite`` (which discards the part files)."""
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"{self.path}: exists and is not a results directory")
         if self.path.is_dir() and not (self.path / MANIFEST).exists() and not overwrite:
@@ -115,7 +155,12 @@ class ResultStore:
             raise StoreError(f"{self.path}: cannot create output directory: {_reason(exc)}") from None
         self._lock()
         try:
-            old = self.manifest()
+            self.config_hash, self.overwrite = manifest["config_hash"], overwrite
+            self._stamp = {HASH_KEY: manifest["config_hash"],
+                           REVISION_KEY: json.dumps(manifest.get("model_revision") or {}, sort_keys=True)}
+            old, damage = self._read_manifest()
+            if damage is not None:
+                old = self._recover(manifest, damage, overwrite, log)
             stale = old is not None and old.get("config_hash") != manifest["config_hash"]
             if stale and not overwrite:
                 raise StoreError(
@@ -124,6 +169,8 @@ class ResultStore:
             other = _other_models(old, manifest)
             self.schema = results_schema(manifest.get("model_revision") or {})
             manifest = {**manifest, "columns": self.schema.names}
+            if old is not None and old.get("_recovered"):
+                old = manifest  # rebuilt from parts that are all this config's: resumed as is
             if old and not stale and not other and old.get("columns") != manifest["columns"] and not overwrite:
                 raise StoreError(
                     f"{self.path} holds results in another column layout (an earlier handopt's), which "
@@ -138,7 +185,7 @@ class ResultStore:
                     for p in self.path.glob("part-*.parquet"):
                         p.unlink()
                 for p in self.path.glob(".tmp-*"):
-                    p.unlink()  # left by a killed writer; the part it was writing is redone
+                    p.unlink()  # left by a killed writer (*.partial; *.parquet from an older handopt): redone
                 self._write_json(MANIFEST, manifest)
             except OSError as exc:
                 raise StoreError(f"{self.path}: cannot write here: {_reason(exc)}") from None
@@ -181,34 +228,100 @@ class ResultStore:
 
     # -- reading ---------------------------------------------------------------------
     def manifest(self) -> dict | None:
+        """The manifest; None if there is none, ``{}`` if it cannot be read."""
+        old, damage = self._read_manifest()
+        return {} if damage is not None else old
+
+    def _read_manifest(self) -> tuple[dict | None, str | None]:
+        """``(manifest, None)``, ``(None, None)`` without one, or ``(None, what is wrong)``
+        for one that is unreadable, not JSON, or not a manifest (no config hash)."""
         p = self.path / MANIFEST
         if not p.exists():
-            return None
+            return None, None
         try:
-            return json.loads(p.read_text())
-        except (OSError, ValueError):
-            return {}
+            data = json.loads(p.read_text())
+        except OSError as exc:
+            return None, f"cannot read it: {_reason(exc)}"
+        except ValueError as exc:
+            return None, f"not valid JSON: {' '.join(str(exc).split())[:80]}"
+        if not isinstance(data, dict) or not isinstance(data.get("config_hash"), str):
+            return None, "no config hash in it"
+        return data, None
+
+    def _recover(self, manifest: dict, damage: str, overwrite: bool, log) -> dict | None:
+        """What to take an unreadable manifest for: this config's (rebuilt, if every part
+        file carries this config's hash and model revisions), or a stale one to replace
+        (``overwrite``); otherwise refused."""
+        parts = sorted(self.path.glob("part-*.parquet"))
+        revs = manifest.get("model_revision") or {}
+        doubtful = []
+        for p in parts:
+            try:
+                h, rev = _read_stamp(p)
+            except (OSError, pa.ArrowException):  # unreadable: nothing says whose it is
+                doubtful.append(f"{p.name}: unreadable")
+                continue
+            if h is None:
+                doubtful.append(f"{p.name}: no hash")
+            elif h != manifest["config_hash"]:
+                doubtful.append(f"{p.name}: another config")
+            elif rev != revs:
+                doubtful.append(f"{p.name}: another model")
+        where = self.path / MANIFEST
+        if not doubtful:
+            if log is not None:
+                log(f"handopt: {where} was corrupt ({damage}); all {len(parts)} part files carry this config's "
+                    f"hash, so it is rewritten and the sweep resumes")
+            return {**manifest, "_recovered": True}
+        if overwrite:
+            return {}  # a stale manifest: the parts are replaced
+        k, n = len(doubtful), len(parts)
+        rest = f"move {'it' if k == 1 else 'them'} out of {self.path} to resume the rest, or " if k < n else ""
+        raise StoreError(
+            f"{where} is corrupt ({damage}), and {k} of {n} part files {'is' if k == 1 else 'are'} not marked "
+            f"as this config's ({_short_list(doubtful)}), so it cannot be rebuilt; {rest}use --overwrite to discard "
+            f"all {n} part files and recompute them, or choose another -o")
 
     def finished(self) -> tuple[set, list[str]]:
         """Finished (design_id, object) pairs, and the corrupt part files removed.
 
-        Every part is read in full and its schema checked, so a truncated, garbled or
-        foreign file is found here (and its pairs recomputed), not by a later reader.
+        Every part is read in full and its schema checked, so a truncated or garbled file
+        is found here (and its pairs recomputed), not by a later reader. A part carrying
+        another config's hash (copied in from another dataset) is not counted as done:
+        the sweep is refused with a :class:`StoreError` naming it, nothing removed;
+        under ``overwrite`` it is removed (listed in :attr:`foreign_removed`).
         """
-        done, bad = set(), []
+        done, bad, corrupt, foreign = set(), [], [], []
         for p in sorted(self.path.glob("part-*.parquet")):
             try:
                 t = pq.read_table(p)
-                if not t.schema.equals(self.schema, check_metadata=False):
-                    raise ValueError("unexpected columns")
             except Exception as exc:  # truncated or garbled: recompute its pairs
                 bad.append(f"{p.name} ({type(exc).__name__})")
-                try:
-                    p.unlink()
-                except OSError as err:
-                    raise StoreError(f"{p}: corrupt, and cannot be removed: {_reason(err)}") from None
+                corrupt.append(p)
+                continue
+            h, _ = part_stamp(t.schema.metadata)
+            if h is not None and h != self.config_hash:
+                foreign.append(p)  # before the columns: another config's may have other columns
+                continue
+            if not t.schema.equals(self.schema, check_metadata=False):
+                bad.append(f"{p.name} (ValueError)")  # unexpected columns
+                corrupt.append(p)
                 continue
             done.update(zip(t.column("design_id").to_pylist(), t.column("object").to_pylist()))
+        if foreign and not self.overwrite:
+            names = [p.name for p in foreign]
+            raise StoreError(
+                f"{self.path}: {len(names)} part file{'s' * (len(names) > 1)} ({_short_list(names)}) "
+                f"{'hold' if len(names) > 1 else 'holds'} results of another config; move "
+                f"{'them' if len(names) > 1 else 'it'} out of {self.path} to resume, or use --overwrite "
+                f"to discard {'them' if len(names) > 1 else 'it'}")
+        for p in corrupt + foreign:
+            try:
+                p.unlink()
+            except OSError as err:
+                what = "corrupt" if p in corrupt else "of another config"
+                raise StoreError(f"{p}: {what}, and cannot be removed: {_reason(err)}") from None
+        self.foreign_removed = [p.name for p in foreign]
         return done, bad
 
     # -- writing ---------------------------------------------------------------------
@@ -216,8 +329,9 @@ class ResultStore:
         """Write rows as one part file, atomically (temp name, fsync, rename)."""
         key = "\n".join(sorted(f"{r['design_id']}|{r['object']}" for r in rows))
         name = f"part-{hashlib.sha256(key.encode()).hexdigest()[:16]}.parquet"
-        tmp = self.path / f".tmp-{os.getpid()}-{name}"
-        table = pa.Table.from_pylist(rows, schema=self.schema)
+        # not *.parquet: a reader's glob of the directory must not match a half-written file
+        tmp = self.path / f".tmp-{os.getpid()}-{name}.partial"
+        table = pa.Table.from_pylist(rows, schema=self.schema.with_metadata(self._stamp))
         try:
             pq.write_table(table, tmp)
             with open(tmp, "rb") as fh:
@@ -258,18 +372,31 @@ def read_results(path) -> pd.DataFrame:
             if not (p / MANIFEST).exists() and any(p.iterdir()):
                 raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
             return pd.DataFrame({c: pd.Series(dtype=object) for c in REQUIRED_COLUMNS})
+        ours = (ResultStore(p).manifest() or {}).get("config_hash")
+        if isinstance(ours, str):  # a part without a hash is from before hashes were kept: the manifest's
+            foreign = [x.name for x in parts if part_stamp(_parquet(pq.read_schema, x).metadata)[0] not in (None, ours)]
+            if foreign:
+                n = len(foreign)
+                raise ResultsError(
+                    f"{p}: {n} part file{'s' * (n > 1)} ({_short_list(foreign)}) {'hold' if n > 1 else 'holds'} "
+                    f"results of another config than its {MANIFEST}; move {'them' if n > 1 else 'it'} out of {p}")
         df = pd.concat([_read_part(x) for x in parts], ignore_index=True)
     else:
         df = _read_part(p)
     return df.sort_values(["design_id", "object"], kind="stable").reset_index(drop=True)
 
 
-def _read_part(p: Path) -> pd.DataFrame:
+def _parquet(read, p: Path):
+    """``read(p)`` (a pyarrow.parquet reader), its failure a one-line ResultsError."""
     try:
-        t = pq.read_table(p)
+        return read(p)
     except (OSError, pa.ArrowException) as exc:
         why = " ".join(str(exc).split()).replace(f" '{p}'", "").replace(str(p), "the file")  # named once
         raise ResultsError(f"{p}: cannot read it as Parquet: {why[:200]}") from None
+
+
+def _read_part(p: Path) -> pd.DataFrame:
+    t = _parquet(pq.read_table, p)
     missing = [n for n in REQUIRED_COLUMNS if n not in t.column_names]
     if missing:
         what = ("not a handopt results dataset" if {"design_id", "object"} - set(t.column_names) else
