@@ -12,9 +12,76 @@ import sys
 import click
 
 __all__ = ["EXIT_ERRORS", "EXIT_USAGE", "EXIT_SIGINT", "EXIT_SIGTERM", "fail", "load_config", "read_results",
-           "emit", "json_default", "finite", "parse_json", "load_families"]
+           "emit", "json_default", "finite", "parse_json", "load_families", "usable_cores", "HandoptGroup",
+           "MAX_SEED", "MAX_ROWS", "MAX_PIXELS", "MAX_JOBS"]
 
 EXIT_ERRORS, EXIT_USAGE, EXIT_SIGINT, EXIT_SIGTERM = 1, 2, 130, 143
+
+#: Bounds of the numeric options: a config's seed (0 to 2**63 - 1), a design count (a
+#: config has at most 10,000,000 designs: ``handopt.config.models.MAX_COUNT``, not
+#: imported to keep the command line light), a raster's width and height in pixels and
+#: the local worker processes of a sweep.
+MAX_SEED = 2**63 - 1
+MAX_ROWS = 10_000_000
+MAX_PIXELS = 20_000
+MAX_JOBS = 1024
+
+
+def usable_cores() -> int:
+    """The cores this process may run on: its CPU affinity where the platform has one
+    (a container or ``taskset`` may allow fewer than the machine has), else all."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+class _OneLineUsageError(click.UsageError):
+    """A click usage error shown as ``handopt: error: <message> (see <command> --help)``."""
+
+    def __init__(self, message: str, ctx=None, where: str | None = None):
+        super().__init__(message, ctx)
+        self.where = where or (ctx.command_path if ctx is not None else "handopt")
+
+    def show(self, file=None):
+        msg = " ".join(self.format_message().split())
+        click.echo(f"handopt: error: {msg} (see {self.where} --help)", err=True)
+
+
+#: click >= 8.2 raises this for a bare group, to print its help (8.1 exits instead)
+_NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())
+
+
+def _one_line(exc: click.UsageError, where: str | None = None) -> click.UsageError:
+    if isinstance(exc, (_OneLineUsageError, _NO_ARGS_IS_HELP)):
+        return exc  # already restyled, or the help a bare group prints
+    out = _OneLineUsageError(exc.format_message(), exc.ctx, None if exc.ctx is not None else where)
+    out.exit_code = exc.exit_code
+    return out
+
+
+class HandoptGroup(click.Group):
+    """A group whose usage errors (a bad option value, an unknown option or command, a
+    missing argument), its own and its subcommands', are one line in handopt's style,
+    exit 2: ``handopt: error: <message> (see handopt <command> --help)``. A bare group
+    (``handopt``, ``handopt plot``) still prints its help."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except click.UsageError as exc:
+            where = f"{parent.command_path} {info_name}" if parent is not None else info_name
+            raise _one_line(exc, where) from None
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except click.UsageError as exc:
+            # click's parser raises some errors without a context: name the subcommand
+            sub = ctx.invoked_subcommand
+            raise _one_line(exc, f"{ctx.command_path} {sub}" if sub else ctx.command_path) from None
 
 
 def fail(msg: str, code: int = EXIT_USAGE):

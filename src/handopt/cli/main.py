@@ -16,6 +16,10 @@ from handopt.cli.common import (
     EXIT_ERRORS,
     EXIT_SIGINT,
     EXIT_SIGTERM,
+    MAX_JOBS,
+    MAX_ROWS,
+    MAX_SEED,
+    HandoptGroup,
     emit,
     fail,
     finite,
@@ -23,6 +27,7 @@ from handopt.cli.common import (
     load_config,
     load_families,
     read_results,
+    usable_cores,
 )
 from handopt.cli.plot import plot
 
@@ -40,7 +45,7 @@ def _print_version(ctx, _param, value):
         ctx.exit()
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.group(cls=HandoptGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
               help="Show the version and each family's model revision, and exit.")
 def main():
@@ -93,13 +98,14 @@ def designs(config, fmt, list_all):
 @main.command()
 @click.argument("config", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", default="results.parquet", show_default=True, help="Results directory.")
-@click.option("-j", "--jobs", type=int, default=1, show_default=True,
-              help="Worker processes (-1: all cores); loky only.")
-@click.option("--limit", type=click.IntRange(min=1), help="Only the first N designs.")
+@click.option("-j", "--jobs", type=int, default=None,
+              help=f"Worker processes, 1 to {MAX_JOBS} [default: the usable cores ({usable_cores()} here), as "
+                   "with -1]; loky only. With -j 1 the sweep runs in this process.")
+@click.option("--limit", type=click.IntRange(min=1, max=MAX_ROWS), help="Only the first N designs.")
 @click.option("--designs", "designs_file", type=click.Path(dir_okay=True), metavar="FILE",
               help="Only the config's designs this list names by topology and parameters: the CSV or "
                    "JSON of `handopt rank`, or a results dataset (e.g. a coarse sweep's winners).")
-@click.option("--seed", type=click.IntRange(min=0), help="Override the config's seed.")
+@click.option("--seed", type=click.IntRange(min=0, max=MAX_SEED), help="Override the config's seed.")
 @click.option("--overwrite", is_flag=True, help="Replace results of a different config in OUTPUT.")
 @click.option("--progress/--no-progress", default=None,
               help="A progress bar, or none (default: a bar when stderr is a terminal, else a line "
@@ -137,8 +143,9 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
             cfg = cfg.model_copy(update={"seed": seed})
         if not str(output).strip():
             fail("-o/--output: expected the path of a results directory, got an empty one")
-        if jobs == 0 or jobs < -1:
-            fail("--jobs must be a positive number of workers or -1 (all cores)")
+        if jobs is not None and not (1 <= jobs <= MAX_JOBS or jobs == -1):
+            fail(f"--jobs: expected a number of worker processes from 1 to {MAX_JOBS}, or -1 (the usable cores, "
+                 f"{usable_cores()} here), got {jobs}")
         # After the config: numba's kernels, pandas and the backends take seconds to load,
         # and a mistyped config should not wait for them.
         from handopt.sweep.backends import BackendError
@@ -176,7 +183,8 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         elif scheduler or scheduler_file:
             fail("--scheduler and --scheduler-file need --backend dask")
         try:
-            s = run_sweep(cfg, output, jobs=jobs, limit=limit, overwrite=overwrite, progress=progress,
+            workers = usable_cores() if jobs in (None, -1) else jobs  # affinity-aware, unlike joblib's -1
+            s = run_sweep(cfg, output, jobs=workers, limit=limit, overwrite=overwrite, progress=progress,
                           backend=backend, max_memory=limit_bytes, scheduler=scheduler,
                           scheduler_file=scheduler_file, select=select)
         except (StoreError, SweepError, MemoryLimitError, BackendError, SelectionError) as exc:
@@ -210,9 +218,11 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
 
 @main.command()
 @click.argument("results", type=click.Path())
-@click.option("--metric", help="Sort key (default: the family's metric, H for serial, stable_fraction for fractal).")
-@click.option("--top", type=click.IntRange(min=1), default=20, show_default=True)
-@click.option("--family", help="Only this family's designs (serial, fractal).")
+@click.option("--metric", help="Sort key: a per-design metric column (default: the family's metric, H for serial, "
+                                "stable_fraction for fractal).")
+@click.option("--top", type=click.IntRange(min=1, max=MAX_ROWS), default=20, show_default=True,
+              help="Show the best N designs of each family.")
+@click.option("--family", help="Only this family's designs (a registered family: serial, fractal, or a plugin's).")
 @click.option("--topology", help="Only this topology (e.g. RRP, or n3 for fractal depth 3).")
 @click.option("--by-topology", is_flag=True, help="Summarise per topology: count, best, median.")
 @click.option("--pareto", help="Comma-separated metrics: mark designs on their Pareto front.")
@@ -223,6 +233,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     With both families, each is ranked by its own metric: a table per family, or one CSV
     (the union of their columns) or one JSON array with the families one after the other.
     """
+    _check_rank_metric(metric, pareto)
     import pandas as pd
 
     from handopt import rank as rk
@@ -230,7 +241,8 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
 
     if family and family not in FAMILIES:
         fail(f"--family: expected one of {', '.join(FAMILIES)}, got {family!r}")
-    designs = rk.aggregate_designs(read_results(results))
+    rows = read_results(results)
+    designs = rk.aggregate_designs(rows)
     if family:
         designs = designs[designs["family"] == family]
         if designs.empty:
@@ -252,6 +264,9 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     for fam, missing in left_out.items():
         click.echo(f"handopt: the {fam} designs are left out: {', '.join(missing)} "
                    f"{'is not a' if len(missing) == 1 else 'are not'} {fam} metric{'s' * (len(missing) > 1)}", err=True)
+    unstarted = rk.missing_designs(rows, rk.expected_designs(results))
+    if unstarted:  # designs without a row are in no aggregate: say so, or they vanish unnoticed
+        click.echo(f"handopt: {unstarted}", err=True)
     expected = rk.expected_objects(results)
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():
@@ -286,14 +301,37 @@ def _emit_part(df, fmt: str, docs: list):
         docs.append(df)
 
 
+def _check_rank_metric(metric: str | None, pareto: str | None = None):
+    """``rank --metric`` (and ``--pareto``) take per-design metric columns (the families'
+    ``design_columns()``: their metrics, with H and H_norm for serial), not an id,
+    topology or parameter column; anything else is one line, exit 2."""
+    allowed = list(dict.fromkeys(c for fam in load_families().values() for c in fam.design_columns()))
+    if metric is not None and metric not in allowed:
+        fail(f"--metric: expected a metric column, one of {', '.join(allowed)}; got {metric!r}")
+    bad = [c.strip() for c in (pareto or "").split(",") if c.strip() and c.strip() not in allowed]
+    if bad:
+        fail(f"--pareto: unknown metric(s) {', '.join(bad)} (expected metric columns from: {', '.join(allowed)})")
+
+
 @main.command()
-@click.option("--design", "design_text", required=True, help="Design JSON, or a design_id of --config.")
-@click.option("--object", "object_key", required=True, help="Built-in id/name (T3, square-50) or an object file.")
-@click.option("--pose", nargs=3, required=True, help="X Y THETA (m m rad; '40 mm', '15 deg' accepted).")
-@click.option("--command", "command_text", help='Joint set points: {"left": [...], "right": [...]} (serial).')
+@click.option("--design", "design_text", required=True,
+              help="Design JSON object (lengths up to 1 m, angles within ±180 deg, as in a config), or a "
+                   "design_id (hex digits) of --config.")
+@click.option("--object", "object_key", required=True,
+              help="Built-in id/name (T3, square-50; see handopt objects) or an object file.")
+@click.option("--pose", nargs=3, required=True, metavar="X Y THETA",
+              help="Object pose (m m rad; '40 mm', '15 deg' accepted); x and y inside the config's pose box "
+                   "(default: x -0.12 to 0.12, y -0.02 to 0.22 m).")
+@click.option("--command", "command_text",
+              help='Joint set points: {"left": [...], "right": [...]}, open or closed (serial; out-of-range '
+                   'values are clamped, with a note).')
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="Resolution and constants.")
 def inspect(design_text, object_key, pose, command_text, config_path):
-    """Evaluate one design, object, pose and command; print JSON."""
+    """Evaluate one design, object, pose and command; print JSON.
+
+    Its "notes" list what was taken otherwise than given (set points clamped into their
+    joint's range, an angle outside ±180 deg, a command a fractal design ignores).
+    """
     from handopt.inspection import InspectError, inspect_design
 
     cfg = load_config(config_path) if config_path else None
@@ -302,6 +340,39 @@ def inspect(design_text, object_key, pose, command_text, config_path):
     except InspectError as exc:
         fail(str(exc))
     click.echo(json.dumps(finite(out), indent=1, default=json_default))
+
+
+@main.command()
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
+def objects(fmt):
+    """List the built-in objects: id, name, shape kind, size L (m), symmetry order.
+
+    L is the largest distance from the centroid to the boundary; the symmetry order is
+    0 for a disk (any rotation), k for k-fold rotational symmetry, 1 for none. Give an
+    id or a name to --object, or to a config's objects list.
+    """
+    import pandas as pd
+
+    from handopt.objects import BUILTIN_IDS, builtin
+
+    rows = []
+    for i in BUILTIN_IDS:
+        shape = builtin(i)
+        rows.append({"id": shape.id, "name": shape.name, "kind": _shape_kind(shape), "L_m": float(shape.L),
+                     "symmetry_order": int(shape.symmetry_order)})
+    emit(pd.DataFrame(rows), fmt)
+
+
+def _shape_kind(shape) -> str:
+    """circle, ellipse, capsule or polygon; a union of several names each, with its count."""
+    counts = {"circle": 0 if shape.circles is None else len(shape.circles),
+              "ellipse": 0 if shape.ellipses is None else len(shape.ellipses),
+              "capsule": 0 if shape.capsules is None else len(shape.capsules),
+              "polygon": 0 if shape.poly_offsets is None else max(0, len(shape.poly_offsets) - 1)}
+    parts = [(k, n) for k, n in counts.items() if n]
+    if len(parts) == 1 and parts[0][1] == 1:
+        return parts[0][0]
+    return "union of " + ", ".join(f"{n} {k}{'s' * (n > 1)}" for k, n in parts)
 
 
 main.add_command(plot)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import click
 
-from handopt.cli.common import fail, load_config, read_results
+from handopt.cli.common import MAX_PIXELS, MAX_ROWS, HandoptGroup, fail, load_config, read_results
 
 MISSING_MPL = "plotting needs matplotlib: pip install 'handopt[plot]'"
 
@@ -24,8 +24,9 @@ def _plot_module():
 
 
 def _output_options(f):
-    f = click.option("--dpi", type=click.FloatRange(min=10), default=None,
-                     help="Pixels per inch of PNGs [default: 100].")(f)
+    f = click.option("--dpi", type=click.FloatRange(min=10, max=MAX_PIXELS), default=None,
+                     help=f"Pixels per inch of PNGs, at least 10; the raster's width and height are at most "
+                          f"{MAX_PIXELS:,} px each [default: 100].")(f)
     # in inches, not pixels: "--size 800 600" asked for an 80,000 x 60,000 px raster
     f = click.option("--size", nargs=2, type=click.FloatRange(min=1, max=50), default=None, metavar="W H",
                      help="Figure size in inches, 1 to 50 [default: 8 6, i.e. 800 x 600 px at 100 dpi].")(f)
@@ -34,9 +35,19 @@ def _output_options(f):
     return f
 
 
-def _check_output(path: str):
+def _check_output(path: str, size=None, dpi=None):
+    """The output's name and directory, and the raster's pixels (``size`` in inches
+    times ``dpi``), before any work; one line and exit 2 if unusable."""
     import os
 
+    from handopt.plot.figure import DEFAULT_DPI, DEFAULT_SIZE
+
+    w, h = size or DEFAULT_SIZE
+    d = dpi or DEFAULT_DPI
+    if max(w, h) * d > MAX_PIXELS:
+        most = int(MAX_PIXELS // max(w, h))
+        fail(f"--dpi {d:g} at --size {w:g} {h:g} (inches) makes a {w * d:,.0f} x {h * d:,.0f} px image: expected "
+             f"at most {MAX_PIXELS:,} px a side, i.e. --dpi 10 to {most} at this size")
     ext = os.path.splitext(path)[1].lower()
     if ext not in ("", ".png", ".svg"):
         fail(f"-o {path}: expected a .png or .svg file name")
@@ -51,6 +62,10 @@ def _save(P, fig, path, dpi):
     except OSError as exc:
         fail(f"-o {path}: cannot write ({exc.strerror or exc})")
     click.echo(f"handopt: wrote {path}", err=True)
+
+
+def _note(msg: str):
+    click.echo(f"handopt: note: {msg}", err=True)
 
 
 def _model(design_text, object_key, config_path):
@@ -73,13 +88,17 @@ def _model(design_text, object_key, config_path):
     return cfg, design, shape, get(design.family).settings(cfg)
 
 
-def _pose(values):
-    from handopt.units import UnitError, parse_angle, parse_length
+def _pose(values, cfg):
+    """The pose as ``handopt inspect`` takes it: x and y in the config's pose box."""
+    from handopt.inspection import InspectError, parse_pose
 
     try:
-        return (parse_length(values[0]), parse_length(values[1]), parse_angle(values[2]))
-    except UnitError as exc:
-        fail(f"--pose: {exc}")
+        q, notes = parse_pose(values, cfg)
+    except InspectError as exc:
+        fail(str(exc))
+    for msg in notes:
+        _note(msg)
+    return q
 
 
 def _serial_case(P, design, shape, st, kind):
@@ -103,14 +122,19 @@ def _designs(path):
 
 _DESIGN = click.option("--design", "design_text", required=True,
                        help="Design JSON (serial or {\"family\": \"fractal\", \"n\": 3}), or a design_id of --config.")
+# energy maps and wrench hulls are the serial family's: no fractal example in their help
+_SERIAL_DESIGN = click.option("--design", "design_text", required=True,
+                              help="Serial design JSON ({\"topology\": \"RR\", \"palm\": ..., \"d\": [...], "
+                                   "\"phi\": [...]}), or a design_id of --config.")
 _OBJECT = click.option("--object", "object_key", required=True, help="Built-in id/name (T3) or an object file.")
 _CONFIG = click.option("--config", "config_path", type=click.Path(dir_okay=False),
                        help="Resolution and constants (default: the built-in defaults).")
 _POSE = click.option("--pose", nargs=3, required=True, metavar="X Y THETA",
-                     help="Object pose (m m rad; '40 mm', '15 deg' accepted).")
+                     help="Object pose (m m rad; '40 mm', '15 deg' accepted); x and y inside the config's "
+                          "pose box (default: x -0.12 to 0.12, y -0.02 to 0.22 m).")
 
 
-@click.group()
+@click.group(cls=HandoptGroup)
 def plot():
     """Draw figures: a hand on an object, energy maps, wrench hulls, rankings, Pareto fronts.
 
@@ -137,19 +161,18 @@ def design(design_text, object_key, pose, command_text, config_path, output, siz
     both tree fingers after the grasp, the contacts and their forces on the object.
     """
     P = _plot_module()
-    _check_output(output)
-    _, d, shape, st = _model(design_text, object_key, config_path)
-    q = _pose(pose)
+    _check_output(output, size, dpi)
+    cfg, d, shape, st = _model(design_text, object_key, config_path)
+    q = _pose(pose, cfg)
     try:
-        fig = P.any_design_figure(d, shape, st, q, command_text, size=size,
-                                  note=lambda msg: click.echo(f"handopt: {msg}", err=True))
+        fig = P.any_design_figure(d, shape, st, q, command_text, size=size, note=_note)
     except P.PlotError as exc:
         fail(str(exc))
     _save(P, fig, output, dpi)
 
 
 @plot.command()
-@_DESIGN
+@_SERIAL_DESIGN
 @_OBJECT
 @click.option("--command", "command_text", required=True,
               help='Set points {"left": [...], "right": [...]}, or open / closed.')
@@ -162,25 +185,31 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     Grey cells are infeasible poses, arrows the wrench (fx, fy), red outlines the caged
     poses; the hand is drawn open.
     """
+    import math
+
     from handopt.units import UnitError, parse_angle
 
     P = _plot_module()
-    _check_output(output)
+    _check_output(output, size, dpi)
     _, d, shape, st = _model(design_text, object_key, config_path)
     try:
         th = parse_angle(theta)
-    except UnitError as exc:
+    except (UnitError, OverflowError, ValueError) as exc:
         fail(f"--theta: {exc}")
+    if abs(th) > math.pi:  # the same orientation; a huge angle would overflow the grid's anchor
+        wrapped = math.remainder(th, 2 * math.pi)
+        _note(f"--theta: {th:g} rad is taken as {wrapped:.6g} rad, the same orientation in [-pi, pi]")
+        th = wrapped
     case = _serial_case(P, d, shape, st, "energy")
     try:
-        fig, _ = P.energy_figure(case, command_text, th, size=size)
+        fig, _ = P.energy_figure(case, command_text, th, size=size, note=_note)
     except P.PlotError as exc:
         fail(str(exc))
     _save(P, fig, output, dpi)
 
 
 @plot.command()
-@_DESIGN
+@_SERIAL_DESIGN
 @_OBJECT
 @_POSE
 @_CONFIG
@@ -192,9 +221,9 @@ def wrench(design_text, object_key, pose, config_path, output, size, dpi):
     ball radius r(W) (the pose's manipulability, as ``inspect`` reports it) is printed.
     """
     P = _plot_module()
-    _check_output(output)
-    _, d, shape, st = _model(design_text, object_key, config_path)
-    q = _pose(pose)
+    _check_output(output, size, dpi)
+    cfg, d, shape, st = _model(design_text, object_key, config_path)
+    q = _pose(pose, cfg)
     case = _serial_case(P, d, shape, st, "wrench")
     fig, data = P.wrench_figure(case, q, size=size)
     _save(P, fig, output, dpi)
@@ -205,13 +234,14 @@ def wrench(design_text, object_key, pose, config_path, output, size, dpi):
 @plot.command()
 @click.argument("results", type=click.Path())
 @click.option("--metric", help="Serial metric to plot [default: H]; a fractal metric plots only that one by depth.")
-@click.option("--top", type=click.IntRange(min=0), default=5, show_default=True, help="Designs to highlight.")
+@click.option("--top", type=click.IntRange(min=0, max=MAX_ROWS), default=5, show_default=True,
+              help="Designs to highlight.")
 @_output_options
 def ranking(results, metric, top, output, size, dpi):
     """Serial designs' metric by topology (box + strip, colour = joint count), top designs
     starred; fractal designs' stability metrics by depth n."""
     P = _plot_module()
-    _check_output(output)
+    _check_output(output, size, dpi)
     designs = _designs(results)
     try:
         fig = P.ranking_figure(designs, metric, top, size=size)
@@ -229,7 +259,7 @@ def ranking(results, metric, top, output, size, dpi):
 def pareto(results, x_metric, y_metric, family, output, size, dpi):
     """Per-design aggregates of two metrics with their Pareto front; prints the front."""
     P = _plot_module()
-    _check_output(output)
+    _check_output(output, size, dpi)
     from handopt.families.registry import FAMILIES
 
     if family and family not in FAMILIES:

@@ -54,16 +54,22 @@ def serial_case(design, shape, st) -> SerialCase:
     return SerialCase(design, sd, fm, shape, st)
 
 
-def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
+def parse_command(text: str | None, fm, note=None) -> tuple[list, list, tuple]:
     """Set points snapped to the joint grid, exactly as ``inspect`` does
-    (:func:`handopt.families.serial.inspection.parse_command`)."""
+    (:func:`handopt.families.serial.inspection.parse_command`); ``note(msg)`` is called
+    for each set point clamped into its joint's range."""
     from handopt.families.base import InputError
     from handopt.families.serial.inspection import parse_command as parse
 
+    notes: list[str] = []
     try:
-        return parse(text, fm)
+        out = parse(text, fm, notes)
     except InputError as exc:
         raise PlotError(str(exc)) from None
+    for msg in notes:
+        if note is not None:
+            note(msg)
+    return out
 
 
 def format_command(values, fm) -> str:
@@ -142,11 +148,12 @@ def extent_points(sd, thetas, shape, pose, r_link):
 
 
 # ------------------------------------------------------------------ design
-def design_figure(case: SerialCase, pose, command: str | None = None, size=None) -> Figure:
-    """The hand to scale with its fingers settled on the object at ``pose`` under a command."""
+def design_figure(case: SerialCase, pose, command: str | None = None, size=None, note=None) -> Figure:
+    """The hand to scale with its fingers settled on the object at ``pose`` under a command
+    (``note(msg)``: what was clamped)."""
     from handopt.families.serial.fields import settle
 
-    left, right, _ = parse_command(command, case.fm)
+    left, right, _ = parse_command(command, case.fm, note)
     const, res = case.st.constants, case.st.resolution
     th, e = [], 0.0
     for c, right_side in ((left, False), (right, True)):
@@ -171,13 +178,13 @@ def design_figure(case: SerialCase, pose, command: str | None = None, size=None)
 
 def any_design_figure(design, shape, st, pose, command: str | None = None, size=None, note=print) -> Figure:
     """The design figure of ``design``'s family (``st`` its settings): the serial hand
-    under ``command``, or the fractal hand after its grasp (``note`` says that a command
-    is ignored)."""
+    under ``command``, or the fractal hand after its grasp (``note`` says what of the
+    command is clamped, or that it is ignored)."""
     from handopt.families.fractal.family import FractalSettings, spec_from_params
     from handopt.families.serial.family import SerialSettings
 
     if isinstance(st, SerialSettings):
-        return design_figure(serial_case(design, shape, st), pose, command, size=size)
+        return design_figure(serial_case(design, shape, st), pose, command, size=size, note=note)
     if isinstance(st, FractalSettings):
         if command:
             note(f"--command is ignored for {design.family} designs (one closing actuator)")

@@ -63,9 +63,11 @@ def _mask_outline(mask, xe, ye) -> list:
     return segs
 
 
-def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, size=None) -> tuple[Figure, dict]:
-    """Heatmap of E(c; x, y, θ) for one command with wrench arrows and caged poses outlined."""
-    left, right, nodes = parse_command(command, case.fm)
+def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, size=None,
+                  note=None) -> tuple[Figure, dict]:
+    """Heatmap of E(c; x, y, θ) for one command with wrench arrows and caged poses outlined
+    (``note(msg)``: what of the command was clamped)."""
+    left, right, nodes = parse_command(command, case.fm, note)
     d = energy_data(case, nodes, theta)
     g = d["grid"]
     xe, ye = _cell_edges(g.xs) * MM, _cell_edges(g.ys) * MM

@@ -6,6 +6,7 @@ energy, wrench, cage status and the pose's ball radius over the sampled commands
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from handopt.config.models import SERIAL_TOPOLOGIES
 from handopt.families.base import Design, InputError, design_id
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.design import design_from_params
-from handopt.units import UnitError, parse_angle, parse_length
+from handopt.units import UnitError
 
 __all__ = ["parse_serial_design", "parse_command", "inspect_serial"]
 
@@ -39,8 +40,8 @@ def parse_serial_design(raw: dict, cfg) -> Design:
             raise InputError(f"--design: {name} needs {k} values for topology {topo!r}")
         for j, v in enumerate(vals):
             params[f"{name}_{j + 1}"] = v
+    params = _bounded(params)
     try:
-        params = {key: (parse_angle(v) if key.startswith("phi") else parse_length(v)) for key, v in params.items()}
         design_from_params(topo, params)  # validates
     except (ValueError, UnitError) as exc:
         raise InputError(f"--design: {exc}") from None
@@ -49,12 +50,29 @@ def parse_serial_design(raw: dict, cfg) -> Design:
     return Design(design_id("serial", topo, params, model), "serial", topo, params)
 
 
-def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
+def _bounded(params: dict) -> dict:
+    """SI values of a serial design's parameters, within the bounds a config's serial
+    family has (lengths in (0, 1] m, angles in [-180, 180] deg); InputError names the key."""
+    from handopt.config import ConfigError
+    from handopt.config.quantities import _ANG, _Q
+    from handopt.config.value_reader import _InlineReader
+
+    length = _Q("length", 0, 1, True)
+    reader = _InlineReader("--design")
+    try:
+        return {key: reader.scalar(v, (key,), _ANG if key.startswith("phi") else length) for key, v in params.items()}
+    except ConfigError as exc:
+        raise InputError(str(exc)) from None
+
+
+def parse_command(text: str | None, fm, notes: list | None = None) -> tuple[list, list, tuple]:
     """Joint set points snapped to the finger's grid.
 
     ``text`` is ``{"left": [...], "right": [...]}`` (SI), or ``closed`` / ``open`` (every
     joint at its closing / opening end), or None for closed. Returns ``(left values,
-    right values, (left node, right node))``. Raises :class:`~handopt.families.base.InputError`.
+    right values, (left node, right node))``. A set point outside its joint's range is
+    clamped to the range's end, with a line appended to ``notes`` (when given). Raises
+    :class:`~handopt.families.base.InputError`.
     """
     g = fm.grid
     k = len(g.shape)
@@ -69,6 +87,17 @@ def parse_command(text: str | None, fm) -> tuple[list, list, tuple]:
             raise InputError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" ({exc})') from None
         if len(left) != k or len(right) != k:
             raise InputError(f"--command: this topology needs {k} set points per finger")
+        for side, vals in (("left", left), ("right", right)):
+            for j, v in enumerate(vals):
+                lo, hi = float(np.min(g.values[j])), float(np.max(g.values[j]))
+                unit = "m" if g.is_prismatic[j] else "rad"
+                if not math.isfinite(v):
+                    raise InputError(f"--command: {side}[{j}]: expected a finite set point in [{lo:.6g}, {hi:.6g}] "
+                                     f"{unit}, got {v!r}")
+                if notes is not None and not lo - 1e-9 <= v <= hi + 1e-9:
+                    end = lo if v < lo else hi
+                    notes.append(f"--command: {side}[{j}] = {v:.6g} {unit} is outside the joint's range "
+                                 f"[{lo:.6g}, {hi:.6g}] {unit}; clamped to {end:.6g} {unit}")
     snap = [g.snap(left), g.snap(right)]
     used = [[float(g.values[j][i]) for j, i in enumerate(s)] for s in snap]
     nodes = tuple(int(np.ravel_multi_index(s, g.shape)) for s in snap)
@@ -92,7 +121,8 @@ def inspect_serial(design: Design, shape, q, command_text: str | None, st) -> di
         return {"valid": False, "error": "no admissible finger configuration"}
     if command_text is None:
         raise InputError("--command is required for serial designs")
-    used_l, used_r, nodes = parse_command(command_text, fm)
+    notes: list[str] = []
+    used_l, used_r, nodes = parse_command(command_text, fm, notes)
     used = [used_l, used_r]
     sampled = design_commands(fm, res, st.seed, design.design_id)
     cmds = np.vstack([sampled, [nodes]])
@@ -126,4 +156,5 @@ def inspect_serial(design: Design, shape, q, command_text: str | None, st) -> di
         "radius_caged": ball_radius(W[:-1][caged[:-1]]) if feas and caged[:-1].any() else 0.0,
         "n_commands": int(len(sampled)),
         "grid_steps": list(grid.steps),
+        "notes": notes,
     }
