@@ -13,9 +13,9 @@ distributed = pytest.importorskip("distributed")
 from conftest import PLUGINS, fault_env
 
 from handopt.config import load_config  # noqa: E402
+from handopt.sweep.results import read_results  # noqa: E402
 from handopt.sweep.runner import run_sweep  # noqa: E402
 from handopt.sweep.sampling import sample_designs  # noqa: E402
-from handopt.sweep.store import read_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny_one_palm.yaml"  # one design per task

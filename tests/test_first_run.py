@@ -121,3 +121,21 @@ def test_a_stratified_sample_sees_every_topology_whole_groups_and_is_seeded():
     assert [order[d.design_id] for d in s] == sorted(order[d.design_id] for d in s)
     assert stratified_sample(ds, 200, seed=0) == s and stratified_sample(ds, 200, seed=1) != s
     assert stratified_sample(ds[:30], 1000, seed=0) == ds[:30]
+
+
+def test_sweep_sample_runs_a_seeded_sample_of_every_topology(tmp_path):
+    from click.testing import CliRunner
+
+    from handopt.cli import main
+    from handopt.sweep.results import read_results
+
+    cfg = ROOT / "tests" / "data" / "tiny.yaml"  # R, RR, RRR; one geometry each on two palms
+    out = tmp_path / "s.parquet"
+    r = CliRunner().invoke(main, ["sweep", str(cfg), "-o", str(out), "--sample", "3", "-j", "1", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert "--sample 3: 6 of 6 designs, every topology" in r.output  # a group per topology: all six
+    df = read_results(out)
+    assert set(df["topology"]) == {"R", "RR", "RRR"}  # every topology, not the first three designs
+    assert df.groupby("topology")["design_id"].nunique().tolist() == [2, 2, 2]  # whole palm groups
+    r = CliRunner().invoke(main, ["sweep", str(cfg), "-o", str(out), "--sample", "3", "--limit", "2"])
+    assert r.exit_code == 2 and "give --sample or --limit, not both" in r.output

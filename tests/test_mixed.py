@@ -11,8 +11,9 @@ from handopt.cli.main import main
 from handopt.config import load_config_text
 from handopt.families.registry import FAMILIES
 from handopt.rank import aggregate_designs
+from handopt.sweep.results import read_results
 from handopt.sweep.runner import run_sweep
-from handopt.sweep.store import StoreError, read_results
+from handopt.sweep.store import StoreError
 
 MODEL_REVISION = {name: f.revision for name, f in FAMILIES.items()}
 

@@ -159,7 +159,7 @@ def test_wrench_radius_is_printed_and_matches_inspect(tmp_path):
 
 def test_pareto_prints_the_rank_front(results, tmp_path):
     from handopt.rank import aggregate_designs, pareto_front
-    from handopt.sweep.store import read_results
+    from handopt.sweep.results import read_results
 
     r = run("pareto", results["serial"], "--x", "H", "--y", "cageable_fraction", "-o", tmp_path / "p.png")
     assert r.exit_code == 0
@@ -197,7 +197,7 @@ def test_metrics_are_numeric_columns_and_a_fractal_one_plots_its_family_only(res
 
     from handopt.plot import ranking_figure
     from handopt.rank import aggregate_designs
-    from handopt.sweep.store import read_results
+    from handopt.sweep.results import read_results
 
     for args in (["ranking", results["serial"], "--metric", "topology"],
                  ["pareto", results["serial"], "--x", "design_id", "--y", "H"]):

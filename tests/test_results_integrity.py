@@ -18,14 +18,9 @@ from handopt import rank as rk
 from handopt.cli.main import main
 from handopt.config import load_config
 from handopt.sweep import store as store_mod
+from handopt.sweep.results import ResultsError, read_results
 from handopt.sweep.runner import run_sweep
-from handopt.sweep.store import (
-    MANIFEST,
-    ResultsError,
-    ResultStore,
-    StoreError,
-    read_results,
-)
+from handopt.sweep.store import MANIFEST, ResultStore, StoreError
 
 TINY = Path(__file__).resolve().parent / "data" / "tiny.yaml"  # 6 designs x 2 objects
 KEY = b"handopt.config_hash"  # a part file's schema metadata: the hash of its config

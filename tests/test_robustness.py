@@ -23,9 +23,9 @@ from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
 from handopt.sweep import store as store_mod
 from handopt.sweep.memory import DEFAULT_MAX_MEMORY, MemoryLimitError, check_memory, estimate_memory, parse_size
+from handopt.sweep.results import read_results
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
-from handopt.sweep.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny_one_palm.yaml"  # one design per task

@@ -12,10 +12,10 @@ import yaml
 from conftest import fault_env
 
 from handopt.config import load_config
+from handopt.sweep.results import read_results
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
 from handopt.sweep.selection import SelectionError, read_design_list, select_designs
-from handopt.sweep.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.yaml"

@@ -13,9 +13,9 @@ from click.testing import CliRunner
 
 from handopt.cli.main import main
 from handopt.config import load_config, load_config_text
+from handopt.sweep.results import read_results
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
-from handopt.sweep.store import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.yaml"

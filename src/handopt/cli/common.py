@@ -135,8 +135,8 @@ def emit(df, fmt: str, floatfmt: str = "{:.4g}"):
 
 def read_results(path):
     """The rows of a results dataset, or a one-line exit 2 (unreadable, or no rows yet)."""
-    from handopt.sweep.store import ResultsError
-    from handopt.sweep.store import read_results as read
+    from handopt.sweep.results import ResultsError
+    from handopt.sweep.results import read_results as read
 
     try:
         df = read(path)

@@ -101,7 +101,12 @@ def designs(config, fmt, list_all):
 @click.option("-j", "--jobs", type=int, default=None,
               help=f"Worker processes, 1 to {MAX_JOBS} [default: the usable cores ({usable_cores()} here), as "
                    "with -1]; loky only. With -j 1 the sweep runs in this process.")
-@click.option("--limit", type=click.IntRange(min=1, max=MAX_ROWS), help="Only the first N designs.")
+@click.option("--limit", type=click.IntRange(min=1, max=MAX_ROWS),
+              help="Only the first N designs in the config's order (by family, then topology: the first N of "
+                   "a study are its one-joint fingers); see --sample for a sample of every topology.")
+@click.option("--sample", type=click.IntRange(min=1, max=MAX_ROWS), metavar="N",
+              help="About N designs: whole finger groups drawn at random (seeded by the config's seed) from "
+                   "every topology in proportion to its share. A later run without it completes the study.")
 @click.option("--designs", "designs_file", type=click.Path(dir_okay=True), metavar="FILE",
               help="Only the config's designs this list names by topology and parameters: the CSV or "
                    "JSON of `handopt rank`, or a results dataset (e.g. a coarse sweep's winners).")
@@ -120,7 +125,7 @@ def designs(config, fmt, list_all):
               help="Refuse a resolution needing more per worker (e.g. 2GiB, 512MiB, none); "
                    "env HANDOPT_MAX_MEMORY.")
 @click.pass_context
-def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progress, backend, scheduler,
+def sweep(ctx, config, output, jobs, limit, sample, designs_file, seed, overwrite, progress, backend, scheduler,
           scheduler_file, max_memory):
     """Evaluate every (design, object) pair of CONFIG into a Parquet dataset.
 
@@ -173,6 +178,19 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
                 chosen = select_designs(ds, table, f"--designs {designs_file}", first_line)
                 click.echo(f"handopt: --designs {designs_file}: {len(chosen)} of {len(ds)} designs", err=True)
                 return chosen
+        if sample is not None:
+            if limit is not None:
+                fail("give --sample or --limit, not both")
+            from handopt.sweep.sampling import stratified_sample
+
+            listed = select
+
+            def select(ds):
+                pool = listed(ds) if listed else ds
+                chosen = stratified_sample(pool, sample, cfg.seed)
+                click.echo(f"handopt: --sample {sample}: {len(chosen)} of {len(pool)} designs, every topology",
+                           err=True)
+                return chosen
         jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE
         if backend == "dask":
             if scheduler and scheduler_file:
@@ -198,6 +216,7 @@ def sweep(ctx, config, output, jobs, limit, designs_file, seed, overwrite, progr
         again = ["handopt", "sweep", str(config), "-o", str(output)]
         again += ["--seed", str(seed)] if seed is not None else []
         again += ["--limit", str(limit)] if limit is not None else []
+        again += ["--sample", str(sample)] if sample is not None else []
         again += ["--designs", str(designs_file)] if designs_file is not None else []
         again += ["-j", str(jobs)] if jobs_given and backend == "loky" else []
         if backend == "dask":

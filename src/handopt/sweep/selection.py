@@ -44,7 +44,7 @@ def read_design_list(path) -> tuple[pd.DataFrame, int]:
         raise SelectionError(f"{p}: no such file")
     try:
         if p.is_dir():
-            from handopt.sweep.store import read_results
+            from handopt.sweep.results import read_results
 
             return read_results(p), 0
         suffix = p.suffix.lower()

@@ -26,14 +26,13 @@ import os
 import socket
 from pathlib import Path
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from handopt.families.base import COMMON_COLUMNS, ROW_TAIL
 from handopt.families.registry import FAMILIES, get
 
-__all__ = ["StoreError", "ResultsError", "ResultStore", "read_results", "results_schema", "MANIFEST",
+__all__ = ["StoreError", "ResultStore", "results_schema", "MANIFEST",
            "REQUIRED_COLUMNS", "HASH_KEY", "REVISION_KEY", "part_stamp"]
 
 MANIFEST = "_manifest.json"
@@ -352,55 +351,3 @@ class ResultStore:
         tmp = self.path / f".tmp-{name}"
         tmp.write_text(json.dumps(data, indent=1, sort_keys=True, default=str))
         os.replace(tmp, self.path / name)
-
-
-class ResultsError(ValueError):
-    """A path that holds no readable handopt results; the message is one line and names it."""
-
-
-def read_results(path) -> pd.DataFrame:
-    """All rows of a results directory (or a single Parquet file), in a stable order.
-
-    Raises :class:`ResultsError` for a missing path, an unreadable Parquet file, or one
-    without the columns every results file has (:data:`REQUIRED_COLUMNS`)."""
-    p = Path(path)
-    if not p.exists():
-        raise ResultsError(f"{p}: no such results dataset")
-    if p.is_dir():
-        parts = sorted(p.glob("part-*.parquet"))
-        if not parts:
-            if not (p / MANIFEST).exists() and any(p.iterdir()):
-                raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
-            return pd.DataFrame({c: pd.Series(dtype=object) for c in REQUIRED_COLUMNS})
-        ours = (ResultStore(p).manifest() or {}).get("config_hash")
-        if isinstance(ours, str):  # a part without a hash is from before hashes were kept: the manifest's
-            foreign = [x.name for x in parts if part_stamp(_parquet(pq.read_schema, x).metadata)[0] not in (None, ours)]
-            if foreign:
-                n = len(foreign)
-                raise ResultsError(
-                    f"{p}: {n} part file{'s' * (n > 1)} ({_short_list(foreign)}) {'hold' if n > 1 else 'holds'} "
-                    f"results of another config than its {MANIFEST}; move {'them' if n > 1 else 'it'} out of {p}")
-        df = pd.concat([_read_part(x) for x in parts], ignore_index=True)
-    else:
-        df = _read_part(p)
-    return df.sort_values(["design_id", "object"], kind="stable").reset_index(drop=True)
-
-
-def _parquet(read, p: Path):
-    """``read(p)`` (a pyarrow.parquet reader), its failure a one-line ResultsError."""
-    try:
-        return read(p)
-    except (OSError, pa.ArrowException) as exc:
-        why = " ".join(str(exc).split()).replace(f" '{p}'", "").replace(str(p), "the file")  # named once
-        raise ResultsError(f"{p}: cannot read it as Parquet: {why[:200]}") from None
-
-
-def _read_part(p: Path) -> pd.DataFrame:
-    t = _parquet(pq.read_table, p)
-    missing = [n for n in REQUIRED_COLUMNS if n not in t.column_names]
-    if missing:
-        what = ("not a handopt results dataset" if {"design_id", "object"} - set(t.column_names) else
-                "results of another handopt version (re-run the sweep into a new output)")
-        raise ResultsError(f"{p}: {what}: missing column(s) {_short_list(missing, 6)}")
-    return t.to_pandas()
-
