@@ -1,7 +1,7 @@
-"""Resolution convergence of H on a fixed sample (DESIGN.md §9; core-model acceptance 5).
+"""Resolution convergence of H on a fixed sample (docs/model.md §9; core-model acceptance 5).
 
 Evaluates a seeded sample of Model W designs on three objects at the default resolution
-and at the finer one of DESIGN.md §9 (1.5× joint samples, pose steps ÷ 1.5, 2× commands),
+and at the finer one of docs/model.md §9 (1.5× joint samples, pose steps ÷ 1.5, 2× commands),
 and prints H per design, the relative change of the sample's mean H, the median per-design
 change, the Spearman ρ of the two rankings, how many of one ranking's top designs the other
 keeps near its top, and the mean time per (design, object) at both resolutions.
@@ -83,7 +83,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0, help="seed of the design sample")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--against", default="finer",
-                    help="'finer' (DESIGN.md §9) or key=value pairs, e.g. joint_samples=8,angle_step=20 "
+                    help="'finer' (docs/model.md §9) or key=value pairs, e.g. joint_samples=8,angle_step=20 "
                          "(pose_step in mm, angle_step in deg)")
     ap.add_argument("--cache", metavar="DIR",
                     help="keep each resolution's per-pair results here and reuse them for the same "

@@ -1,4 +1,4 @@
-"""Speed and solver outcomes of the Fractal Hand family (DESIGN.md §7), by tree depth.
+"""Speed and solver outcomes of the Fractal Hand family (docs/model.md §7), by tree depth.
 
 For each depth, solves the default design's grasp at every default test pose of the ten
 built-in objects (three offsets × one symmetry period in 15° steps) and prints:

@@ -1,4 +1,4 @@
-# The Fractal Hand family (Burdick & Tisdale, The Fractal Hand-I; DESIGN.md §7): two
+# The Fractal Hand family (Burdick & Tisdale, The Fractal Hand-I; docs/model.md §7): two
 # planar fractal fingers of depth n facing each other on one prismatic closing actuator,
 # scored by compliant grasp stability over test poses (centroid on the closing axis and
 # 10 mm either side of it, every 15 deg of one symmetry period).

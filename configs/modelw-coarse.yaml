@@ -2,7 +2,7 @@
 # 6250 designs as configs/modelw.yaml (same seed and sample space), on its objects but
 # the hexagon T6 (see objects below), about 15-20x faster (4.5-6 min with -j 2 on 2
 # cores). Scores are not comparable with the default resolution's, rankings are close
-# (README, "How long a study takes": Spearman 0.962 on the whole study, the default's top
+# (docs/performance.md, "How long a study takes": Spearman 0.962 on the whole study, the default's top
 # 10 within this one's top 75, its top 100 within the top 509). The first stage of a
 # two-stage study (8 min 20 s in all, measured):
 #   handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
@@ -18,13 +18,13 @@ seed: 1
 # 0 on it (handopt warns), so it would cost time and change no ranking.
 objects: [T1, T2, T3, T4, T5, T7, T8, T9, T10]
 
-# Discretisation of the model (DESIGN.md §4-§5): 6 samples per joint instead of 12, a
+# Discretisation of the model (docs/model.md §4-§5): 6 samples per joint instead of 12, a
 # 20 mm pose step instead of 10 mm, 30 deg orientation steps instead of 15, 64 sampled
 # commands instead of 256; the pose box and test box are the default ones. (With a 20 mm
 # step the 60 and 100 mm palms cannot share finger tables with the others.)
 resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 64}
 
-# Actuator and geometry constants (DESIGN.md §3), spelled out at their defaults because
+# Actuator and geometry constants (docs/model.md §3), spelled out at their defaults because
 # the scores depend on them: 5 mm link radius, 40 mm prismatic stroke, R joints over
 # [-90, 90] deg, 0.1 N m torque and 2 N force sources, unit transmission, 1 mJ cage depth.
 constants:

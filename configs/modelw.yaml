@@ -1,4 +1,4 @@
-# The Model W whole-hand design study (DESIGN.md §8; Bircher, Morgan & Dollar 2021).
+# The Model W whole-hand design study (docs/model.md §8; Bircher, Morgan & Dollar 2021).
 # 14 serial topologies x 1250 Sobol finger geometries x 5 palm widths = 6250 designs,
 # each scored on the ten built-in test objects. Run: handopt sweep configs/modelw.yaml
 name: modelw
@@ -10,13 +10,13 @@ seed: 1
 # stadium and the two non-convex L and T shapes). This is also the default.
 objects: [T1, T2, T3, T4, T5, T6, T7, T8, T9, T10]
 
-# Discretisation of the model (DESIGN.md §4-§5). Left at the defaults so that scores are
+# Discretisation of the model (docs/model.md §4-§5). Left at the defaults so that scores are
 # comparable with every other default-resolution run: 12 samples per joint, a 10 mm /
 # 15 deg pose grid over x in [-120, 120] mm, y in [-20, 220] mm, test poses in
 # x in [-80, 80] mm, y in [0, 160] mm, 256 sampled commands (a quarter symmetric).
 resolution: {}
 
-# Actuator and geometry constants (DESIGN.md §3), spelled out at their defaults because
+# Actuator and geometry constants (docs/model.md §3), spelled out at their defaults because
 # the scores depend on them: 5 mm link radius, 40 mm prismatic stroke, R joints over
 # [-90, 90] deg, 0.1 N m torque and 2 N force sources, unit transmission, 1 mJ cage depth.
 constants:

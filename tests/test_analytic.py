@@ -1,4 +1,4 @@
-"""The analytic validation cases of DESIGN.md §9 (with its tolerances)."""
+"""The analytic validation cases of docs/model.md §9 (with its tolerances)."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Fractal Hand family (DESIGN.md §7): kinematics, derivatives, stiffness, evaluation."""
+"""Fractal Hand family (docs/model.md §7): kinematics, derivatives, stiffness, evaluation."""
 import json
 import math
 

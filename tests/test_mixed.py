@@ -1,4 +1,4 @@
-"""Both families in one sweep: stored together, ranked family by family (DESIGN.md §7–8)."""
+"""Both families in one sweep: stored together, ranked family by family (docs/model.md §7–8)."""
 import io
 import json
 

@@ -1,4 +1,4 @@
-"""rank's aggregates and Pareto front against their definitions (DESIGN.md §8), on
+"""rank's aggregates and Pareto front against their definitions (docs/model.md §8), on
 hand-made results."""
 import itertools
 

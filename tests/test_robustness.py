@@ -1,5 +1,5 @@
 """A sweep that holds up: interrupts, dying workers, broken parts, a held lock, a full
-disk, a resolution too big for memory (DESIGN.md §8; the "Scale out and hold up" issue).
+disk, a resolution too big for memory (docs/model.md §8; the "Scale out and hold up" issue).
 
 The config fuzz test (≥ 500 hostile YAML documents, tags included) is
 tests/test_config.py::test_fuzz_loads_or_config_error.

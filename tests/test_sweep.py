@@ -1,4 +1,4 @@
-"""End to end: designs, sweep (parallel, resume, errors), rank, inspect (DESIGN.md §8)."""
+"""End to end: designs, sweep (parallel, resume, errors), rank, inspect (docs/model.md §8)."""
 import json
 import math
 import subprocess
@@ -43,7 +43,7 @@ def test_modelw_has_6250_unique_designs_over_14_topologies():
     info = json.loads(r.output)
     assert info["total"] == 6250 and len(info["per_topology"]) == 14
     # 1250 finger geometries in proportion to the parameter count (d and φ per joint, so
-    # 2, 4 or 6), by largest remainder, each with the five palm widths (DESIGN.md §8)
+    # 2, 4 or 6), by largest remainder, each with the five palm widths (docs/model.md §8)
     topos = [t["topology"] for t in info["per_topology"]]
     exact = [1250 * 2 * len(t) / sum(2 * len(u) for u in topos) for t in topos]
     share = [math.floor(e) for e in exact]
@@ -59,7 +59,7 @@ def test_modelw_has_6250_unique_designs_over_14_topologies():
 
 
 def test_design_id_is_sha256_of_the_canonical_design():
-    """DESIGN.md §1: the first 16 hex digits of SHA-256 of the canonical JSON of family,
+    """docs/model.md §1: the first 16 hex digits of SHA-256 of the canonical JSON of family,
     topology, parameters rounded to 1e-6 and the model-affecting config."""
     import hashlib
 

@@ -29,7 +29,7 @@ class InspectError(ValueError):
 
 
 def default_config():
-    """The defaults: every resolution and constant as DESIGN.md gives it."""
+    """The defaults: every resolution and constant as docs/model.md gives it."""
     return load_config_text("families: {fractal: {}}\n", "<defaults>")
 
 

@@ -1,4 +1,4 @@
-"""Ranking: per-design aggregates of a results dataset (DESIGN.md §8)."""
+"""Ranking: per-design aggregates of a results dataset (docs/model.md §8)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Sweep configs: read YAML, validate every value, normalise to SI (DESIGN.md §1, §4–§8).
+"""Sweep configs: read YAML, validate every value, normalise to SI (docs/model.md §1, §4–§8).
 
 ``load_config(path)`` returns a frozen :class:`Config`. Every problem with the input --
 malformed YAML, unsafe tags, unknown keys, wrong types, impossible values, missing object

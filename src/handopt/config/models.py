@@ -2,7 +2,7 @@
 
 :mod:`handopt.config.reader` builds them from YAML; ``Config.hash()`` and
 ``Config.model_settings()`` are what the sweep's manifest and the design ids use
-(DESIGN.md §1, §8).
+(docs/model.md §1, §8).
 """
 from __future__ import annotations
 

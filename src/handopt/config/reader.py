@@ -233,10 +233,10 @@ class _Reader(_ValueReader):
 
 
 def _builtin_table() -> tuple[tuple[str, ...], dict[str, str]]:
-    """Built-in ids and a name -> id map, from handopt.objects (DESIGN.md §2)."""
+    """Built-in ids and a name -> id map, from handopt.objects (docs/model.md §2)."""
     try:
         from handopt.objects import BUILTIN_IDS, BUILTIN_NAMES
-    except ImportError:  # objects module not built yet: the table of DESIGN.md §2
+    except ImportError:  # objects module not built yet: the table of docs/model.md §2
         BUILTIN_IDS = tuple(f"T{i}" for i in range(1, 11))
         BUILTIN_NAMES = dict(zip(BUILTIN_IDS, (
             "disk-25", "disk-40", "square-50", "rect-70x35", "triangle-60", "hexagon-50",

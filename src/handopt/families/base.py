@@ -1,5 +1,5 @@
 """What every hand family shares: the :class:`Design` record, its id, its result row, and
-the :class:`Family` base that a family package implements (DESIGN.md §1, §8).
+the :class:`Family` base that a family package implements (docs/model.md §1, §8).
 
 The sweep, ranking, inspection and plotting code see a family only through this
 interface (:mod:`handopt.families.registry` holds the registered ones), so a new family

@@ -1,4 +1,4 @@
-"""Rigid planar test objects (DESIGN.md §2): shapes, the T1–T10 library, object files."""
+"""Rigid planar test objects (docs/model.md §2): shapes, the T1–T10 library, object files."""
 from handopt.objects.io import ObjectFileError, load_object_file, shape_from_dict
 from handopt.objects.library import BUILTIN_IDS, BUILTIN_NAMES, builtin
 from handopt.objects.shapes import Shape

@@ -1,4 +1,4 @@
-"""The ten built-in test objects T1–T10 (DESIGN.md §2), in metres, centroid at origin."""
+"""The ten built-in test objects T1–T10 (docs/model.md §2), in metres, centroid at origin."""
 from __future__ import annotations
 
 import math

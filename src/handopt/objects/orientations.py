@@ -8,7 +8,7 @@ __all__ = ["orientation_count", "orientations"]
 
 def orientation_count(period: float, angle_step: float) -> int:
     """Orientations of the pose grid over one symmetry ``period`` (rad): the equal steps
-    nearest ``angle_step`` (DESIGN.md §4), at least one."""
+    nearest ``angle_step`` (docs/model.md §4), at least one."""
     return max(1, int(round(period / angle_step)))
 
 

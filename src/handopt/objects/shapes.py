@@ -1,7 +1,7 @@
 """Rigid planar object shapes: unions of circles, ellipses, capsules and polygons.
 
 A :class:`Shape` lives in its own frame with the area centroid of the union at the
-origin (DESIGN.md §1–2). Every query is vectorised over ``(n, 2)`` point arrays in metres.
+origin (docs/model.md §1–2). Every query is vectorised over ``(n, 2)`` point arrays in metres.
 The per-primitive kernels are in :mod:`handopt.objects.primitives`; mass properties,
 characteristic length and symmetry, computed once at construction, are in
 :mod:`handopt.objects.properties`.

@@ -3,7 +3,7 @@
 A list names designs by family, topology and parameters, as the rows of
 ``handopt rank --format csv`` (or ``json``) and of a results dataset do. A row names the
 design whose parameters all lie within ``TOLERANCE`` of its own (SI units, relative above
-1; design ids round to 1e-6 too, DESIGN.md §1). Design ids alone are accepted
+1; design ids round to 1e-6 too, docs/model.md §1). Design ids alone are accepted
 too, but they only match a config with the same model settings: a design's id depends on
 the resolution, its parameters do not. That is what makes a two-stage study work: rank a
 coarse sweep, then sweep the study's own config on the coarse winners. The rows that

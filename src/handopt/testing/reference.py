@@ -1,6 +1,6 @@
 """Reference evaluator: the same discrete model with plain loops and independent geometry.
 
-Used only by tests and benchmarks to check the fast kernels (DESIGN.md §9). Geometry
+Used only by tests and benchmarks to check the fast kernels (docs/model.md §9). Geometry
 comes from shapely (polygons, circles, capsules: exact segment distances) and a separate
 numerical method for ellipses; graph searches are plain Python (BFS, Dijkstra with a
 heap); the energy minimum is a brute-force loop over free nodes and boundary points.

@@ -2,7 +2,7 @@
 
 :func:`slow_scores` takes an :class:`~handopt.families.serial.evaluate.Evaluation`
 (wrenches and barriers at every pose, as ``field_for`` gives) and computes the §6
-metrics pose by pose with qhull, as DESIGN.md states them. The sweep's scoring
+metrics pose by pose with qhull, as docs/model.md §6 states them. The sweep's scoring
 (:func:`handopt.families.serial.scoring.field_scores`) must equal it to 1e-12
 (tests/test_fastscore.py, tests/test_shared_tables.py).
 """

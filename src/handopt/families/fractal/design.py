@@ -1,6 +1,6 @@
 """Fractal Hand family: specification, geometry, kinematics, J_F, G and J_H.
 
-Geometry (DESIGN.md §7, Burdick & Tisdale, *The Fractal Hand–I*, §II–III)
+Geometry (docs/model.md §7, Burdick & Tisdale, *The Fractal Hand–I*, §II–III)
 -----------------------------------------------------------------------
 Two planar fractal fingers of depth ``n`` face each other along the *closing axis*, which
 is the world x-axis (y = 0).  Finger 1's base frame B₁ sits at (−a/2, 0) with its x-axis
@@ -132,7 +132,7 @@ class FractalSpec:
         """Build a spec from the level-1 link size and a per-level scale factor.
 
         Level i (1 ≤ i ≤ n − 1) gets width ``d_w·level_scale^{i−1}`` and pitch
-        ``d_p·level_scale^{i−1}`` (DESIGN.md §7 default: halving, ``level_scale = 0.5``).
+        ``d_p·level_scale^{i−1}`` (docs/model.md §7 default: halving, ``level_scale = 0.5``).
         All lengths in m, angles in rad.
         """
         if not level_scale > 0:

@@ -1,6 +1,6 @@
 """Per-(design, object) evaluation of a Fractal Hand and single-pose inspection.
 
-Test poses (DESIGN.md §7): the closing axis is the world x-axis (the line through both
+Test poses (docs/model.md §7): the closing axis is the world x-axis (the line through both
 finger bases, y = 0), and the hand closes along it from both sides, so the object's
 centroid is placed at x = 0 (mid-way between the bases) and at y ∈ ``offsets`` (default
 −10, 0, +10 mm, i.e. on the axis and 10 mm across it either way), at every orientation of
@@ -44,7 +44,7 @@ def _safe_solve(spec, shape, pose):
     try:
         r = solve_grasp(spec, shape, pose)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError, FloatingPointError):
-        return None  # a numerically failed solve counts as not stable (DESIGN.md §7 metrics)
+        return None  # a numerically failed solve counts as not stable (docs/model.md §7 metrics)
     return r
 
 

@@ -1,4 +1,4 @@
-"""The Fractal Hand family as the registry sees it (DESIGN.md §7)."""
+"""The Fractal Hand family as the registry sees it (docs/model.md §7)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,6 +1,6 @@
 """Compliant fingertip contact model and the two-stage Fractal Hand grasp solver.
 
-Model (DESIGN.md §7; paper §VI)
+Model (docs/model.md §7; paper §VI)
 -------------------------------
 Generalised coordinates u = (q, Θ) = (x, y, θ_o, θ₁, θ₂, a): the object pose (m, m, rad)
 then the hand joint vector (rad…, m).  Tip k overlaps the object by

@@ -12,7 +12,7 @@ tolerance, so that a stiffness that is zero in exact arithmetic (a rank-deficien
 Schur complement of a joint with no stiffness) but comes out at rounding level counts as
 zero.  For an object with continuous symmetry (a circle) rotation about the centroid is
 a symmetry, not a motion, so λ_min is taken over the translational 2×2 block (as the
-circle's wrench space is 2-D, DESIGN.md §3).
+circle's wrench space is 2-D, docs/model.md §3).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Energy-bounded caging: escape barriers and cage depths (DESIGN.md §5).
+"""Energy-bounded caging: escape barriers and cage depths (docs/model.md §5).
 
 Documented wrappers over the numba kernels of :mod:`handopt.families.serial.kernels.caging`:
 :func:`escape_barrier` (B_c(q), the lowest "max energy along a path" over 6-connected

@@ -1,7 +1,7 @@
 """Serial (Model W) hands: the 14 topologies, their joint grids and kinematics.
 
 A hand is two identical fingers mirrored about the y-axis on a palm of width ``p``
-(DESIGN.md §3). Everything here is expressed in the *finger frame*: the left finger's
+(docs/model.md §3). Everything here is expressed in the *finger frame*: the left finger's
 base at the origin, palm running from the origin to ``(p, 0)``. The right finger with the
 object at world pose ``(x, y, θ)`` is the left finger with the mirrored object at
 ``(-x + p/2, y, -θ)`` (see :func:`finger_frame_poses`), so one set of finger functions
@@ -216,7 +216,7 @@ def open_configuration(design: SerialDesign, grid: FingerGrid, admissible: np.nd
     """Flat grid index of θ_open, or -1 when no configuration is admissible.
 
     The admissible node nearest the nominal open pose in the U-metric; ties go to the
-    lowest index (DESIGN.md §3).
+    lowest index (docs/model.md §3).
     """
     nodes = grid.node_values()
     cost = np.abs(nodes - grid.nominal_open) @ grid.weights

@@ -1,4 +1,4 @@
-"""Energy table of one finger for one palm-admissible set (DESIGN.md §3–4).
+"""Energy table of one finger for one palm-admissible set (docs/model.md §3–4).
 
 :func:`finger_energy_table` is the documented single-set wrapper over the numba kernel
 :func:`handopt.families.serial.kernels.freeset.finger_energy_tables`, which computes

@@ -80,14 +80,14 @@ def _field_scores(field: HandField, shape, constants: Constants) -> dict:
 def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
                     constants: Constants | None = None, seed: int = 0,
                     design_id: str = "") -> dict:
-    """Metrics of ``design`` on ``shape`` (DESIGN.md §6) plus ``valid`` and ``eval_seconds``.
+    """Metrics of ``design`` on ``shape`` (docs/model.md §6) plus ``valid`` and ``eval_seconds``.
 
     Parameters
     ----------
     design : SerialDesign
     shape : handopt.objects.Shape
     res, constants : discretisation and constants (defaults when None).
-    seed, design_id : seed the command sample (DESIGN.md §4).
+    seed, design_id : seed the command sample (docs/model.md §4).
     """
     res = res or Resolution()
     constants = constants or Constants()

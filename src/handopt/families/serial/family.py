@@ -1,4 +1,4 @@
-"""The serial (Model W) family as the registry sees it (DESIGN.md §3–6)."""
+"""The serial (Model W) family as the registry sees it (docs/model.md §3–6)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -139,7 +139,7 @@ class SerialFamily(Family):
     def aggregate(self, rows, designs):
         """``H`` (the mean manipulability over objects, the study's objective) and
         ``H_norm`` (the mean of each object's manipulability over the best design's on
-        that object in these results, DESIGN.md §8)."""
+        that object in these results, docs/model.md §8)."""
         designs = designs.rename(columns={"manipulability": "H"})
         best = rows.groupby("object")["manipulability"].transform("max")
         norm = np.where(best > 0, rows["manipulability"] / best.where(best > 0, 1.0), 0.0)

@@ -1,4 +1,4 @@
-"""Hand energy fields: both fingers' tables combined over the pose grid (DESIGN.md §3)."""
+"""Hand energy fields: both fingers' tables combined over the pose grid (docs/model.md §3)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

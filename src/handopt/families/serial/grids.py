@@ -1,4 +1,4 @@
-"""The object pose grid and the sampled commands of a resolution (DESIGN.md §4)."""
+"""The object pose grid and the sampled commands of a resolution (docs/model.md §4)."""
 from __future__ import annotations
 
 import hashlib
@@ -138,7 +138,7 @@ def sample_commands(is_prismatic, joint_samples: int, count: int, symmetric_frac
 
 
 def design_commands(fm, res: Resolution, seed: int, design_id: str) -> np.ndarray:
-    """The sampled command pairs of one design (DESIGN.md §4): :func:`sample_commands`
+    """The sampled command pairs of one design (docs/model.md §4): :func:`sample_commands`
     over the finger model ``fm``'s grid, seeded by the sweep seed and the design_id.
 
     Returns

@@ -1,4 +1,4 @@
-"""Per (design, object) scores from wrench sets and cage status (DESIGN.md §6)."""
+"""Per (design, object) scores from wrench sets and cage status (docs/model.md §6)."""
 from __future__ import annotations
 
 import numpy as np

@@ -43,7 +43,7 @@ def orientation_warnings(cfg, objects: dict) -> list[str]:
     """Warnings for objects whose θ grid is degenerate for the serial family.
 
     The grid has ``round(period / angle_step)`` orientations per symmetry period
-    (DESIGN.md §4). With one or two, the central difference in θ reaches the same
+    (docs/model.md §4). With one or two, the central difference in θ reaches the same
     orientation on both sides, so every torque is 0, W(q) is flat and every ball radius is
     0: the object scores 0 whatever the hand. Circles have no θ axis and are fine.
     """

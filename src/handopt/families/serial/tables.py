@@ -1,4 +1,4 @@
-"""Finger energy tables shared across palm widths and the mirror finger (DESIGN.md §10).
+"""Finger energy tables shared across palm widths and the mirror finger (docs/model.md §10).
 
 A finger's table depends on the palm only through its palm-admissible set (and θ_open);
 the object-on-palm test is separate and cheap. Designs that differ only in palm width and

@@ -1,6 +1,6 @@
 """The Fractal Hand potential in one compiled pass: kinematics, contacts, derivatives.
 
-:func:`potential_u` gives the total potential U(u) of DESIGN.md §7 and its derivatives
+:func:`potential_u` gives the total potential U(u) of docs/model.md §7 and its derivatives
 over u = (q, Θ) (see :mod:`handopt.families.fractal.grasp` for the model), composing the hand
 kinematics, the object's signed distance with its gradient and Hessian
 (:mod:`handopt.families.fractal.kernels.distance`), the corner contacts of a concave polygon

@@ -1,4 +1,4 @@
-"""Numba kernel that gathers hand energies from shared finger tables (DESIGN.md §10).
+"""Numba kernel that gathers hand energies from shared finger tables (docs/model.md §10).
 
 Used by :func:`handopt.families.serial.tables.iter_shared_hand_fields`: the left and right
 fingers' rows of the shared (poses, nodes) tables are added pose by pose.

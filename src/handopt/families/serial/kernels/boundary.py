@@ -5,7 +5,7 @@ edge's joint moves, so the links after it move rigidly; the boundary point is th
 value of that joint, found by a few bisection steps on the penetration predicate (a step
 whose outcome a Lipschitz bound from an earlier one already fixes is not evaluated, so the
 bracket is that of plain bisection), then safeguarded regula falsi (Anderson–Björck) on
-the signed clearance, to 2**-iters of the cell (DESIGN.md §4; README "Model notes").
+the signed clearance, to 2**-iters of the cell (docs/model.md §4).
 Only the lowest of the edges into one penetrating node matters to the energy tables, so
 :func:`_sources_at` refines only the edges whose isolated bracket leaves them a chance
 to be it. Used by :mod:`handopt.families.serial.kernels.freeset`.

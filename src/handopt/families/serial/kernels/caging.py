@@ -1,4 +1,4 @@
-"""Numba kernels of energy-bounded caging: escape barriers (DESIGN.md §5).
+"""Numba kernels of energy-bounded caging: escape barriers (docs/model.md §5).
 
 The barrier B_c(q) is the lowest "max energy along a path" over 6-connected grid paths
 from q to the border of the x/y box (θ wraps, infeasible poses block). It is computed by a

@@ -1,6 +1,6 @@
 """Collision tests of a finger against the object: grid nodes, the open pose, the palm.
 
-For one finger (in its own frame, DESIGN.md §3) and an object pose: which nodes of the
+For one finger (in its own frame, docs/model.md §3) and an object pose: which nodes of the
 joint grid penetrate the object (:func:`_collide`, which skips every subtree of the
 joint tree once an ancestor link penetrates or the object is out of its reach, and the
 nodes no pose can make part of a free component, :func:`_reachable`); whether the object

@@ -1,6 +1,6 @@
 """The finger energy kernel: free sets, sub-cell boundaries and energy tables.
 
-For one finger (in its own frame, DESIGN.md §3–4) and a list of object poses, computes
+For one finger (in its own frame, docs/model.md §3–4) and a list of object poses, computes
 for every pose and every requested command node
 
     E_f(c; q) = min { U(θ; c) : θ ∈ F(q) ∪ B(q) },   U(θ; c) = Σ_j w_j |θ_j − c_j|,

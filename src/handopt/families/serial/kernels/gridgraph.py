@@ -3,7 +3,7 @@
 Nodes are flat indices of the ``n**k`` grid (axis a has stride ``stride[a]``). The
 transform computes, for source values v, min over sources s of v(s) + U(s; ·) with
 U(θ; c) = Σ_j w_j |θ_j − c_j| — the settled energy of every command node at once
-(DESIGN.md §3). Used by :mod:`handopt.families.serial.kernels.freeset`.
+(docs/model.md §3). Used by :mod:`handopt.families.serial.kernels.freeset`.
 """
 from __future__ import annotations
 
