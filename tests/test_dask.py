@@ -157,3 +157,18 @@ def test_dask_worker_death_is_recorded_and_the_rest_is_unchanged(killer_cluster,
     assert bad.sum() == 2 and df.loc[bad, "error"].str.contains("worker process died").all()
     pd.testing.assert_frame_equal(df[~bad].reset_index(drop=True),
                                   loky_tiny[~loky_tiny["design_id"].eq(VICTIM)].reset_index(drop=True))
+
+
+def test_a_scheduler_address_where_nothing_listens_fails_at_once(tmp_path):
+    """distributed retried a refused connect for its 30 s connect timeout."""
+    import socket
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free once closed: nothing listens there
+    t0 = time.monotonic()
+    r = handopt("sweep", TINY, "-o", tmp_path / "x.parquet", "--backend", "dask", "--scheduler",
+                f"tcp://127.0.0.1:{port}", "--no-progress")
+    assert r.returncode == 2 and "connection refused (nothing listens on 127.0.0.1" in r.stderr, r.stderr
+    assert time.monotonic() - t0 < 20 and "Traceback" not in r.stderr

@@ -93,6 +93,7 @@ def _probe(address: str, where: str, timeout=None) -> None:
 
     t = float(timeout) if timeout is not None else parse_timedelta(
         dask.config.get("distributed.comm.timeouts.connect"), default="seconds")
+    _reachable(address, where, min(t, TCP_PROBE_SECONDS))
 
     async def handshake():
         comm = await asyncio.wait_for(connect(address, timeout=t), t)
@@ -104,8 +105,38 @@ def _probe(address: str, where: str, timeout=None) -> None:
     except (asyncio.TimeoutError, TimeoutError):
         raise _cannot_connect(where, f"no dask scheduler answered within {t:g} s (is it the scheduler's "
                                      f"address, not its dashboard's?)") from None
+    except MemoryError:  # a handshake read from what is no Dask comm: a size field of garbage
+        raise _cannot_connect(where, "something answered, but not as a dask scheduler (is it the scheduler's "
+                                     "address and port?)") from None
     except Exception as exc:  # noqa: BLE001 (refused, unreachable, a comm error)
         raise _cannot_connect(where, exc) from None
+
+
+#: Seconds a plain TCP connect to the scheduler may take before the sweep gives up on it.
+#: distributed retries a refused or unanswered connect until its own timeout (30 s by
+#: default), so a mistyped port or a host that is down took that long to be named.
+TCP_PROBE_SECONDS = 5.0
+
+
+def _reachable(address: str, where: str, seconds: float) -> None:
+    """BackendError at once when nothing listens at a tcp:// ``address`` (refused) or the
+    host does not answer within ``seconds``; other protocols are left to distributed."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    protocol, location = parse_address(address)
+    if protocol != "tcp":
+        return
+    host, port = parse_host_port(location)
+    try:
+        socket.create_connection((host, port), timeout=seconds).close()
+    except ConnectionRefusedError:
+        raise _cannot_connect(where, f"connection refused (nothing listens on {host}:{port})") from None
+    except (socket.timeout, TimeoutError):
+        raise _cannot_connect(where, f"no answer from {host}:{port} within {seconds:g} s") from None
+    except OSError as exc:
+        raise _cannot_connect(where, exc.strerror or str(exc)) from None
 
 
 def _check_address(address: str, where: str) -> None:
