@@ -7,6 +7,7 @@ Ctrl-C; 143 terminated by SIGTERM.
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import click
@@ -62,7 +63,8 @@ def main():
     Plugin modules named in HANDOPT_PLUGINS (comma-separated) are imported with the
     built-in families, in this process and in every worker, to register families.
     """
-    load_families()
+    if os.environ.get("HANDOPT_PLUGINS"):
+        load_families()  # a plugin that cannot load: one line now, not a traceback in a command
 
 
 @main.command()
