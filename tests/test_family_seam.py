@@ -155,3 +155,13 @@ def test_no_family_name_is_compared_outside_families():
             if any(f'"{name}"' in line or f"'{name}'" in line for name in ("serial", "fractal")):
                 offenders.append(f"{rel}:{i}: {line.strip()}")
     assert offenders == []
+
+
+def test_a_plugin_that_cannot_be_imported_is_one_line_exit_2():
+    import os
+
+    env = dict(os.environ, HANDOPT_PLUGINS="handopt_no_such_plugin")
+    r = subprocess.run([sys.executable, "-m", "handopt", "rank", "x.parquet"], capture_output=True, text=True, env=env)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == ("handopt: error: HANDOPT_PLUGINS: cannot import plugin 'handopt_no_such_plugin' "
+                                "(ModuleNotFoundError: No module named 'handopt_no_such_plugin')")
