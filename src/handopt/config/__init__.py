@@ -14,17 +14,17 @@ messages than pydantic's generic ones. The pydantic models then hold the result 
 from __future__ import annotations
 
 from handopt.config.models import (
-                     SERIAL_TOPOLOGIES,
-                     Box,
-                     Config,
-                     ConfigError,
-                     Constants,
-                     Families,
-                     FractalFamily,
-                     ObjectRef,
-                     ParamSpec,
-                     Resolution,
-                     SerialFamily,
+                                    SERIAL_TOPOLOGIES,
+                                    Box,
+                                    Config,
+                                    ConfigError,
+                                    Constants,
+                                    Families,
+                                    FractalFamily,
+                                    ObjectRef,
+                                    ParamSpec,
+                                    Resolution,
+                                    SerialFamily,
 )
 from handopt.config.reader import load_config, load_config_text, read_fractal_design
 
