@@ -133,7 +133,7 @@ def test_sweep_sample_runs_a_seeded_sample_of_every_topology(tmp_path):
     out = tmp_path / "s.parquet"
     r = CliRunner().invoke(main, ["sweep", str(cfg), "-o", str(out), "--sample", "3", "-j", "1", "--no-progress"])
     assert r.exit_code == 0, r.output
-    assert "--sample 3: 6 of 6 designs, every topology" in r.output  # a group per topology: all six
+    assert "--sample 3: 6 of 6 designs, whole finger groups from 3 of 3 topologies" in r.output
     df = read_results(out)
     assert set(df["topology"]) == {"R", "RR", "RRR"}  # every topology, not the first three designs
     assert df.groupby("topology")["design_id"].nunique().tolist() == [2, 2, 2]  # whole palm groups

@@ -74,7 +74,7 @@ def test_rank_notes_the_designs_with_no_rows_at_all(cfg, whole, tmp_path):
     assert r.exit_code == 0, r.output
     notes = [line for line in r.output.splitlines() if "none yet" in line]
     assert notes == [("handopt: 2 of 6 designs have results; 4 have none yet (an unfinished sweep: re-run it "
-                      "to resume; a sweep with --limit or --designs has only the designs it chose)")], r.output
+                      "to resume; a sweep with --limit, --sample or --designs has only the designs it chose)")], r.output
     for fmt in ("csv", "json"):  # a note on stderr only: the document still parses
         r = CliRunner().invoke(main, ["rank", str(out), "--format", fmt])
         assert r.exit_code == 0 and "2 of 6 designs have results" in r.output, r.output

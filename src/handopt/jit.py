@@ -63,9 +63,9 @@ def kernels_cached(modules) -> bool:
     """Whether numba's on-disk cache holds compiled kernels of ``modules`` (imported
     modules) for their current source, i.e. a run loads them instead of compiling them.
 
-    Any one entry counts: kernels called only from other kernels are compiled into their
-    callers and never have entries of their own, and a fresh install (new source stamps)
-    has none at all. Reads numba's cache index, an internal of numba: if that cannot be
+    Any one entry of a lazily compiled kernel counts: kernels called only from other
+    kernels are compiled into their callers and never have entries of their own, and a
+    fresh install (new source stamps) has none at all. Reads numba's cache index, an internal of numba: if that cannot be
     read the answer is True (nothing to announce), so a numba change costs a message,
     never a result.
     """
@@ -74,9 +74,11 @@ def kernels_cached(modules) -> bool:
     try:
         for mod in modules:
             for obj in vars(mod).values():
-                if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
-                    if obj._cache._cache_file._load_index():
-                        return True
+                # kernels given explicit signatures compile (and cache) when their module is
+                # imported: their entries say nothing about the lazily compiled rest
+                if (isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__
+                        and obj._can_compile and obj._cache._cache_file._load_index()):
+                    return True
     except Exception:  # numba internals moved: assume a warm cache
         return True
     return False

@@ -135,7 +135,7 @@ def missing_designs(df: pd.DataFrame, expected: int | None) -> str | None:
         return None
     return (f"{have} of {expected} designs have results; {expected - have} "
             f"{'has' if expected - have == 1 else 'have'} none yet (an unfinished sweep: re-run it to resume; "
-            f"a sweep with --limit or --designs has only the designs it chose)")
+            f"a sweep with --limit, --sample or --designs has only the designs it chose)")
 
 
 def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str | None = None,

@@ -11,6 +11,8 @@ import sys
 
 import click
 
+from handopt.sweep.cores import usable_cores
+
 __all__ = ["EXIT_ERRORS", "EXIT_USAGE", "EXIT_SIGINT", "EXIT_SIGTERM", "fail", "load_config", "read_results",
            "emit", "json_default", "finite", "parse_json", "load_families", "usable_cores", "HandoptGroup",
            "MAX_SEED", "MAX_ROWS", "MAX_PIXELS", "MAX_JOBS"]
@@ -25,17 +27,6 @@ MAX_SEED = 2**63 - 1
 MAX_ROWS = 10_000_000
 MAX_PIXELS = 20_000
 MAX_JOBS = 1024
-
-
-def usable_cores() -> int:
-    """The cores this process may run on: its CPU affinity where the platform has one
-    (a container or ``taskset`` may allow fewer than the machine has), else all."""
-    import os
-
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 class _OneLineUsageError(click.UsageError):

@@ -190,7 +190,9 @@ def sweep(ctx, config, output, jobs, limit, sample, designs_file, seed, overwrit
             def select(ds):
                 pool = listed(ds) if listed else ds
                 chosen = stratified_sample(pool, sample, cfg.seed)
-                click.echo(f"handopt: --sample {sample}: {len(chosen)} of {len(pool)} designs, every topology",
+                topos = len({(d.family, d.topology) for d in chosen})
+                click.echo(f"handopt: --sample {sample}: {len(chosen)} of {len(pool)} designs, whole finger groups "
+                           f"from {topos} of {len({(d.family, d.topology) for d in pool})} topologies",
                            err=True)
                 return chosen
         jobs_given = ctx.get_parameter_source("jobs") == click.core.ParameterSource.COMMANDLINE

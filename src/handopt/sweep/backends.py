@@ -15,10 +15,10 @@ The Dask side lives in :mod:`handopt.sweep.dask_backend` and the task itself in
 from __future__ import annotations
 
 import collections
-import os
 import warnings
 from concurrent.futures import FIRST_COMPLETED, wait
 
+from handopt.sweep.cores import usable_cores
 from handopt.sweep.dask_backend import (
     DASK_MISSING,
     BackendError,
@@ -77,7 +77,7 @@ def parallel_round(idxs, tasks, objects, st, jobs: int, backend: str, client, di
         n_jobs = -1
     else:
         cfg = parallel_config(backend="loky", initializer=worker_init)
-        n_jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
+        n_jobs = jobs if jobs > 0 else usable_cores()
     # An interrupted round has in-flight tasks by design: joblib need not say so.
     warnings.filterwarnings("ignore", message=r".*(have been cancelled|executed +but not used)",
                             category=UserWarning, module=r"joblib\.")

@@ -18,6 +18,7 @@ from handopt.sweep.backends import (
     parallel_round,
     shutdown_loky,
 )
+from handopt.sweep.cores import usable_cores
 from handopt.sweep.cost import object_orientations
 from handopt.sweep.memory import (
     DEFAULT_MAX_MEMORY,
@@ -264,7 +265,7 @@ def _loky_workers(jobs: int, n_tasks: int, per_worker: int, log) -> int:
     """Local workers to start: ``jobs`` (-1: a core each), but no more than there are
     tasks (an idle worker still costs its start-up and memory); more than the cores are
     started as asked, with a warning."""
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     n = max(1, min(jobs if jobs > 0 else cores, n_tasks))
     if n > cores:
         log(f"handopt: -j {jobs} starts {n} worker processes on {cores} cores: they share the cores, so "
@@ -277,7 +278,7 @@ def _slots(jobs: int, backend: str, client) -> int:
     cluster's threads (at least 1, for a cluster still waiting for its workers)."""
     if backend == "dask":
         return max(1, sum(client.nthreads().values()))
-    return jobs if jobs > 0 else (os.cpu_count() or 1)
+    return jobs if jobs > 0 else usable_cores()
 
 
 def _execute(tasks, objects, st, jobs: int, backend: str, client, log, summary, sig):

@@ -94,10 +94,11 @@ def parse_command(text: str | None, fm, notes: list | None = None) -> tuple[list
                 if not math.isfinite(v):
                     raise InputError(f"--command: {side}[{j}]: expected a finite set point in [{lo:.6g}, {hi:.6g}] "
                                      f"{unit}, got {v!r}")
-                if notes is not None and not lo - 1e-9 <= v <= hi + 1e-9:
+                tol = 1e-3 * (hi - lo)  # far below a grid step: -1.5708 for -pi/2 is no clamp worth a note
+                if notes is not None and not lo - tol <= v <= hi + tol:
                     end = lo if v < lo else hi
                     notes.append(f"--command: {side}[{j}] = {v:.6g} {unit} is outside the joint's range "
-                                 f"[{lo:.6g}, {hi:.6g}] {unit}; clamped to {end:.6g} {unit}")
+                                 f"[{lo:.7g}, {hi:.7g}] {unit}; clamped to {end:.7g} {unit}")
     snap = [g.snap(left), g.snap(right)]
     used = [[float(g.values[j][i]) for j, i in enumerate(s)] for s in snap]
     nodes = tuple(int(np.ravel_multi_index(s, g.shape)) for s in snap)
