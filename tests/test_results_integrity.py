@@ -189,6 +189,12 @@ def test_a_corrupt_manifest_over_another_configs_part_is_refused(cfg, other, tmp
                                          r"resume the rest, or use --overwrite to discard all 2 part files"):
         run_sweep(cfg, out, jobs=1, progress=False)
     assert len(parts(out)) == 2
+    # rank and plot cannot tell whose the parts are either: they name the mix
+    with pytest.raises(ResultsError, match=r"part files hold results of 2 different configs and its _manifest.json "
+                                           r"cannot tell which"):
+        read_results(out)
+    r = CliRunner().invoke(main, ["rank", str(out)])
+    assert r.exit_code == 2 and "2 different configs" in r.output and r.output.count("\n") == 1, r.output
 
 
 # --------------------------------------------------------------------------- (9) temp names

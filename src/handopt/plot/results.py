@@ -74,7 +74,7 @@ def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) 
             ax.scatter([pos[t] for t in best["topology"]], best[m], s=140, marker="*", fc="gold", ec="k",
                        zorder=4, label=f"top {len(best)}")
             for k, (_, row) in enumerate(best.iterrows(), 1):
-                ax.annotate(f"{k}. {row['design_id'][:8]}", (pos[row["topology"]], row[m]), xytext=(8, 2),
+                ax.annotate(f"{k}. {row['design_id'][:8]}", (pos[row["topology"]], row[m]), xytext=(8, 2 - 9 * (k % 3)),
                             textcoords="offset points", fontsize=6)
             ax.set_xticks(range(len(topos)), topos)
             ax.set_ylabel(m)

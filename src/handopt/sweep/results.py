@@ -34,14 +34,23 @@ def read_results(path) -> pd.DataFrame:
             if not (p / MANIFEST).exists() and any(p.iterdir()):
                 raise ResultsError(f"{p}: not a handopt results dataset (no {MANIFEST}, no part files)")
             return pd.DataFrame({c: pd.Series(dtype=object) for c in REQUIRED_COLUMNS})
-        ours = (ResultStore(p).manifest() or {}).get("config_hash")
-        if isinstance(ours, str):  # a part without a hash is from before hashes were kept: the manifest's
-            foreign = [x.name for x in parts if part_stamp(_parquet(pq.read_schema, x).metadata)[0] not in (None, ours)]
+        manifest = ResultStore(p).manifest()  # None: none (a collection of parts), {}: unreadable
+        ours = (manifest or {}).get("config_hash")
+        # a part without a hash is from before hashes were kept: the manifest's
+        stamps = {x.name: part_stamp(_parquet(pq.read_schema, x).metadata)[0] for x in parts}
+        if isinstance(ours, str):
+            foreign = [name for name, h in stamps.items() if h not in (None, ours)]
             if foreign:
                 n = len(foreign)
                 raise ResultsError(
                     f"{p}: {n} part file{'s' * (n > 1)} ({_short_list(foreign)}) {'hold' if n > 1 else 'holds'} "
                     f"results of another config than its {MANIFEST}; move {'them' if n > 1 else 'it'} out of {p}")
+        elif manifest is not None and len({h for h in stamps.values() if h is not None}) > 1:
+            # a dataset whose manifest is corrupt cannot tell whose parts are its own: name the mix
+            configs = {h for h in stamps.values() if h is not None}
+            raise ResultsError(f"{p}: its part files hold results of {len(configs)} different configs and its "
+                               f"{MANIFEST} cannot tell which are this dataset's; separate them, or re-run the sweep "
+                               f"(which rebuilds the manifest from its own parts)")
         df = pd.concat([_read_part(x) for x in parts], ignore_index=True)
     else:
         df = _read_part(p)
