@@ -104,13 +104,17 @@ def parse_pose(pose, cfg=None, what: str = "--pose") -> tuple[tuple[float, float
                                f"[{lo:g}, {hi:g}] m (resolution.pose_box.{axis})")
     if not math.isfinite(theta):
         raise InspectError(f"{what}: expected a finite angle theta, got {theta!r}")
-    notes = []
-    if abs(theta) > math.pi:
-        wrapped = math.remainder(theta, 2 * math.pi)
-        notes.append(f"{what}: theta = {theta:g} rad is taken as {wrapped:.6g} rad, the same orientation "
-                     f"in [-pi, pi]")
-        theta = wrapped
+    theta, notes = wrap_angle(theta, f"{what}: theta")
     return (x, y, theta), notes
+
+
+def wrap_angle(theta: float, what: str) -> tuple[float, list[str]]:
+    """``theta`` (rad, finite) as the same orientation in [-π, π], and a note when it
+    moved (a huge angle would overflow the pose grid's anchor)."""
+    if abs(theta) <= math.pi:
+        return theta, []
+    wrapped = math.remainder(theta, 2 * math.pi)
+    return wrapped, [f"{what} = {theta:g} rad is taken as {wrapped:.6g} rad, the same orientation in [-pi, pi]"]
 
 
 def load_shape(key: str):

@@ -187,6 +187,7 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     """
     import math
 
+    from handopt.inspection import wrap_angle
     from handopt.units import UnitError, parse_angle
 
     P = _plot_module()
@@ -196,10 +197,11 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
         th = parse_angle(theta)
     except (UnitError, OverflowError, ValueError) as exc:
         fail(f"--theta: {exc}")
-    if abs(th) > math.pi:  # the same orientation; a huge angle would overflow the grid's anchor
-        wrapped = math.remainder(th, 2 * math.pi)
-        _note(f"--theta: {th:g} rad is taken as {wrapped:.6g} rad, the same orientation in [-pi, pi]")
-        th = wrapped
+    if not math.isfinite(th):
+        fail(f"--theta: expected a finite angle, got {th!r}")
+    th, notes = wrap_angle(th, "--theta")
+    for msg in notes:
+        _note(msg)
     case = _serial_case(P, d, shape, st, "energy")
     try:
         fig, _ = P.energy_figure(case, command_text, th, size=size, note=_note)
