@@ -39,9 +39,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import njit
-
-from handopt.families.serial.kernels.scoring import pose_wrenches
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -72,20 +69,6 @@ def sample_pairs(n_pairs: int, seed: int = 0, config=ROOT / "configs" / "modelw.
     return cfg, pairs, counts
 
 
-@njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
-def _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D):
-    """The wrenches of every command at every test pose, as the scoring pass computes them
-    (into one reused buffer: this only times the wrench phase)."""
-    W = np.empty((E.shape[0], D))
-    ok = np.empty(E.shape[0], np.bool_)
-    n = 0
-    for p in range(ti.shape[0]):
-        if feas[ti[p], tj[p], tt[p]]:
-            pose_wrenches(E, feas, ti[p], tj[p], tt[p], hx, hy, ht, inv_L, D, W, ok)
-            n += ok.sum()
-    return n
-
-
 def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     """Time one pair phase by phase, as the sweep computes it: the finger tables of the
     pair's finger group (``group``: its palm widths; the group's table time is split evenly
@@ -95,7 +78,9 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     group on every object (``len(group) · n_objects`` rows), so the benchmark writes a
     part of that many copies of the row and counts 1/rows of the time. The finger models
     and sampled commands do not depend on the object, and the sweep makes them once per
-    task, so a pair's share of them is 1/rows as well."""
+    task, so a pair's share of them is 1/rows as well. The wrench phase is the fingers'
+    exact wrench sets at the test poses (:mod:`handopt.families.serial.wrench_sets`), also
+    computed for the whole group and split evenly."""
     from handopt.families.base import result_row
     from handopt.families.registry import get
     from handopt.families.serial.design import design_from_params
@@ -104,6 +89,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     from handopt.families.serial.kernels import scoring as fs
     from handopt.families.serial.metrics import aggregate_arrays
     from handopt.families.serial.tables import iter_shared_hand_fields
+    from handopt.families.serial.wrench_sets import pose_indices_of_tests, finger_wrench_sets
     from handopt.objects import builtin
     from handopt.sweep.store import ResultStore, results_schema
 
@@ -124,15 +110,14 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     share = 1.0 / len(group)
     E, feas = field.E, field.feasible
     C, nx, ny, nt = E.shape
-    mask = np.broadcast_to(grid.test[:, :, None], grid.shape)
-    ti, tj, tt = (a.astype(np.int64) for a in np.nonzero(mask))
-    hx, hy, ht = (float(v) for v in grid.steps)
-    D, inv_L = (2 if shape.symmetry_order == 0 else 3), 1.0 / float(shape.L)
-    caged = fs.caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, (ti * ny + tj) * nt + tt, const.eps_cage)
+    tidx = pose_indices_of_tests(grid)
+    caged = fs.caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, const.eps_cage)
     t.append(time.perf_counter())
-    _all_test_wrenches(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D)
+    sets = finger_wrench_sets([fms[i] for i in live], shape, grid, cmds, [f.feasible for f in fields], const, res)
+    ws = sets[live.index(me)]
     t.append(time.perf_counter())
-    r, rc, cg, fe, _ = fs.score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, fs.REL_TOL)
+    r, rc, cg, fe, _ = fs.score_sets(feas.ravel()[tidx], ws.left, ws.off_left, ws.row_left, ws.right,
+                                     ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
     row = result_row(design, get(design.family), key, metrics, True, "", t[-1] - t[0])
@@ -143,8 +128,8 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     store.write_part([row] * n_rows)
     t.append(time.perf_counter())
     d = np.diff(t)
-    out = {"finger_model": d[0] / n_rows, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3],
-           "hulls_scores": d[4] - d[3], "io": d[5] / n_rows}
+    out = {"finger_model": d[0] / n_rows, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3] * share,
+           "hulls_scores": d[4], "io": d[5] / n_rows}
     out["total"] = sum(out.values())
     out["group_tables"] = d[1]
     out["valid"] = True

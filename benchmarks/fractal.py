@@ -4,73 +4,129 @@ For each depth, solves the default design's grasp at every default test pose of 
 built-in objects (three offsets × one symmetry period in 15° steps) and prints:
 
 - seconds per (design, object) pair, mean and the slowest object;
-- the share of test poses whose solve converged, moved away (the object travelled
-  SETTLE_BOUND·L from the test pose, where the solve stops: not settled there, by design;
-  it may still come to rest further on), failed otherwise while touching (the solver gave
-  up: a number to keep at zero), settled, and stable (a pose where the closing hand never
-  touches the object is neither converged nor failed);
-- the mean number of contacts and how many poses have a tip touching two walls of a
-  concave corner (T9, T10).
+- the share of test poses by outcome (``GraspResult.status``): settled; drained (held in
+  place, but the preload fell below 10 % of F_a, or could no longer reach it); ejected
+  (the object moved SETTLE_BOUND·L from the test pose, where the solve stops by design);
+  missed (the straight closing hand never touches the object); max_iter and stalled (a
+  stage stopped short of convergence: numbers to keep at zero); failed (an exception);
+- the share of stable poses, the mean number of contacts, how many poses have a tip
+  touching two walls of a concave corner (T9, T10), and the retained preload (N) of the
+  poses held in place (settled or drained): its median and 90th percentile.
 
-A failed solve that has not moved away is listed by object and pose. The numba compile
-time is measured apart, on a first call, before the clock starts.
+Every pose whose solve stopped short of convergence for another reason than the object
+leaving or its preload draining is listed with its reason. The numba compile time is
+measured apart, on first calls before the clock starts: with ``--cold`` numba's cache
+is pointed at an empty directory, so that is the full compile; otherwise it is mostly a
+cache load.
 
-    python benchmarks/fractal.py [--depths 1 2 3 4] [--objects T1 ... T10]
+    python benchmarks/fractal.py [--depths 1 2 3 4] [--objects T1 ... T10] [--cold]
 """
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 import time
 
 import numpy as np
+
+STATUS_COLUMNS = ("settled", "drained", "ejected", "missed", "max_iter", "stalled", "failed")
+
+
+def _warm_up():
+    """First calls of every compiled entry point a solve uses (convex, circular, concave)."""
+    from handopt.families.fractal.design import FractalSpec
+    from handopt.families.fractal.grasp import solve_grasp
+    from handopt.families.fractal.kernels.potential import objective
+    from handopt.families.fractal.potential import hand_arrays, shape_arrays
+    from handopt.objects import builtin
+
+    spec = FractalSpec.from_params(n=2)
+    for obj in ("T1", "T3", "T9"):
+        shape = builtin(obj)
+        solve_grasp(spec, shape, (0.0, 0.0, 0.3))
+        # the L-BFGS-B fallback calls the objective from Python: its own entry point
+        u0 = np.zeros(10)
+        for order in (1, 2):
+            objective(order, np.zeros(7), u0, np.arange(3, 10), np.ones(7), hand_arrays(spec), shape_arrays(shape))
+
+
+def _depth_row(n, objects):
+    """Solve every test pose of ``objects`` at depth n; (row dict, unconverged list)."""
+    from handopt.families.fractal.design import FractalSpec
+    from handopt.families.fractal.evaluate import grasp_test_poses
+    from handopt.families.fractal.grasp import solve_grasp
+    from handopt.objects import builtin
+
+    spec = FractalSpec.from_params(n=n)
+    secs, status, stable, contacts, corner, held = {}, [], [], [], 0, []
+    odd = []
+    for obj in objects:
+        shape = builtin(obj)
+        t = time.perf_counter()
+        for pose in grasp_test_poses(shape):
+            try:
+                r = solve_grasp(spec, shape, pose)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+                status.append("failed")
+                odd.append((n, obj, pose, "failed", 0, float("nan"), type(exc).__name__))
+                stable.append(False)
+                contacts.append(0)
+                continue
+            status.append(r.status)
+            stable.append(r.stable)
+            contacts.append(r.n_contacts)
+            tips = r.tips[r.delta > 0]
+            corner += int(len(tips) > len(set(tips.tolist())))
+            if r.status in ("settled", "drained"):
+                held.append(r.preload)
+            if r.status in ("max_iter", "stalled"):
+                odd.append((n, obj, pose, r.status, r.iterations, r.displacement, ""))
+        secs[obj] = time.perf_counter() - t
+    st = np.array(status)
+    slow = max(secs, key=secs.get)
+    row = {"depth": n, "s/pair": np.mean(list(secs.values())), "slowest": f"{slow} {secs[slow]:.2f} s",
+           "poses": len(st)}
+    row.update({k: float(np.mean(st == k)) for k in STATUS_COLUMNS})
+    held = np.array(held) if held else np.zeros(1)
+    row.update(stable=float(np.mean(stable)), contacts=float(np.mean(contacts)), corner=corner,
+               preload_p50=float(np.median(held)), preload_p90=float(np.quantile(held, 0.9)))
+    return row, odd
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--depths", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--objects", nargs="+", default=[f"T{i}" for i in range(1, 11)])
+    ap.add_argument("--cold", action="store_true", help="compile into an empty numba cache (full compile time)")
     args = ap.parse_args(argv)
+    if args.cold:
+        os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="handopt-numba-")
 
     t0 = time.perf_counter()
-    from handopt.families.fractal.design import FractalSpec
-    from handopt.families.fractal.evaluate import grasp_test_poses
-    from handopt.families.fractal.grasp import SETTLE_BOUND, solve_grasp
-    from handopt.objects import builtin
-
-    solve_grasp(FractalSpec.from_params(n=2), builtin("T9"), (0.0, 0.0, 0.3))
-    print(f"import and first solve (numba compile or cache load): {time.perf_counter() - t0:.2f} s")
+    _warm_up()
+    what = "numba compile, empty cache" if args.cold else "numba compile or cache load"
+    print(f"import and first solves ({what}): {time.perf_counter() - t0:.2f} s")
     print(f"objects: {' '.join(args.objects)}; default design, default test poses\n")
-    head = ("depth", "s/pair", "slowest", "poses", "converged", "moved", "failed", "settled", "stable",
-            "contacts", "corner")
-    print("{:>5} {:>7} {:>13} {:>5} {:>9} {:>7} {:>6} {:>7} {:>6} {:>8} {:>6}".format(*head))
-    failures = []
+    head = ("depth", "s/pair", "slowest", "poses") + STATUS_COLUMNS + ("stable", "contacts", "corner",
+                                                                       "preload p50", "p90")
+    fmt = "{:>5} {:>7} {:>13} {:>5}" + " {:>8}" * len(STATUS_COLUMNS) + " {:>6} {:>8} {:>6} {:>11} {:>6}"
+    print(fmt.format(*head))
+    unconverged = []
     for n in args.depths:
-        spec = FractalSpec.from_params(n=n)
-        secs, rows = {}, []
-        for obj in args.objects:
-            shape = builtin(obj)
-            t = time.perf_counter()
-            for pose in grasp_test_poses(shape):
-                r = solve_grasp(spec, shape, pose)
-                act = r.delta > 0
-                moved = r.displacement >= 0.999 * SETTLE_BOUND * shape.L
-                tips = getattr(r, "tips", np.arange(len(r.delta)))[act]  # (before corner contacts: one per tip)
-                corner = len(tips) > len(set(tips.tolist()))
-                rows.append((r.converged, moved, r.settled, r.stable, r.n_contacts, corner))
-                if not r.converged and not moved and r.n_contacts > 0:
-                    failures.append((n, obj, tuple(round(float(v), 4) for v in pose), r.iterations, r.displacement))
-            secs[obj] = time.perf_counter() - t
-        a = np.array(rows, dtype=float)
-        conv, ej, settled, stable, nc, corner = a.T
-        failed = (conv == 0) & (ej == 0) & (nc > 0)
-        slow = max(secs, key=secs.get)
-        print(f"{n:>5} {np.mean(list(secs.values())):>7.2f} {slow:>5} {secs[slow]:>6.2f} s {len(a):>5} "
-              f"{conv.mean():>9.1%} {ej.mean():>7.1%} {failed.mean():>6.1%} {settled.mean():>7.1%} "
-              f"{stable.mean():>6.1%} {nc.mean():>8.2f} {int(corner.sum()):>6}")
-    # a miss (the closing hand never touches: no contact, not converged) is neither
-    print("\nfailed solves (not converged, not moved away, touching):", "none" if not failures else "")
-    for f in failures:
-        print(f"  depth {f[0]} {f[1]} pose {f[2]}: {f[3]} iterations, displacement {f[4] * 1e3:.2f} mm")
+        row, odd = _depth_row(n, args.objects)
+        unconverged += odd
+        shares = [f"{row[k]:.1%}" for k in STATUS_COLUMNS]
+        print(fmt.format(n, f"{row['s/pair']:.3f}", row["slowest"], row["poses"], *shares, f"{row['stable']:.1%}",
+                         f"{row['contacts']:.2f}", row["corner"], f"{row['preload_p50']:.3g}",
+                         f"{row['preload_p90']:.3g}"))
+    print("\nstopped short of convergence (not ejected, not drained):", "none" if not unconverged else "")
+    if unconverged:
+        print(f"  {'depth':>5} {'object':>6} {'pose (x, y, θ)':>26} {'reason':>9} {'iterations':>10} "
+              f"{'moved mm':>8} note")
+    for n, obj, pose, reason, its, disp, note in unconverged:
+        p = "(" + ", ".join(f"{float(v):.4f}" for v in pose) + ")"
+        print(f"  {n:>5} {obj:>6} {p:>26} {reason:>9} {its:>10} {disp * 1e3:>8.2f} {note}")
     return 0
 
 

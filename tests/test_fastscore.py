@@ -1,4 +1,4 @@
-"""The fast scoring path (metrics/fastscore.py) against the reference path of evaluate.py."""
+"""The fast scoring path (serial/scoring.py) against the straightforward one (testing/slow_scores.py)."""
 import math
 
 import numpy as np
@@ -12,8 +12,9 @@ from handopt.families.serial.evaluate import field_for
 from handopt.families.serial.kernels.hull import hull_work
 from handopt.families.serial.kernels.scoring import REL_TOL, caged_at, pose_radius
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.scoring import _pose_rows, field_scores, pose_arrays, radius_fast
-from handopt.families.serial.wrench import wrench_field
+from handopt.families.serial.minkowski import explicit_minkowski_radius
+from handopt.families.serial.scoring import field_scores, pose_arrays, radius_fast
+from handopt.families.serial.wrench_sets import PoseWrenches
 from handopt.objects import builtin
 from handopt.testing.slow_scores import slow_scores as _scores
 
@@ -35,9 +36,7 @@ def real_case(di, oid):
 
 
 def fast_args(ev, shape):
-    g = ev.field.grid
-    return (ev.field.E, ev.field.feasible, g.test, g.steps, float(shape.L),
-            shape.symmetry_order == 0, C.eps_cage)
+    return (ev.field.E, ev.field.feasible, ev.field.grid, ev.sets, C.eps_cage)
 
 
 # --- (1) real fields: every metric, and every pose -------------------------------------
@@ -62,17 +61,20 @@ def test_per_pose_radii_and_cages_match(di, oid):
     r, rc, cg, fe, _ = pose_arrays(*fast_args(ev, shape))
     assert np.array_equal(fe, feas)
     assert np.array_equal(cg, caged.any(axis=0) & feas)
+    s = ev.sets
     for p in range(W.shape[1]):
-        ref = ball_radius(W[:, p]) if feas[p] else 0.0
+        ref = explicit_minkowski_radius(s.left[s.off_left[p]:s.off_left[p + 1]],
+                                        s.right[s.off_right[p]:s.off_right[p + 1]]) if feas[p] else 0.0
         ref_c = ball_radius(W[caged[:, p], p]) if feas[p] and caged[:, p].any() else 0.0
-        assert abs(r[p] - ref) <= 1e-12 and abs(rc[p] - ref_c) <= 1e-12, p
+        assert abs(r[p] - ref) <= 1e-12 and abs(rc[p] - ref_c) <= 1e-9 * max(1.0, ref_c), p
 
 
 def test_real_cases_are_not_vacuous():
-    """The cases above must score: non-zero radii (free and held), cages, caged radii."""
+    """The cases above must score: non-zero radii (free and held), cages. (The strict
+    variant, over the few sampled pairs caged at a pose, is 0 here: docs/model.md §6;
+    the synthetic cases below exercise it.)"""
     outs = {(di, oid): _scores(real_case(di, oid)[1]) for di in range(len(DESIGNS)) for oid in OBJECTS}
     assert sum(o["manipulability"] > 0 for o in outs.values()) >= 12
-    assert max(o["manipulability_caged"] for o in outs.values()) > 0
     assert min(o["cageable_fraction"] for o in outs.values()) > 0
     # the 2-D wrench space (a circle, T1) scores too, not only the 3-D one
     assert builtin("T1").symmetry_order == 0
@@ -80,16 +82,24 @@ def test_real_cases_are_not_vacuous():
 
 
 def test_barrier_and_wrenches_of_real_fields():
+    """The flood barrier is the union–find's; the sampled pairs' wrenches at the test poses
+    are their fingers' rows in the wrench sets (computed apart, on palm-shared poses)."""
     for di, oid in [(0, "T9"), (3, "T7"), (2, "T1")]:
         shape, ev = real_case(di, oid)
         E, F = ev.field.E, ev.field.feasible
         assert np.array_equal(escape_barrier(E, F), _barrier_unionfind(E, F))
-        W = ev.W
-        two_d = shape.symmetry_order == 0
-        hs = tuple(float(s) for s in ev.field.grid.steps)
-        for i, j, t in zip(*np.nonzero(F)):
-            rows = _pose_rows(E, F, i, j, t, hs, 1.0 / float(shape.L), 2 if two_d else 3)
-            np.testing.assert_array_equal(rows, W[:, i, j, t])  # bit for bit, NaN rows too
+        g = ev.field.grid
+        mask = np.broadcast_to(g.test[:, :, None], g.shape)
+        W, feas, s = ev.W[:, mask], F[mask], ev.sets
+        for p in np.flatnonzero(feas):
+            pair = s.left[s.row_left[p]] + s.right[s.row_right[p]]
+            # the same kernel on poses rounded to 1e-12 m: boundary points move within their
+            # tolerance (2**-iters of a cell), which moves a wrench by up to ~1e-8 of its size
+            scale = np.abs(W[:, p]).max(axis=1, keepdims=True)
+            assert (np.abs(pair - W[:, p]) <= 1e-7 * scale + 1e-12).all()
+            # every sampled pair's finger wrench is one of the finger's set
+            assert (s.off_left[p] <= s.row_left[p]).all() and (s.row_left[p] < s.off_left[p + 1]).all()
+        assert not np.isnan(W[:, mask][:, feas]).any() and np.isnan(W[:, mask][:, ~feas]).all()
 
 
 # --- (2) synthetic fields: the flood barrier == the union–find barrier -------------------
@@ -139,8 +149,24 @@ def test_flood_barrier_has_cages():
     assert deep > 100 and pockets > 0
 
 
+def _synthetic_sets(rng, T, C_, D):
+    """Random finger wrench sets (with the zero row first, as the kernel gives them) and
+    sampled-command rows over T test poses."""
+    parts = []
+    for _ in range(2):
+        sizes = rng.integers(1, 30, T)
+        off = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        X = rng.normal(0, rng.uniform(0.1, 3.0), (off[-1], D))
+        X[off[:-1]] = 0.0
+        rows = off[:-1, None] + (rng.random((T, C_)) * sizes[:, None]).astype(np.int64)
+        parts += [X, off, rows]
+    return PoseWrenches(*parts)
+
+
 def test_synthetic_field_scores_match():
-    """field_scores on synthetic fields with holes, against wrench_field + barrier + ball."""
+    """field_scores on synthetic fields and wrench sets, against the barrier, the explicit
+    Minkowski sum and ball_radius pose by pose."""
+    from handopt.families.serial.grids import PoseGrid
     from handopt.families.serial.metrics import aggregate
     for seed in range(6):
         rng = np.random.default_rng(100 + seed)
@@ -149,22 +175,32 @@ def test_synthetic_field_scores_match():
         E = np.where(feas, E * rng.uniform(0.01, 0.2) + rng.normal(0, 0.02, E.shape) ** 2, np.inf)
         test = np.zeros((nx, ny), bool)
         test[1:-1, 1:-1] = True
-        steps, L, two_d, eps = (0.01, 0.01, 2 * np.pi / nt), 0.03, nt == 1, 1e-3
-        W = wrench_field(E, feas, steps, L, two_d)
+        grid = PoseGrid(np.arange(nx) * 0.01, np.arange(ny) * 0.01, np.arange(nt) * 2 * np.pi / nt,
+                        2 * np.pi if nt > 1 else 0.0, test)
+        eps = 1e-3
+        D = 2 if nt == 1 else 3
+        T = int(test.sum()) * nt
+        sets = _synthetic_sets(rng, T, 24, D)
         with np.errstate(invalid="ignore"):
             caged = feas[None] & (escape_barrier(E, feas) - E >= eps)
         per = []
+        p = 0
         for i, j in zip(*np.nonzero(test)):
             for t in range(nt):
                 f = bool(feas[i, j, t])
                 c = caged[:, i, j, t]
+                WL = sets.left[sets.off_left[p]:sets.off_left[p + 1]]
+                WR = sets.right[sets.off_right[p]:sets.off_right[p + 1]]
+                Wc = sets.left[sets.row_left[p, c]] + sets.right[sets.row_right[p, c]]
                 per.append({"feasible": f, "cageable": bool(c.any()) and f,
-                            "radius": ball_radius(W[:, i, j, t]) if f else 0.0,
-                            "radius_caged": ball_radius(W[c, i, j, t]) if f and c.any() else 0.0})
+                            "radius": explicit_minkowski_radius(WL, WR) if f else 0.0,
+                            "radius_caged": ball_radius(Wc) if f and c.any() else 0.0})
+                p += 1
         ref = aggregate(per)
-        out = field_scores(E, feas, test, steps, L, two_d, eps)
+        out = field_scores(E, feas, grid, sets, eps)
         for m in METRICS:
             assert abs(out[m] - ref[m]) <= 1e-12, (seed, m)
+        assert ref["manipulability_free"] > 0 and ref["manipulability_caged"] > 0
 
 
 # --- (3) ball radius: fast path == ball_radius ---------------------------------------------

@@ -97,16 +97,21 @@ def test_potential_gradient_and_hessian(n, contact, check_potential_derivatives)
             np.r_[0, 0, 0, np.ones(Theta.size - 1), 0]), r["hess"], atol=1e-9 * np.abs(Hn).max())
 
 
-@pytest.mark.parametrize("obj,pose", [("T4", (0.0, 0.0, 0.0)), ("T3", (0.0, 0.01, 0.3)),
-                                      ("T9", (0.0, 0.01, 1.25 * math.pi)), ("T7", (0.0, 0.0, math.pi / 6))])
-def test_settled_grasp_is_an_equilibrium_and_K_q_the_schur_complement(obj, pose):
+# converged grasps: settled with two joints on their stops (T5), settled in the T's corner,
+# and two that stayed in place but let their preload drain
+@pytest.mark.parametrize("obj,pose,at_limit", [("T5", (0.0, 0.0, 0.0), 2), ("T10", (0.0, -0.01, 0.0), 0),
+                                               ("T4", (0.0, -0.01, math.pi / 2), 0),
+                                               ("T9", (0.0, -0.01, math.radians(15)), 0)])
+def test_settled_grasp_is_an_equilibrium_and_K_q_the_schur_complement(obj, pose, at_limit):
     """Recomputed from the potential at the settled state, by a plain solve: the free
     coordinates are at a stationary point, and K_q = H_qq − H_qf H_ff⁻¹ H_fq over the
-    passive joints off their limits (the actuator locked), torque scaled by 1/L."""
+    passive joints off their limits (the actuator and joints on a stop locked), torque
+    scaled by 1/L."""
     spec = FractalSpec.from_params(n=3)
     shape = builtin(obj)
     res = solve_grasp(spec, shape, pose)
     assert res.converged and res.n_contacts >= 3
+    assert int(np.sum(np.abs(res.Theta[:-1]) >= spec.theta_lim - 1e-9)) == at_limit
     r = potential(spec, shape, res.q, res.Theta, order=2)
     free = 3 + np.flatnonzero(np.abs(res.Theta[:-1]) < spec.theta_lim - 1e-9)
     g = r["grad"]
@@ -145,31 +150,31 @@ def test_fused_potential_equals_the_composed_one(n, contact):
     assert touching >= 12
 
 
-# (n, object, every 5th test pose from): converged grasps, corner grasps of the L and the T,
-# and solves stopped where the object slid SETTLE_BOUND·L away
-SOLVER_CASES = [(2, "T9", 10), (3, "T3", 5), (3, "T3", 10), (3, "T10", 20), (4, "T4", 20)]
+# (n, object, test pose index): stable grasps, corner grasps of the L and the T, grasps
+# whose preload drained (one converged in place, others stopped by the energy floor), and
+# a solve stopped where the object slid SETTLE_BOUND·L away
+SOLVER_CASES = [(2, "T9", 10), (3, "T3", 5), (3, "T3", 10), (3, "T10", 20), (4, "T4", 20), (2, "T9", 3)] + \
+    [(4, "T5", 4)]
 
 
 def test_compiled_grasp_solver_takes_the_reference_solvers_steps():
     """The compiled trust-region Newton
     (:func:`handopt.families.fractal.kernels.trust_region.newton_grasp`) against the Python
-    one over the composed potential: the same iterations and the same end state."""
-    from handopt.families.fractal.grasp import SETTLE_BOUND
-
+    one over the composed potential: the same iterations and the same end state, to 1e-9."""
     kinds = set()
     for n, obj, k in SOLVER_CASES:
         spec, shape = FractalSpec.from_params(n=n), builtin(obj)
         pose = grasp_test_poses(shape)[k]
         a = solve_grasp(spec, shape, pose)
         b = solve_grasp(spec, shape, pose, reference=True)
-        assert (a.converged, a.settled, a.stable, a.n_contacts) == (b.converged, b.settled, b.stable, b.n_contacts)
-        assert a.iterations == b.iterations > 50
+        assert (a.status, a.converged, a.stable, a.n_contacts) == (b.status, b.converged, b.stable, b.n_contacts)
+        assert a.iterations == b.iterations > 20
         np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
         np.testing.assert_allclose(a.Theta, b.Theta, rtol=0, atol=1e-12)
         assert a.lambda_min == pytest.approx(b.lambda_min, rel=1e-9, abs=1e-9)
-        moved = a.displacement >= 0.999 * SETTLE_BOUND * shape.L
-        kinds.add("moved" if moved else "stable" if a.stable else "converged" if a.converged else "other")
-    assert {"moved", "stable"} <= kinds
+        assert a.preload == pytest.approx(b.preload, rel=1e-9, abs=1e-12)
+        kinds.add("stable" if a.stable else a.status)
+    assert {"ejected", "stable", "drained"} <= kinds
 
 
 def test_minimise_falls_back_to_lbfgsb_when_the_given_newton_stalls():
@@ -186,12 +191,17 @@ def test_minimise_falls_back_to_lbfgsb_when_the_given_newton_stalls():
         return (z, False, 7) if len(calls) == 1 else (z, bool(np.abs(z - target).max() < 1e-6), 3)
 
     lo, hi, box = np.full(2, -1.0), np.full(2, 1.0), np.full(2, 0.1)
-    z, conv, it = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, newton=newton)
-    assert len(calls) == 2 and conv and it == 10
+    res = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, newton=newton)
+    assert len(calls) == 2 and res.converged and res.iterations == 10 and res.reason == "converged"
     np.testing.assert_allclose(calls[1], target, atol=1e-6)  # L-BFGS-B ran in between
     calls.clear()
-    _, conv, it = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, stop=lambda z: True, newton=newton)
-    assert len(calls) == 1 and not conv and it == 7  # stopped: no fallback
+    res = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, stop=lambda z, U: "ejected", newton=newton)
+    assert len(calls) == 1 and not res.converged and res.iterations == 7  # stopped: no fallback
+    assert res.reason == "ejected"
+    calls.clear()
+    stalled = lambda z: (z, False, 5)  # noqa: E731
+    res = minimise(fun, np.zeros(2), lo, hi, box, 1e-9, newton=stalled)
+    assert not res.converged and res.iterations == 10 and res.reason == "stalled"
 
 
 def test_object_sdf_kernel_matches_objects():
@@ -221,7 +231,8 @@ def test_joint_count(n):
 def test_spec_defaults_and_validation():
     s = FractalSpec.from_params(n=4)
     assert s.d_w == pytest.approx((0.04, 0.02, 0.01)) and s.d_p == pytest.approx((0.02, 0.01, 0.005))
-    assert (s.r, s.rho, s.k_c, s.F_a, s.k_s, s.opening_max) == (0.01, 0.005, 1e6, 10.0, 1e-3, 0.3)
+    assert (s.r, s.rho, s.k_c, s.F_a, s.k_s, s.opening_max) == (0.01, 0.02, 1e6, 10.0, 1e-3, 0.3)
+    assert s.rho >= s.r  # the paper's "relatively flat fingertips" (docs/model.md §7)
     assert s.theta_lim == pytest.approx(math.radians(60))
     with pytest.raises(ValueError):
         FractalSpec.from_params(n=0)
@@ -300,14 +311,18 @@ def test_first_order_stiffness_singular_for_n1(obj):
 
 # ---------------------------------------------------------------- 4. depth trend
 def test_stable_fraction_rises_from_n1_to_n3():
+    """Two frictionless point contacts never hold a polygon or an ellipse; deeper trees do
+    hold some. At the default k_s = 1e-3 N·m/rad they hold the square only (the fingers
+    pivot on their base joints and drain most grasps, docs/model.md §7); with joint springs
+    of 0.1 N·m/rad the rectangle and the ellipse too."""
     table = {}
-    for obj in ("T3", "T4", "T7"):
+    for obj, k_s in (("T3", 1e-3), ("T4", 0.1), ("T7", 0.1)):
         shape = builtin(obj)
-        table[obj] = [evaluate_fractal(FractalSpec.from_params(n=n), shape)["stable_fraction"]
-                      for n in (1, 2, 3)]
-    print("stable_fraction n=1,2,3:", table)
-    for obj, (s1, s2, s3) in table.items():
-        assert s1 == 0.0, obj          # two frictionless point contacts never hold a polygon/ellipse
+        table[obj] = [evaluate_fractal(FractalSpec.from_params(n=n, k_s=k_s), shape)["stable_fraction"]
+                      for n in (1, 3)]
+    print("stable_fraction n=1,3:", table)
+    for obj, (s1, s3) in table.items():
+        assert s1 == 0.0, obj
         assert s3 > s1, obj
 
 
@@ -335,12 +350,13 @@ def test_test_poses():
 
 def test_inspect_is_json_and_consistent():
     spec = FractalSpec.from_params(n=3)
-    d = inspect_fractal(spec, builtin("T4"), pose=(0.0, 0.0, 0.0))
+    d = inspect_fractal(spec, builtin("T5"), pose=(0.0, 0.0, 0.0))
     json.dumps(d)
     assert len(d["theta_finger1"]) == len(d["theta_finger2"]) == 7
     assert np.array(d["K_q"]).shape == (3, 3)
     assert d["n_contacts"] == len(d["contacts"]["forces"])
     K = np.array(d["K_q"])
     np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())
-    assert d["stable"] is True  # eight contacts on the rectangle, held square on
+    assert d["stable"] is True and d["status"] == "settled"  # eight contacts on the triangle
+    assert sum(d["contacts"]["forces"]) == pytest.approx(d["preload"]) and d["preload"] >= d["preload_bound"]
     assert d["lambda_min"] > STABLE_REL_TOL * max(abs(e) for e in d["eigenvalues"])

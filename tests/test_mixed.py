@@ -94,13 +94,11 @@ def test_results_of_another_model_revision_are_not_resumed(tmp_path):
         assert man["model_revision"] == {f: MODEL_REVISION[f] for f in families}
         del man["model_revision"]          # as written before revisions were kept
         (out / "_manifest.json").write_text(json.dumps(man))
-        if families == ("serial",):        # its model is still revision 1: resumed
-            assert MODEL_REVISION["serial"] == 1
-            s = run_sweep(cfg, out, jobs=1, progress=False)
-            assert (s.skipped, s.done) == (first, total - first)
-            continue
         parts = sorted(out.glob("part-*.parquet"))
-        with pytest.raises(StoreError, match="another model .*fractal model revision 1 there, 2 here.*--overwrite"):
+        fam = families[-1]  # both families are past revision 1 now
+        assert MODEL_REVISION[fam] > 1
+        with pytest.raises(StoreError, match=f"another model .*{fam} model revision 1 there, "
+                                             f"{MODEL_REVISION[fam]} here.*--overwrite"):
             run_sweep(cfg, out, jobs=1, progress=False)
         assert sorted(out.glob("part-*.parquet")) == parts          # nothing lost on refusal
         s = run_sweep(cfg, out, jobs=1, progress=False, overwrite=True)

@@ -379,37 +379,29 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     assert len(json.loads(r.output)["pose"]) == 3
 
 
-def test_degenerate_orientation_grid_is_warned_and_really_scores_zero(tmp_path):
-    """With one or two orientations per symmetry period the θ central difference vanishes:
-    the sweep warns, naming the objects, and those objects do score 0 (why it warns)."""
+def test_coarse_orientation_grid_keeps_torques(tmp_path):
+    """Exact gradients need no θ neighbours: with one or two orientations per symmetry
+    period (T3 at 45°: two) the torques and the scores stay (revision 1 had every torque
+    0 there, and warned). The sweep runs without a warning."""
     import math
 
     from handopt.config import Constants, Resolution
     from handopt.families.serial.design import SerialDesign
     from handopt.families.serial.evaluate import evaluate_serial
-    from handopt.families.serial.resources import orientation_warnings
     from handopt.objects import builtin
-    from handopt.sweep.tasks import resolve_objects
 
     path = tmp_path / "c.yaml"
-    assert "angle_step: 30 deg" in TINY.read_text()
-    path.write_text(TINY.read_text().replace("objects: [T1, T3]", "objects: [T1, T3, T4]"))
-    cfg = load_config(path)
-    assert orientation_warnings(cfg, resolve_objects(cfg)) == []  # T3: 3 per period, T4: 6
-    path.write_text(TINY.read_text().replace("objects: [T1, T3]", "objects: [T1, T3, T4, T6]")
+    path.write_text(TINY.read_text().replace("objects: [T1, T3]", "objects: [T1, T3, T6]")
                     .replace("angle_step: 30 deg", "angle_step: 45 deg"))
-    cfg = load_config(path)
-    (msg,) = orientation_warnings(cfg, resolve_objects(cfg))
-    assert "T3 (4-fold: 2)" in msg and "T6 (6-fold: 1)" in msg and "T4" not in msg and "T1" not in msg
-    assert "angle_step 20 deg or less" in msg
     logged = []
-    run_sweep(cfg, tmp_path / "out", jobs=1, limit=1, progress=False, log=logged.append)
-    assert msg in logged
+    run_sweep(load_config(path), tmp_path / "out", jobs=1, limit=1, progress=False, log=logged.append)
+    assert not any("warning" in m for m in logged)
     d = SerialDesign("RRR", 0.08, (0.045, 0.04, 0.035), (0.0, -0.3, -0.3))
-    for step, zero in ((45, True), (30, False)):
+    scores = {}
+    for step in (45, 30):
         res = Resolution(joint_samples=5, pose_step=0.02, angle_step=math.radians(step), commands=24)
-        m = evaluate_serial(d, builtin("T3"), res, Constants(), seed=1, design_id="x")
-        assert (m["manipulability_free"] == 0) == zero, step
+        scores[step] = evaluate_serial(d, builtin("T3"), res, Constants(), seed=1, design_id="x")
+    assert scores[45]["manipulability_free"] > 0.2 * scores[30]["manipulability_free"] > 0
 
 
 def test_progress_counts_work_and_pairs(tmp_path, capsys):

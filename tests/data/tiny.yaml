@@ -1,5 +1,5 @@
-# A few seconds of sweep for the end-to-end tests. 30 deg gives the square three
-# orientations per period (with two, its θ central difference vanishes and it scores 0).
+# A few seconds of sweep for the end-to-end tests (30 deg: three orientations of the
+# square per period).
 name: tiny
 seed: 7
 objects: [T1, T3]

@@ -163,7 +163,7 @@ class FractalFamily(_Frozen):
     d_p: ParamSpec = _vals(0.02)
     level_scale: ParamSpec = _vals(0.5)
     r: ParamSpec = _vals(0.01)
-    rho: ParamSpec = _vals(0.005)
+    rho: ParamSpec = _vals(0.02)
     k_s: ParamSpec = _vals(1e-3)
     k_c: ParamSpec = _vals(1e6)
     F_a: ParamSpec = _vals(10.0)

@@ -35,7 +35,7 @@ def energy_data(case: SerialCase, nodes, theta: float = 0.0) -> dict:
     res = case.st.resolution
     grid = pose_grid(res, case.shape.symmetry_order, anchor=(res.pose_box.x[0], res.pose_box.y[0], theta))
     ev = case.evaluate(grid, np.array([nodes], dtype=np.int64))
-    t = int(np.argmin(np.abs(grid.thetas - theta)))
+    t = grid.theta_index(theta)
     return {"grid": grid, "t": t, "theta": float(grid.thetas[t]), "E": ev.field.E[0, :, :, t],
             "feasible": ev.field.feasible[:, :, t], "W": ev.W[0, :, :, t], "caged": ev.caged[0, :, :, t],
             "B": ev.B[0, :, :, t]}
@@ -121,20 +121,29 @@ def energy_figure(case: SerialCase, command: str | None, theta: float = 0.0, siz
 
 # ------------------------------------------------------------------ wrench hull
 def wrench_data(case: SerialCase, pose) -> dict:
-    """Wrench points of every sampled command at ``pose`` (as ``inspect`` computes them)."""
-    from handopt.families.serial.ball import ball_radius
+    """The wrench set at ``pose`` (as ``inspect`` computes it): ``W`` the sampled pairs'
+    wrenches (with their cage flags), ``set`` the vertices of the hull of every node pair's
+    wrench (the Minkowski sum of the fingers' sets), and its ball radius."""
+    from handopt.families.serial.gradients import finger_gradients, wrenches
     from handopt.families.serial.grids import pose_grid
+    from handopt.families.serial.minkowski import minkowski_radius, minkowski_vertices
 
     grid = pose_grid(case.st.resolution, case.shape.symmetry_order, anchor=pose)
     ev = case.evaluate(grid, case.sampled_commands())
     i = int(np.argmin(np.abs(grid.xs - pose[0])))
     j = int(np.argmin(np.abs(grid.ys - pose[1])))
-    t = int(np.argmin(np.abs(grid.thetas - pose[2])))
+    t = grid.theta_index(pose[2])
     W, caged = ev.W[:, i, j, t], ev.caged[:, i, j, t]
     feasible = bool(ev.field.feasible[i, j, t])
     ok = ~np.isnan(W).any(axis=1)
+    res, const = case.st.resolution, case.st.constants
+    q = np.asarray(pose, dtype=float)[None]
+    two_d = case.shape.symmetry_order == 0
+    sets = [wrenches(finger_gradients(case.fm, case.shape, q, const, res.boundary_iterations, r).at(0),
+                     float(case.shape.L), two_d) for r in (False, True)]
     return {"W": W[ok], "caged": caged[ok], "feasible": feasible, "n_commands": len(W),
-            "radius": ball_radius(W) if feasible else 0.0}
+            "set": minkowski_vertices(*sets) if feasible else np.zeros((0, W.shape[1])),
+            "radius": minkowski_radius(*sets) if feasible else 0.0}
 
 
 def _hull(P):
@@ -152,13 +161,14 @@ def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
     W, caged, r = d["W"], d["caged"], d["radius"]
     D = W.shape[1] if W.ndim == 2 and W.size else (2 if case.shape.symmetry_order == 0 else 3)
     fig = new_figure(size)
-    hull = _hull(W) if len(W) else None
+    S = d["set"]
+    hull = _hull(S) if len(S) else None
     u = np.linspace(0, 2 * np.pi, 73)
     if D == 2:
         ax = fig.add_subplot()
         if hull is not None:
-            v = W[hull.vertices]
-            ax.add_patch(Polygon(v, fc="#a6cee3", ec="#1f78b4", alpha=0.5, label="convex hull"))
+            v = S[hull.vertices]
+            ax.add_patch(Polygon(v, fc="#a6cee3", ec="#1f78b4", alpha=0.5, label="hull of every command pair"))
         if r > 0:
             ax.plot(r * np.cos(u), r * np.sin(u), color="#e31a1c", lw=1.5, label=f"ball r = {r:.3g} N")
         ax.set_aspect("equal")
@@ -169,7 +179,7 @@ def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
 
         ax = fig.add_subplot(projection="3d")
         if hull is not None:
-            ax.add_collection3d(Poly3DCollection(W[hull.simplices], facecolor="#a6cee3", edgecolor="#1f78b4",
+            ax.add_collection3d(Poly3DCollection(S[hull.simplices], facecolor="#a6cee3", edgecolor="#1f78b4",
                                                  linewidths=0.4, alpha=0.25))
         if r > 0:
             vv = np.linspace(0, np.pi, 19)
@@ -178,8 +188,8 @@ def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
                               rstride=4, cstride=2, label=f"ball r = {r:.3g} N")
         ax.scatter([0], [0], [0], color="k", marker="+", s=40)
         ax.set_zlabel("τ/L (N)")
-        if len(W):
-            span = np.ptp(np.vstack([W, [[0, 0, 0]]]), axis=0)
+        if len(W) or len(S):
+            span = np.ptp(np.vstack([W.reshape(-1, 3), S.reshape(-1, 3), [[0, 0, 0]]]), axis=0)
             # equal scales, so the ball looks like a ball; a flat set still gets a visible box
             ax.set_box_aspect(np.maximum(span, 0.2 * max(float(span.max()), 1e-9)))
     pts = [W[~caged], W[caged]] if len(W) else [np.empty((0, D))] * 2
@@ -192,7 +202,8 @@ def wrench_figure(case: SerialCase, pose, size=None) -> tuple[Figure, dict]:
     where = f"({pose[0] * MM:.0f} mm, {pose[1] * MM:.0f} mm, {math.degrees(pose[2]):.0f}°)"
     status = "" if d["feasible"] else " — infeasible pose, no wrenches"
     ax.set_title(f"{case.sd.topology} {case.design.design_id} on {case.shape.id} at {where}{status}\n"
-                 f"{len(W)} of {d['n_commands']} commands give a wrench; r(W) = {r:.4g} N", fontsize=9)
-    if len(W) or r > 0:
+                 f"hull: every command pair; points: the {d['n_commands']} sampled pairs; r(W) = {r:.4g} N",
+                 fontsize=9)
+    if len(W) or len(S) or r > 0:
         ax.legend(loc="upper left", fontsize=7)
     return fig, d

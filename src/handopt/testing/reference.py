@@ -2,29 +2,36 @@
 
 Used only by tests and benchmarks to check the fast kernels (docs/model.md §9). Geometry
 comes from shapely (polygons, circles, capsules: exact segment distances) and a separate
-numerical method for ellipses; graph searches are plain Python (BFS, Dijkstra with a
-heap); the energy minimum is a brute-force loop over free nodes and boundary points.
-Requires shapely (the ``test`` extra).
+numerical method for ellipses (a dense parameter scan, Brent, then Newton on the squared
+distance); graph searches are plain Python (BFS, Dijkstra with a heap); the energy minimum
+is a brute-force loop over free nodes and boundary points. The per-finger gradients of
+serial revision 2 and the Minkowski wrench-set radius are in
+:mod:`handopt.testing.reference_gradients`. Requires shapely (the ``test`` extra).
 """
 from __future__ import annotations
 
 import heapq
 import math
 from collections import deque
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import LineString, Point, Polygon
 
 from handopt.config import Constants, Resolution
 from handopt.families.serial.design import PALM_CLEARANCE_ANGLE, SerialDesign
 from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
 
-__all__ = ["reference_evaluate", "ReferenceGeometry"]
+__all__ = ["reference_evaluate", "ReferenceGeometry", "Source", "TIE_ENERGY"]
 
 
 _ELL_T = np.linspace(0.0, 2 * np.pi, 2001)
+
+#: Sources whose energies differ by at most this (J) tie; the lowest source index wins.
+#: Float sums of the same U in another order differ in the last bits (~1e-16 J), so an
+#: exact comparison would let summation order pick the source of a tie.
+TIE_ENERGY = 1e-12
 
 
 def _seg_point_dist(px, py, p0, p1):
@@ -32,6 +39,41 @@ def _seg_point_dist(px, py, p0, p1):
     dd = float(d @ d)
     t = np.clip(((px - p0[0]) * d[0] + (py - p0[1]) * d[1]) / dd, 0.0, 1.0) if dd > 0 else 0.0 * px
     return np.hypot(p0[0] + t * d[0] - px, p0[1] + t * d[1] - py)
+
+
+def _ellipse_newton(u, a, b, p0, p1, span):
+    """Polish the boundary parameter u of the ellipse point nearest the segment p0–p1.
+
+    Brent's tolerance in u is √ε relative, which left up to 4e-15 m in the distance
+    (measured on 1691 random segments): 4e-9 of a unit derivative in a 1e-6 central
+    difference of the clearance (reference_gradients), more at smaller steps.
+    Newton on φ(u) = ½|E(u) − S(u)|², S the segment point nearest E(u) (the foot of the
+    perpendicular, or an end), converges to the last bit; it is kept only while it stays
+    within ``span`` of the start (the scan's bracket).
+    """
+    d = p1 - p0
+    dd = float(d @ d)
+    nrm = np.array([-d[1], d[0]]) / math.sqrt(dd)
+    u0 = u
+    for _ in range(30):
+        e = np.array([a * math.cos(u), b * math.sin(u)])
+        e1 = np.array([-a * math.sin(u), b * math.cos(u)])  # E'(u); E''(u) = −E(u)
+        t = float((e - p0) @ d) / dd
+        if 0.0 < t < 1.0:
+            r = float((e - p0) @ nrm)
+            grad, hess = r * float(e1 @ nrm), float(e1 @ nrm) ** 2 - r * float(e @ nrm)
+        else:
+            v = e - (p0 if t <= 0.0 else p1)
+            grad, hess = float(v @ e1), float(e1 @ e1) - float(v @ e)
+        if hess <= 0.0:
+            break
+        step = grad / hess
+        u -= step
+        if abs(u - u0) > span:
+            return u0
+        if abs(step) <= 1e-16 * (1.0 + abs(u)):
+            break
+    return u
 
 
 class ReferenceGeometry:
@@ -45,8 +87,9 @@ class ReferenceGeometry:
         self.polys = [Polygon(verts[offs[i]:offs[i + 1]]) for i in range(len(offs) - 1)]
         self.ellipses = [tuple(e) for e in np.asarray(shape.ellipses)]
 
-    def _ellipse_dist(self, a0, a1, e):
-        """Segment–ellipse distance: minimise over the ellipse's boundary parameter."""
+    def _ellipse_dist(self, a0, a1, e, polish=True):
+        """Segment–ellipse distance: minimise over the ellipse's boundary parameter
+        (``polish``: to the last bit, see :func:`_ellipse_newton`)."""
         cx, cy, a, b, ang = e
         c, s = math.cos(ang), math.sin(ang)
         to = lambda p: np.array([c * (p[0] - cx) + s * (p[1] - cy), -s * (p[0] - cx) + c * (p[1] - cy)])
@@ -63,9 +106,18 @@ class ReferenceGeometry:
         h = _ELL_T[1] - _ELL_T[0]
         r = minimize_scalar(f, bounds=(_ELL_T[i] - h, _ELL_T[i] + h), method="bounded",
                             options={"xatol": 1e-13})
-        return min(r.fun, float(vals[i]))
+        if not polish:
+            return min(r.fun, float(vals[i]))
+        # every candidate is the distance of an actual pair of points: the least is best
+        return min(r.fun, float(vals[i]), f(_ellipse_newton(r.x, a, b, p0, p1, h)))
 
-    def distance(self, a0, a1) -> float:
+    def distance(self, a0, a1, below=math.inf, polish=True) -> float:
+        """Distance from the segment a0–a1 to the object (0 where they meet).
+
+        An ellipse whose bounding disc is ``below`` or farther is not solved for: it then
+        counts with that disc's distance, a lower bound at least ``below`` (what
+        :meth:`penetrates` needs). ``polish``: ellipse distances to the last bit.
+        """
         seg = LineString([a0, a1]) if a0 != a1 else Point(a0)
         best = math.inf
         for p, R in self.circles:
@@ -75,26 +127,14 @@ class ReferenceGeometry:
         for poly in self.polys:
             best = min(best, seg.distance(poly))
         for e in self.ellipses:
-            best = min(best, self._ellipse_dist(a0, a1, e))
+            bound = seg.distance(Point(e[0], e[1])) - max(e[2], e[3])
+            best = min(best, bound if bound >= below else self._ellipse_dist(a0, a1, e, polish))
         return best
 
     def penetrates(self, a0, a1, r) -> bool:
         """Does the capsule a0–a1 of radius r come closer than r to the object?"""
-        seg = LineString([a0, a1]) if a0 != a1 else Point(a0)
-        for p, R in self.circles:
-            if seg.distance(p) - R < r:
-                return True
-        for ls, rr in self.capsules:
-            if seg.distance(ls) - rr < r:
-                return True
-        for poly in self.polys:
-            if seg.distance(poly) < r:
-                return True
-        for e in self.ellipses:
-            # bounding disc first: the exact distance is only needed near the ellipse
-            if seg.distance(Point(e[0], e[1])) - max(e[2], e[3]) < r and self._ellipse_dist(a0, a1, e) < r:
-                return True
-        return False
+        # unpolished ellipses: a crossing off by 4e-15 m moves no boundary point measurably
+        return self.distance(a0, a1, below=r, polish=False) < r
 
 
 def _fk(design, th):
@@ -110,6 +150,39 @@ def _fk(design, th):
         x, y = pts[-1]
         pts.append((x + ln * math.cos(alpha), y + ln * math.sin(alpha)))
     return [(pts[j], pts[j + 1]) for j in range(len(design.topology))]
+
+
+def to_object(pose):
+    """The map of finger-frame points into the frame of the object at finger-frame ``pose``."""
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    return lambda p: (c * (p[0] - x) + s * (p[1] - y), -s * (p[0] - x) + c * (p[1] - y))
+
+
+def finger_pose(design: SerialDesign, pose_world, right: bool) -> tuple:
+    """The world object pose as the finger sees it (docs/model.md §3): the left finger's
+    base is at (−p/2, 0); the right finger sees the mirrored object at (−x + p/2, y, −θ)."""
+    x, y, th = (float(v) for v in pose_world)
+    return (-x + design.palm / 2, y, -th) if right else (x + design.palm / 2, y, th)
+
+
+class Source(NamedTuple):
+    """A configuration a finger can settle on (docs/model.md §3–§4).
+
+    ``index`` is its place in the enumeration (the tie order); ``kind`` is ``"free"``
+    (a free grid node of θ_open's component, ``node``) or ``"boundary"`` (the crossing on
+    the edge from component node ``node`` along joint ``axis`` in direction ``dirn`` (±1)
+    toward a penetrating admissible neighbour, at joint value ``value``); ``config`` is
+    the full joint vector.
+    """
+
+    index: int
+    kind: str
+    node: tuple
+    axis: int | None
+    dirn: int | None
+    value: float | None
+    config: tuple
 
 
 class _Finger:
@@ -150,66 +223,77 @@ class _Finger:
     def config(self, idx):
         return [self.vals[j][i] for j, i in enumerate(idx)]
 
-    def flat(self, idx):
-        f = 0
-        for i in idx:
-            f = f * self.n + i
-        return f
+    def neighbours(self, i):
+        """(axis, direction, node) of the grid neighbours of node ``i``: axis by axis,
+        direction −1 before +1 (the tie order of :meth:`sources`)."""
+        for a in range(self.k):
+            for dn in (-1, 1):
+                if 0 <= i[a] + dn < self.n:
+                    yield a, dn, i[:a] + (i[a] + dn,) + i[a + 1:]
 
-    def energies(self, geom: ReferenceGeometry, pose, cmd_nodes, iters):
-        """(E list over cmd_nodes, feasible) with the object at finger-frame pose."""
-        x, y, th = pose
-        c, s = math.cos(th), math.sin(th)
-        to_obj = lambda p: (c * (p[0] - x) + s * (p[1] - y), -s * (p[0] - x) + c * (p[1] - y))
-        r = self.c.r_link
+    def penetrates(self, geom: ReferenceGeometry, pose, segs) -> bool:
+        """Does any of the finger-frame segments ``segs`` penetrate the object at ``pose``?"""
+        to_obj = to_object(pose)
+        return any(geom.penetrates(to_obj(a), to_obj(b), self.c.r_link) for a, b in segs)
 
-        def penetrates(segs):
-            return any(geom.penetrates(to_obj(a), to_obj(b), r) for a, b in segs)
-
-        if penetrates([((0.0, 0.0), (self.design.palm, 0.0))]):
-            return None, False
-        col = {idx: penetrates(_fk(self.design, self.config(idx))) for idx in self.nodes}
+    def sources(self, geom: ReferenceGeometry, pose, iters):
+        """Every configuration the finger can settle on with the object at finger-frame
+        ``pose``, in the tie order: the free nodes of θ_open's component in C order, then
+        the boundary points, by component node in C order, then joint axis, then
+        direction −1 before +1. None when the pose is infeasible for this finger."""
+        if self.penetrates(geom, pose, [((0.0, 0.0), (self.design.palm, 0.0))]):
+            return None
+        col = {idx: self.penetrates(geom, pose, _fk(self.design, self.config(idx))) for idx in self.nodes}
         free = {idx for idx in self.nodes if self.adm[idx] and not col[idx]}
         if self.open not in free:
-            return None, False
+            return None
         comp = {self.open}
         dq = deque([self.open])
         while dq:
-            i = dq.popleft()
-            for a in range(self.k):
-                for dn in (-1, 1):
-                    j = list(i)
-                    j[a] += dn
-                    j = tuple(j)
-                    if 0 <= j[a] < self.n and j in free and j not in comp:
-                        comp.add(j)
-                        dq.append(j)
-        sources = [self.config(i) for i in comp]
-        for i in comp:
-            for a in range(self.k):
-                for dn in (-1, 1):
-                    j = list(i)
-                    j[a] += dn
-                    j = tuple(j)
-                    if not (0 <= j[a] < self.n) or not self.adm[j] or not col[j]:
-                        continue
-                    th_ = self.config(i)
-                    base, step = self.vals[a][i[a]], self.vals[a][j[a]] - self.vals[a][i[a]]
-                    lo, hi = 0.0, 1.0
-                    for _ in range(iters):
-                        mid = 0.5 * (lo + hi)
-                        th_[a] = base + mid * step
-                        if penetrates(_fk(self.design, th_)[a:]):
-                            hi = mid
-                        else:
-                            lo = mid
-                    th_[a] = base + lo * step
-                    sources.append(list(th_))
-        out = []
+            for _, _, j in self.neighbours(dq.popleft()):
+                if j in free and j not in comp:
+                    comp.add(j)
+                    dq.append(j)
+        order = sorted(comp)  # tuples sort as C-order flat indices
+        out = [Source(s, "free", i, None, None, None, tuple(self.config(i))) for s, i in enumerate(order)]
+        for i in order:
+            for a, dn, j in self.neighbours(i):
+                if not self.adm[j] or not col[j]:
+                    continue
+                th_ = self.config(i)
+                base, step = self.vals[a][i[a]], self.vals[a][j[a]] - self.vals[a][i[a]]
+                lo, hi = 0.0, 1.0
+                for _ in range(iters):
+                    mid = 0.5 * (lo + hi)
+                    th_[a] = base + mid * step
+                    # links before a do not move along this edge (and are clear at i)
+                    if self.penetrates(geom, pose, _fk(self.design, th_)[a:]):
+                        hi = mid
+                    else:
+                        lo = mid
+                th_[a] = base + lo * step
+                out.append(Source(len(out), "boundary", i, a, dn, th_[a], tuple(th_)))
+        return out
+
+    def energies(self, geom: ReferenceGeometry, pose, cmd_nodes, iters, return_sources=False):
+        """Settled energies with the object at finger-frame ``pose``.
+
+        Returns ``(E list over cmd_nodes, feasible)`` (``(None, False)`` when infeasible);
+        with ``return_sources`` also the argmin :class:`Source` of each command: the
+        lowest-index source within :data:`TIE_ENERGY` of the minimum (the order of
+        :meth:`sources`). E itself is the exact minimum.
+        """
+        srcs = self.sources(geom, pose, iters)
+        if srcs is None:
+            return (None, False, None) if return_sources else (None, False)
+        out, arg = [], []
         for node in cmd_nodes:
             cmd = self.config(np.unravel_index(node, (self.n,) * self.k))
-            out.append(min(sum(w * abs(sv - cv) for w, sv, cv in zip(self.w, src, cmd)) for src in sources))
-        return out, True
+            u = [sum(w * abs(sv - cv) for w, sv, cv in zip(self.w, s.config, cmd)) for s in srcs]
+            e = min(u)
+            out.append(e)
+            arg.append(next(s for s, v in zip(srcs, u) if v <= e + TIE_ENERGY))
+        return (out, True, arg) if return_sources else (out, True)
 
 
 def _mirror_shape(shape):
@@ -230,90 +314,14 @@ def _mirror_shape(shape):
     return SimpleNamespace(circles=circ, ellipses=ell, capsules=cap, poly_vertices=verts, poly_offsets=offs)
 
 
-def _ball_radius(points):
-    pts = [tuple(p) for p in points if not any(math.isnan(v) for v in p)]
-    pts = np.array(sorted(set(pts)))
-    if len(pts) == 0:
-        return 0.0
-    D = pts.shape[1]
-    if len(pts) < D + 1 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-7 * np.sqrt(len(pts)) * max(1e-300, np.abs(pts).max())) < D:
-        return 0.0
-    try:
-        hull = ConvexHull(pts)
-    except QhullError:
-        return 0.0
-    centre = pts[hull.vertices].mean(0)
-    best = math.inf
-    for simplex in hull.simplices:
-        P = pts[simplex]
-        # facet normal from the null space of the edge vectors
-        normal = np.linalg.svd(P[1:] - P[0])[2][-1]
-        if normal @ (centre - P[0]) > 0:
-            normal = -normal
-        best = min(best, float(normal @ P[0]))  # distance of origin to the plane (signed)
-    return best if best > 1e-7 * np.abs(pts).max() else 0.0
-
-
-def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: Constants,
-                       seed: int = 0, design_id: str = "") -> dict:
-    """Metrics plus the full energy/wrench/caged arrays, computed the slow way."""
-    fing = _Finger(design, constants, res.joint_samples)
-    grid = pose_grid(res, shape.symmetry_order)
-    nx, ny, nt = grid.shape
-    if fing.open is None:
-        return {"valid": False}
-    prism = [k == "P" for k in design.topology]
-    cmds = sample_commands(prism, res.joint_samples, res.commands, res.symmetric_fraction,
-                           command_seed(seed, design_id))
-    C = len(cmds)
-    geoms = (ReferenceGeometry(shape), ReferenceGeometry(_mirror_shape(shape)))
-    E = np.full((C, nx, ny, nt), np.inf)
-    feas = np.zeros((nx, ny, nt), bool)
-    for i, x in enumerate(grid.xs):
-        for j, y in enumerate(grid.ys):
-            for t, th in enumerate(grid.thetas):
-                el, fl = fing.energies(geoms[0], (x + design.palm / 2, y, th), cmds[:, 0], res.boundary_iterations)
-                er, fr = fing.energies(geoms[1], (-x + design.palm / 2, y, -th), cmds[:, 1], res.boundary_iterations)
-                if fl and fr:
-                    feas[i, j, t] = True
-                    E[:, i, j, t] = np.array(el) + np.array(er)
-    hx, hy, ht = grid.steps
-    two_d = shape.symmetry_order == 0
-    D = 2 if two_d else 3
-    W = np.full((C, nx, ny, nt, D), np.nan)
-    for i in range(nx):
-        for j in range(ny):
-            for t in range(nt):
-                if not feas[i, j, t]:
-                    continue
-                nbrs = [((i - 1, j, t), (i + 1, j, t), hx), ((i, j - 1, t), (i, j + 1, t), hy)]
-                if not two_d:
-                    nbrs.append(((i, j, (t - 1) % nt), (i, j, (t + 1) % nt), ht))
-                for c in range(C):
-                    w = []
-                    for (m, p, h) in nbrs:
-                        ok = lambda q: 0 <= q[0] < nx and 0 <= q[1] < ny and feas[q]
-                        if ok(m) and ok(p):
-                            g = (E[(c,) + p] - E[(c,) + m]) / (2 * h)
-                        elif ok(p):
-                            g = (E[(c,) + p] - E[c, i, j, t]) / h
-                        elif ok(m):
-                            g = (E[c, i, j, t] - E[(c,) + m]) / h
-                        else:
-                            g = None
-                        w.append(g)
-                    if all(g is not None for g in w):
-                        vec = [-w[0], -w[1]] + ([] if two_d else [-w[2] / shape.L])
-                        W[c, i, j, t] = vec
-    # minimax barrier: Dijkstra from the border with cost = max energy along the path
-    B = np.full((C, nx, ny, nt), np.inf)
+def _barrier(E, feas):
+    """Minimax escape barrier B (docs/model.md §5): Dijkstra from the x/y border, cost =
+    the largest energy along the path; θ wraps; infeasible poses block."""
+    C, nx, ny, nt = E.shape
+    B = np.full(E.shape, np.inf)
     for c in range(C):
-        heap = []
-        for i in range(nx):
-            for j in range(ny):
-                for t in range(nt):
-                    if feas[i, j, t] and (i in (0, nx - 1) or j in (0, ny - 1)):
-                        heap.append((E[c, i, j, t], (i, j, t)))
+        heap = [(E[c, i, j, t], (i, j, t)) for i in range(nx) for j in range(ny) for t in range(nt)
+                if feas[i, j, t] and (i in (0, nx - 1) or j in (0, ny - 1))]
         heapq.heapify(heap)
         done = set()
         while heap:
@@ -331,34 +339,66 @@ def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: 
             for r in nb:
                 if 0 <= r[0] < nx and 0 <= r[1] < ny and feas[r] and r not in done:
                     heapq.heappush(heap, (max(b, E[(c,) + r]), r))
-    caged = np.zeros((C, nx, ny, nt), bool)
-    for idx in np.ndindex(C, nx, ny, nt):
-        if feas[idx[1:]] and B[idx] - E[idx] >= constants.eps_cage:
-            caged[idx] = True
-    radii, radii_c, cage_flags, feas_flags = [], [], [], []
-    for i in range(nx):
-        for j in range(ny):
-            if not grid.test[i, j]:
-                continue
-            for t in range(nt):
-                f = bool(feas[i, j, t])
-                cg = f and bool(caged[:, i, j, t].any())
-                r = _ball_radius(W[:, i, j, t]) if f else 0.0
-                rc = _ball_radius(W[caged[:, i, j, t], i, j, t]) if cg else 0.0
-                radii.append(r)
-                radii_c.append(rc)
-                cage_flags.append(cg)
-                feas_flags.append(f)
-    radii, radii_c = np.array(radii), np.array(radii_c)
-    cage_flags, feas_flags = np.array(cage_flags), np.array(feas_flags)
-    held = np.where(cage_flags, radii, 0.0)
+    return B
+
+
+def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: Constants,
+                       seed: int = 0, design_id: str = "") -> dict:
+    """Revision-2 metrics plus the arrays behind them, computed the slow way.
+
+    Returns
+    -------
+    dict
+        ``{"valid": False}`` for a design with no admissible configuration, else the
+        metrics of docs/model.md §6 and: ``E`` (C, nx, ny, nt) hand energies of the
+        sampled commands (+inf where infeasible), ``feasible`` (nx, ny, nt), ``B``, ``caged``
+        (C, nx, ny, nt), ``commands`` (C, 2) node pairs, ``test_poses`` (P, 3) (C order
+        over test (x, y), then θ), ``test_feasible`` (P,) and the per-test-pose arrays of
+        :func:`~handopt.testing.reference_gradients.pose_wrench_sets` (per-node gradients of
+        both fingers, ``W_test`` (C, P, D), ``radius``, ``radius_caged``, ``cageable``).
+    """
+    # the gradient module builds on this one's geometry and finger: import it here
+    from handopt.testing.reference_gradients import pose_wrench_sets
+
+    fing = _Finger(design, constants, res.joint_samples)
+    grid = pose_grid(res, shape.symmetry_order)
+    nx, ny, nt = grid.shape
+    if fing.open is None:
+        return {"valid": False}
+    prism = [k == "P" for k in design.topology]
+    cmds = sample_commands(prism, res.joint_samples, res.commands, res.symmetric_fraction,
+                           command_seed(seed, design_id))
+    C = len(cmds)
+    geoms = (ReferenceGeometry(shape), ReferenceGeometry(_mirror_shape(shape)))
+    E = np.full((C, nx, ny, nt), np.inf)
+    feas = np.zeros((nx, ny, nt), bool)
+    for i, x in enumerate(grid.xs):
+        for j, y in enumerate(grid.ys):
+            for t, th in enumerate(grid.thetas):
+                el, fl = fing.energies(geoms[0], finger_pose(design, (x, y, th), False), cmds[:, 0], res.boundary_iterations)
+                er, fr = fing.energies(geoms[1], finger_pose(design, (x, y, th), True), cmds[:, 1], res.boundary_iterations)
+                if fl and fr:
+                    feas[i, j, t] = True
+                    E[:, i, j, t] = np.array(el) + np.array(er)
+    B = _barrier(E, feas)
+    caged = np.array([bool(feas[q[1:]]) and B[q] - E[q] >= constants.eps_cage for q in np.ndindex(E.shape)],
+                     bool).reshape(E.shape)
+    idx3 = [(i, j, t) for i in range(nx) for j in range(ny) if grid.test[i, j] for t in range(nt)]
+    P = len(idx3)
+    poses = np.array([(grid.xs[i], grid.ys[j], grid.thetas[t]) for i, j, t in idx3]).reshape(P, 3)
+    feas_flags = np.array([bool(feas[q]) for q in idx3], bool)
+    held = np.array([caged[(slice(None),) + q] for q in idx3], bool).reshape(P, C).T
+    out = pose_wrench_sets(fing, geoms, shape, poses, feas_flags, held, cmds, res.boundary_iterations)
+    radii, held_r = out["radius"], np.where(out["cageable"], out["radius"], 0.0)
+    mean = lambda v: float(v.mean()) if P else 0.0  # no test pose: every score 0
     return {
         "valid": True,
-        "E": E, "feasible": feas, "W": W, "B": B, "caged": caged,
-        "manipulability": float(held.mean()),
-        "manipulability_free": float(radii.mean()),
-        "manipulability_caged": float(radii_c.mean()),
-        "cageable_fraction": float(cage_flags.mean()),
-        "feasible_fraction": float(feas_flags.mean()),
-        "max_radius": float(held.max()),
+        "E": E, "feasible": feas, "B": B, "caged": caged, "commands": cmds,
+        "test_poses": poses, "test_feasible": feas_flags, **out,
+        "manipulability": mean(held_r),
+        "manipulability_free": mean(radii),
+        "manipulability_caged": mean(out["radius_caged"]),
+        "cageable_fraction": mean(out["cageable"]),
+        "feasible_fraction": mean(feas_flags),
+        "max_radius": float(held_r.max(initial=0.0)),
     }

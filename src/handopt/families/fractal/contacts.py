@@ -49,7 +49,7 @@ def concave_polygon(shape) -> np.ndarray | None:
     e_in = V - np.roll(V, 1, axis=0)
     e_out = np.roll(V, -1, axis=0) - V
     turn = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
-    return np.ascontiguousarray(V) if np.any(turn < 0.0) else None
+    return np.array(V, order="C") if np.any(turn < 0.0) else None  # writable: see distance._prim
 
 
 def object_contacts(shape, p, cutoff: float, *, hessian: bool = True):

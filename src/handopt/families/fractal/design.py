@@ -18,7 +18,8 @@ isosceles triangle with its apex at its parent joint; its children sit at
 (d_p^i, +d_w^i/2) (odd j, "left") and (d_p^i, −d_w^i/2) (even j) in the link frame,
 whose x-axis bisects them.  Fingertip link k (level n, joint J_{n,k}) carries a disc of
 radius ρ whose outermost surface point F_k lies at distance r from J_{n,k} on the link's
-x-axis, so the disc centre is at distance r − ρ.  The fingertip frame F_k of the paper has
+x-axis, so the disc centre is at distance r − ρ (behind the joint when ρ > r, as with the
+default ρ = 20 mm, r = 10 mm: a flat tip that rocks stably).  The fingertip frame F_k of the paper has
 its origin at that surface point and is aligned with the tip link.
 
 Hand joint vector Θ = (θ₁, θ₂, a): 2·(2ⁿ − 1) passive joints then the actuator opening a,
@@ -95,7 +96,7 @@ class FractalSpec:
     d_w: tuple = (0.04, 0.02, 0.01)
     d_p: tuple = (0.02, 0.01, 0.005)
     r: float = 0.010
-    rho: float = 0.005
+    rho: float = 0.020
     k_s: float = 1e-3
     k_c: float = 1e6
     F_a: float = 10.0
@@ -126,7 +127,7 @@ class FractalSpec:
 
     @classmethod
     def from_params(cls, n: int = 4, d_w: float = 0.04, d_p: float = 0.02, level_scale: float = 0.5,
-                    r: float = 0.010, rho: float = 0.005, k_s: float = 1e-3, k_c: float = 1e6,
+                    r: float = 0.010, rho: float = 0.020, k_s: float = 1e-3, k_c: float = 1e6,
                     F_a: float = 10.0, theta_lim: float = math.radians(60.0),
                     opening_max: float = 0.3, contact: str = "hertz") -> "FractalSpec":
         """Build a spec from the level-1 link size and a per-level scale factor.

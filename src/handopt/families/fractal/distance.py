@@ -45,17 +45,20 @@ def _prim(shape, name, ncol):
     a = getattr(shape, name, None)
     if a is None or np.size(a) == 0:
         return np.zeros((0, ncol))
-    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, ncol))
+    # a writable copy: numba types a read-only array apart, and compiles every kernel
+    # again (some 20 s) for each mix of read-only and writable arguments it meets
+    return np.array(a, dtype=np.float64, order="C").reshape(-1, ncol)
 
 
 @identity_cache
 def _packed(shape):
-    """The kernel's primitive arrays of ``shape``, or None when it has none."""
+    """The kernel's primitive arrays of ``shape`` (C-contiguous, writable copies), or None
+    when it has none."""
     if not (hasattr(shape, "poly_offsets") and hasattr(shape, "circles")):
         return None
     offs = getattr(shape, "poly_offsets")
     offs = np.zeros(1, np.int64) if offs is None or np.size(offs) == 0 else \
-        np.ascontiguousarray(np.asarray(offs, dtype=np.int64).ravel())
+        np.array(offs, dtype=np.int64, order="C").ravel()
     return (_prim(shape, "circles", 3), _prim(shape, "ellipses", 5), _prim(shape, "capsules", 5),
             _prim(shape, "poly_vertices", 2), offs)
 

@@ -15,13 +15,17 @@ import time
 import numpy as np
 
 from handopt.families.fractal.design import FractalSpec, n_finger_joints
-from handopt.families.fractal.grasp import GraspResult, solve_grasp
+from handopt.families.fractal.grasp import PRELOAD_SHARE, SETTLE_BOUND, GraspResult, solve_grasp
 
-__all__ = ["DEFAULT_OFFSETS", "grasp_test_poses", "evaluate_fractal", "inspect_fractal", "METRIC_KEYS"]
+__all__ = ["DEFAULT_OFFSETS", "grasp_test_poses", "evaluate_fractal", "inspect_fractal", "METRIC_KEYS",
+           "SETTLE_RULE"]
 
 DEFAULT_OFFSETS = (-0.01, 0.0, 0.01)
 METRIC_KEYS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement",
-               "settled_fraction", "n_poses", "eval_seconds")
+               "settled_fraction", "mean_preload", "n_poses", "eval_seconds")
+#: The settled rule as ``inspect`` states it.
+SETTLE_RULE = (f"settled: both stages converged, the object stayed within {SETTLE_BOUND:g} L of its test pose "
+               f"and the total normal contact force (preload) is at least {PRELOAD_SHARE:.0%} of F_a")
 
 
 def grasp_test_poses(shape, offsets=DEFAULT_OFFSETS, angle_step: float = math.radians(15.0)) -> np.ndarray:
@@ -59,8 +63,10 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
         ``mean_min_stiffness`` (mean λ_min over poses, 0 for unstable ones; N/m with the
         torque rows scaled by 1/L), ``mean_contacts`` (contacts after settling; a tip in a
         concave corner makes one per wall), ``mean_displacement`` (m, object travel from
-        the test pose), ``settled_fraction``, ``n_poses`` and ``eval_seconds`` (wall time).
-        A failed solve counts as unstable, 0 contacts and displacement L.
+        the test pose), ``settled_fraction``, ``mean_preload`` (N: the total normal contact
+        force after release, mean over poses, 0 where the grasp did not settle),
+        ``n_poses`` and ``eval_seconds`` (wall time). A failed solve counts as unstable,
+        0 contacts and displacement L.
     """
     t0 = time.perf_counter()
     poses = grasp_test_poses(shape, offsets, angle_step)
@@ -68,6 +74,7 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
     settled = np.zeros(len(poses), dtype=bool)
     lam = np.zeros(len(poses))
     contacts = np.zeros(len(poses))
+    preload = np.zeros(len(poses))
     disp = np.full(len(poses), float(shape.L))
     for i, pose in enumerate(poses):
         r = _safe_solve(spec, shape, pose)
@@ -77,6 +84,7 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
         stable[i], settled[i] = ok, r.settled
         lam[i] = r.lambda_min if ok else 0.0
         contacts[i] = r.n_contacts
+        preload[i] = r.preload if r.settled else 0.0
         disp[i] = r.displacement if np.isfinite(r.displacement) else float(shape.L)
     n = max(len(poses), 1)
     return {
@@ -85,6 +93,7 @@ def evaluate_fractal(spec: FractalSpec, shape, *, offsets=DEFAULT_OFFSETS,
         "mean_contacts": float(contacts.mean()) if len(poses) else 0.0,
         "mean_displacement": float(disp.mean()) if len(poses) else 0.0,
         "settled_fraction": float(settled.sum() / n),
+        "mean_preload": float(preload.mean()) if len(poses) else 0.0,
         "n_poses": int(len(poses)),
         "eval_seconds": float(time.perf_counter() - t0),
     }
@@ -106,6 +115,10 @@ def grasp_report(spec: FractalSpec, r: GraspResult) -> dict:
         "opening": float(r.Theta[-1]),
         "converged": bool(r.converged),
         "settled": bool(r.settled),
+        "status": r.status,
+        "preload": float(r.preload),
+        "preload_bound": float(PRELOAD_SHARE * spec.F_a),
+        "settle_rule": SETTLE_RULE,
         "displacement": float(r.displacement),
         "rotation": float(r.rotation),
         "n_contacts": int(r.n_contacts),
@@ -131,7 +144,10 @@ def inspect_fractal(spec: FractalSpec, shape, pose=(0.0, 0.0, 0.0)) -> dict:
     """Solve one grasp at ``pose`` (x, y, θ; m, rad) and report it (JSON-able dict).
 
     Keys: ``pose``, ``settled_pose``, ``theta_finger1``, ``theta_finger2`` (rad),
-    ``opening`` (a, m), ``converged``, ``settled``, ``displacement`` (m), ``rotation``
+    ``opening`` (a, m), ``converged``, ``settled``, ``status`` (one word: settled,
+    drained, ejected, missed, max_iter, stalled), ``preload`` (total normal contact force,
+    N), ``preload_bound`` (N, the least preload of a settled grasp), ``settle_rule`` (the
+    rule in words), ``displacement`` (m), ``rotation``
     (rad), ``n_contacts``, ``contacts`` (tip indices, points, normals, overlaps m, forces
     N), ``K_q``, ``K1``, ``K2`` (3×3 lists, N/m), ``eigenvalues``, ``lambda_min``,
     ``stable``.

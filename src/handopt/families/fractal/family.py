@@ -10,7 +10,8 @@ from handopt.families.serial.cost import UNIT_SECONDS
 __all__ = ["FractalFamily", "FractalSettings", "PARAM_COLUMNS", "METRICS", "ORIENTATION_SECONDS"]
 
 PARAM_COLUMNS = ("n", "d_w", "d_p", "level_scale", "r", "rho", "k_s", "k_c", "F_a", "theta_lim")
-METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement", "settled_fraction")
+METRICS = ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_displacement", "settled_fraction",
+           "mean_preload")
 
 #: Seconds per fractal pair and object orientation, by tree depth: the default design
 #: over T1–T10 at the default test poses (three offsets per orientation), one process,
@@ -56,7 +57,7 @@ class FractalFamily(Family):
     """Two tree-shaped passive fingers on one closing actuator, scored by grasp stability."""
 
     name = "fractal"
-    revision = 2
+    revision = 3
     param_columns = PARAM_COLUMNS
     integer_columns = frozenset({"n"})
     metrics = METRICS

@@ -27,11 +27,12 @@ Grasp (two stages)
 Both stages use a projected trust-region Newton method with the exact subproblem solved in
 the Hessian's eigenbasis (:mod:`handopt.families.fractal.solver`; its Newton iteration is compiled
 together with the potential: :mod:`handopt.families.fractal.kernels.trust_region`,
-:mod:`handopt.families.fractal.kernels.potential`). The trust region never lets
-a tip move more than 2 mm per step, so no tip can tunnel through the object (whose
-potential is a barrier ≫ F_a·opening), and it follows negative curvature, so the result is
-a local minimum and not the saddle a symmetric start would otherwise sit on. (With the
-default r > ρ each fingertip link is an inverted pendulum — its rotational stiffness is
+:mod:`handopt.families.fractal.kernels.potential`). The trust region never moves the
+object or the actuator more than ``STEP_LENGTH`` (2 mm) nor a joint more than
+``STEP_ANGLE`` per step, so no tip can tunnel through the object (whose potential is a
+barrier ≫ F_a·opening), and it follows negative curvature, so the result is
+a local minimum and not the saddle a symmetric start would otherwise sit on. (Where r > ρ
+each fingertip link is an inverted pendulum — its rotational stiffness is
 k_s − f (r − ρ)(1 + (r − ρ)/(ρ + r_O)) — so such saddles are common.) L-BFGS-B turned out
 far slower on this stiff, non-convex problem (condition numbers ~1e5), so it is only a
 fallback, bounded to a few trust boxes, if the trust region collapses short of
@@ -39,10 +40,16 @@ convergence; Newton then polishes again. Near a minimum the decrease a step prom
 fall below the rounding of U (≈ 1e-16·F_a·a); such a step is judged by the projected
 gradient instead, so the solve converges rather than stalling. A stage that has not
 converged after ``solver.MAX_ITER`` steps (the object is still sliding out) is
-reported as not converged.
+reported as not converged ("max_iter"). Stage 2 also ends early where its outcome is
+decided: the object left the settle bound ("ejected"), or U − F_a·a fell below half the
+least contact energy that could carry the preload bound (``_least_contact_energy``,
+"drained"; U only falls in stage 2).
 
-Settled ⇔ both stages converged, ≥ 1 contact kept and translational displacement from the
-test pose < ``SETTLE_BOUND``·L (stage 2 stops as soon as that bound is crossed: ejected).
+Settled ⇔ both stages converged, the translational displacement from the test pose is
+< ``SETTLE_BOUND``·L (stage 2 stops as soon as that bound is crossed: ejected), and the
+contacts still carry a preload: total normal contact force ≥ ``PRELOAD_SHARE``·F_a. A
+grasp that slid away or let its preload drain (the fingers fold open around a locked
+actuator until the object is barely touched) holds nothing, so it is not settled.
 """
 from __future__ import annotations
 
@@ -55,14 +62,22 @@ from handopt.families.fractal.contacts import object_contacts
 from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
 from handopt.families.fractal.distance import object_sdf2
 from handopt.families.fractal.kernels.potential import assemble_potential, fk_kernel, potential_u
-from handopt.families.fractal.kernels.trust_region import escaped
 from handopt.families.fractal.potential import hand_arrays, shape_arrays
-from handopt.families.fractal.solver import minimise, minimise_grasp
+from handopt.families.fractal.solver import minimise, minimise_grasp, stop_reason
 from handopt.families.fractal.stiffness import object_stiffness
 
-__all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND"]
+__all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND", "PRELOAD_SHARE",
+           "STATUSES", "STEP_LENGTH", "STEP_ANGLE"]
 
-SETTLE_BOUND = 1.0        # settled if |Δ(x, y)| < SETTLE_BOUND · L
+#: Trust-region semi-axes: the most one step moves the object or the actuator (m) and a
+#: joint (rad). Fixed rather than tied to ρ: steps of 0.4ρ = 8 mm at ρ = 20 mm let the
+#: object jump out of shallow wedged minima that a quasi-static path cannot leave (on the
+#: square at depth 3, 2 of 18 test poses settled instead of 4).
+STEP_LENGTH, STEP_ANGLE = 0.002, 0.15
+SETTLE_BOUND = 1.0        # settled only if |Δ(x, y)| < SETTLE_BOUND · L
+PRELOAD_SHARE = 0.1       # settled only if the total normal contact force ≥ PRELOAD_SHARE · F_a
+#: Values of :attr:`GraspResult.status`, the outcome of a grasp in one word.
+STATUSES = ("settled", "drained", "ejected", "missed", "max_iter", "stalled")
 
 
 def contact_law(spec: FractalSpec, delta):
@@ -160,7 +175,14 @@ class GraspResult:
     ----------
     q0, q : (3,) test pose and settled pose (x, y, θ_o).
     Theta : (2^{n+1} − 1,) settled hand joints (θ₁, θ₂, a).
-    converged : both stages converged.  settled : converged, ≥ 1 contact, small displacement.
+    converged : both stages converged.
+    settled : converged, displacement < SETTLE_BOUND·L and preload ≥ PRELOAD_SHARE·F_a.
+    status : one of ``STATUSES``: "settled"; "drained" (converged in place, but the
+        preload fell below the bound); "ejected" (the object moved SETTLE_BOUND·L away);
+        "missed" (the straight closing hand never touches the object); "max_iter" or
+        "stalled" (a stage stopped short of convergence, see
+        :class:`~handopt.families.fractal.solver.StageResult`).
+    preload : total normal contact force after release, N.
     displacement : |Δ(x, y)|, m.  rotation : Δθ_o, rad.
     n_contacts : contacts made (a tip in a concave corner makes one per wall).
     tips : (m,) the tip of each contact (m = 2^n, plus one per further wall touched).
@@ -177,6 +199,8 @@ class GraspResult:
     Theta: np.ndarray
     converged: bool
     settled: bool
+    status: str
+    preload: float
     displacement: float
     rotation: float
     n_contacts: int
@@ -194,13 +218,14 @@ class GraspResult:
     iterations: int
 
 
-def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at=-1.0):
+def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at=-1.0, u_floor=-np.inf):
     """One solve stage over u = u0 with u[cols] = z·sc (``stage`` = (u0, cols, sc)): the
     compiled solver, or with ``reference`` (or a shape known only by its sdf) the Python
-    one over :func:`potential`, which takes the same steps."""
+    one over :func:`potential`, which takes the same steps. ``stop_at`` and ``u_floor``
+    end it early (:func:`~handopt.families.fractal.solver.stop_reason`)."""
     u0, cols, sc = stage
     if shp is not None and not reference:
-        return minimise_grasp(z0, lo, hi, box, gtol, (u0, cols, sc, hand_arrays(spec), shp), stop_at)
+        return minimise_grasp(z0, lo, hi, box, gtol, (u0, cols, sc, hand_arrays(spec), shp), stop_at, u_floor)
 
     def fun(z, order):
         u = u0.copy()
@@ -209,7 +234,79 @@ def _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at
         g = r["grad"][cols] * sc
         return (r["U"], g) if order == 1 else (r["U"], g, r["hess"][np.ix_(cols, cols)] * np.outer(sc, sc))
 
-    return minimise(fun, z0, lo, hi, box, gtol, stop=lambda z: bool(escaped(z, sc, u0[:3], stop_at)))
+    return minimise(fun, z0, lo, hi, box, gtol, stop=lambda z, U: stop_reason(z, U, sc, u0[:3], stop_at, u_floor))
+
+
+def _close(spec, shape, shp, q0, nj, ell, box_ang, box_len, gtol, reference):
+    """Stage 1: the hand closes on the object held at q0. Returns (Θ, StageResult) with Θ
+    (2nj + 1,), or (Θ open and straight, None) when the straight hand never touches."""
+    Theta = np.zeros(2 * nj + 1)
+    a_start = _first_contact_opening(spec, shape, q0, nj)
+    if a_start is None:
+        return Theta, None
+    Theta[-1] = a_start
+    lim = spec.theta_lim
+    lo = np.concatenate([np.full(2 * nj, -lim), [0.0]])
+    hi = np.concatenate([np.full(2 * nj, lim), [spec.opening_max / ell]])
+    sc = np.concatenate([np.ones(2 * nj), [ell]])
+    box = np.concatenate([np.full(2 * nj, box_ang), [box_len]])
+    stage = (np.concatenate([q0, Theta]), np.arange(3, 4 + 2 * nj), sc)
+    res = _minimise(spec, shape, shp, stage, Theta / sc, lo, hi, box, gtol, reference)
+    return res.z * sc, res
+
+
+def _release(spec, shape, shp, q0, Theta, free_q, ell, box_ang, box_len, gtol, reference):
+    """Stage 2: the actuator locked at Θ[-1], the object released; minimise over the free
+    pose coordinates ``free_q`` and the passive joints. Returns (q, Θ, StageResult)."""
+    nj = (Theta.size - 1) // 2
+    nq = len(free_q)
+    lim = spec.theta_lim
+    sc = np.concatenate([np.full(2, ell), np.ones(nq - 2), np.ones(2 * nj)])
+    lo = np.concatenate([np.full(nq, -np.inf), np.full(2 * nj, -lim)])
+    hi = np.concatenate([np.full(nq, np.inf), np.full(2 * nj, lim)])
+    cols = np.array(list(free_q) + list(range(3, 3 + 2 * nj)), dtype=np.int64)
+    box = np.concatenate([np.full(2, box_len), np.full(nq - 2, box_ang), np.full(2 * nj, box_ang)])
+    z0 = np.concatenate([q0[free_q] / sc[:nq], Theta[:-1]])
+    # beyond the settle bound the pose counts as ejected, and below the floor as drained,
+    # whatever happens next
+    stage = (np.concatenate([q0, np.zeros(2 * nj), [Theta[-1]]]), cols, sc)
+    res = _minimise(spec, shape, shp, stage, z0, lo, hi, box, gtol, reference, stop_at=SETTLE_BOUND * shape.L,
+                    u_floor=spec.F_a * Theta[-1] + 0.5 * _least_contact_energy(spec, shp))
+    x = res.z * sc
+    q = q0.copy()
+    q[free_q] = x[:nq]
+    return q, np.concatenate([x[nq:], [Theta[-1]]]), res
+
+
+def _least_contact_energy(spec, shp) -> float:
+    """The least contact energy (J) of any state whose contacts carry the preload bound.
+
+    Σ φ(f_k) subject to Σ f_k = P = PRELOAD_SHARE·F_a, φ convex in f (Hertz
+    φ = (2/5) k_c^{−2/3} f^{5/3}, linear φ = f²/(2 k_c)), is least with P shared equally
+    by as many contacts as there can be: one per tip, and for a concave polygon up to one
+    per edge and vertex of it. Stage 2 only ever lowers U = Σ φ + ½ k_s Σ θ² + F_a·a, so
+    once U − F_a·a falls below this, the grasp can no longer end with that preload (the
+    caller's floor is half of it: steps judged by the gradient may raise U by rounding).
+    ``shp`` is :func:`~handopt.families.fractal.potential.shape_arrays`' tuple or None.
+    """
+    m = 2 ** spec.n
+    if shp is not None and shp[6]:
+        m *= 2 * shp[5].shape[0]
+    f = PRELOAD_SHARE * spec.F_a / m
+    per = 0.4 * f ** (5.0 / 3.0) * spec.k_c ** (-2.0 / 3.0) if spec.contact == "hertz" else f * f / (2 * spec.k_c)
+    return m * per
+
+
+def _status(stages, displacement, bound, n_contacts, preload, F_a) -> str:
+    """The grasp's outcome in one word (see :class:`GraspResult`)."""
+    if stages[0] is None:
+        return "missed"
+    for st in stages:
+        if st.reason == "ejected" or displacement >= bound:
+            return "ejected"
+        if not st.converged:
+            return st.reason
+    return "settled" if n_contacts >= 1 and preload >= PRELOAD_SHARE * F_a else "drained"
 
 
 def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> GraspResult:
@@ -225,67 +322,35 @@ def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> G
     """
     q0 = np.asarray(pose, dtype=float).copy()
     nj = n_finger_joints(spec)
-    nT = 2 * nj + 1
     ell = max(reach(spec), shape.L)           # length scale that makes m- and rad-variables comparable
-    lim = spec.theta_lim
-    box_len, box_ang = 0.4 * spec.rho / ell, 0.15
+    box_len, box_ang = STEP_LENGTH / ell, STEP_ANGLE
     gtol = 1e-9 * spec.F_a * ell
-    Theta = np.zeros(nT)
-    a_start = _first_contact_opening(spec, shape, q0, nj)
-    it_total = 0
-    conv1 = False
     shp = shape_arrays(shape)
-    if a_start is not None:
-        Theta[-1] = a_start
-        lo1 = np.concatenate([np.full(2 * nj, -lim), [0.0]])
-        hi1 = np.concatenate([np.full(2 * nj, lim), [spec.opening_max / ell]])
-        sc1 = np.concatenate([np.ones(2 * nj), [ell]])
-        box1 = np.concatenate([np.full(2 * nj, box_ang), [box_len]])
-        stage1 = (np.concatenate([q0, Theta]), np.arange(3, 3 + nT), sc1)
-        z, conv1, it = _minimise(spec, shape, shp, stage1, Theta / sc1, lo1, hi1, box1, gtol, reference)
-        Theta = z * sc1
-        it_total += it
-    # stage 2: lock a, release the object; a circle's rotation is a symmetry and is held
-    a_lock = Theta[-1]
+    scales = (ell, box_ang, box_len, gtol, reference)
+    Theta, st1 = _close(spec, shape, shp, q0, nj, *scales)
+    # a circle's rotation is a symmetry and is held
     rot_free = shape.symmetry_order != 0
     free_q = [0, 1, 2] if rot_free else [0, 1]
-    nq = len(free_q)
-    sc2 = np.concatenate([np.full(2, ell), np.ones(nq - 2), np.ones(2 * nj)])
-    lo2 = np.concatenate([np.full(nq, -np.inf), np.full(2 * nj, -lim)])
-    hi2 = np.concatenate([np.full(nq, np.inf), np.full(2 * nj, lim)])
-    cols = np.array(free_q + list(range(3, 3 + 2 * nj)), dtype=np.int64)
-
-    def unpack(z):
-        x = z * sc2
-        q = q0.copy()
-        q[free_q] = x[:nq]
-        return q, np.concatenate([x[nq:], [a_lock]])
-
-    box2 = np.concatenate([np.full(2, box_len), np.full(nq - 2, box_ang), np.full(2 * nj, box_ang)])
-    z0 = np.concatenate([q0[free_q] / sc2[:nq], Theta[:-1]])
-    conv2 = False
-    if a_start is not None:
-        # beyond the settle bound the pose counts as ejected whatever happens next
-        stage2 = (np.concatenate([q0, np.zeros(2 * nj), [a_lock]]), cols, sc2)
-        z, conv2, it = _minimise(spec, shape, shp, stage2, z0, lo2, hi2, box2, gtol, reference,
-                                 stop_at=SETTLE_BOUND * shape.L)
-        it_total += it
-    else:
-        z = z0
-    q, Theta = unpack(z)
+    st2 = None
+    q = q0.copy()
+    if st1 is not None:
+        q, Theta, st2 = _release(spec, shape, shp, q0, Theta, free_q, *scales)
     r = potential(spec, shape, q, Theta, order=2)
     n_c = int(r["active"].sum())
+    preload = float(r["force"].sum())
     disp = float(np.hypot(*(q[:2] - q0[:2])))
-    converged = bool(conv1 and conv2)
-    settled = converged and n_c >= 1 and disp < SETTLE_BOUND * shape.L
-    at_limit = np.abs(Theta[:-1]) >= lim - 1e-9
+    stages = (st1, st2)
+    status = _status(stages, disp, SETTLE_BOUND * shape.L, n_c, preload, spec.F_a)
+    at_limit = np.abs(Theta[:-1]) >= spec.theta_lim - 1e-9
     st = object_stiffness(r["hess"], r["K1"], r["K2"], locked=np.concatenate([at_limit, [True]]),
                           L=shape.L, rotation_is_symmetry=not rot_free)
-    ro = lambda x: np.array(x, dtype=float).copy()
-    return GraspResult(q0=ro(q0), q=ro(q), Theta=ro(Theta), converged=converged, settled=settled,
+    ro = lambda x: np.array(x, dtype=float).copy()  # noqa: E731
+    return GraspResult(q0=ro(q0), q=ro(q), Theta=ro(Theta),
+                       converged=all(s is not None and s.converged for s in stages),
+                       settled=status == "settled", status=status, preload=preload,
                        displacement=disp, rotation=float(q[2] - q0[2]), n_contacts=n_c,
                        tips=np.array(r["tip"], dtype=np.int64), delta=ro(r["delta"]), force=ro(r["force"]),
-                       points=ro(r["point"]),
-                       normals=ro(r["normal"]), K_q=st["K_q"], K1=st["K1"], K2=st["K2"],
+                       points=ro(r["point"]), normals=ro(r["normal"]), K_q=st["K_q"], K1=st["K1"], K2=st["K2"],
                        eigenvalues=st["eigenvalues"], lambda_min=st["lambda_min"],
-                       stable=bool(settled and st["stable"]), iterations=it_total)
+                       stable=bool(status == "settled" and st["stable"]),
+                       iterations=sum(s.iterations for s in stages if s is not None))

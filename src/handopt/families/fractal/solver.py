@@ -17,6 +17,8 @@ reference.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.optimize import minimize
 
@@ -30,9 +32,12 @@ from handopt.families.fractal.kernels.trust_region import (
     trust_region_step,
 )
 
-__all__ = ["minimise", "minimise_grasp", "MAX_ITER"]
+__all__ = ["minimise", "minimise_grasp", "MAX_ITER", "StageResult", "stop_reason"]
 
-MAX_ITER = 1000           # per stage; the metrics are unchanged from 1000 to 3000 (checked at n = 3, 4)
+#: Steps per Newton run. A released object can creep out over more than 1000 steps: at
+#: depths 4 and 5 eight test poses of T9 and T10 were still sliding at 1000 (38 mm of
+#: their 39–43 mm settle bound); by 3000 every default test pose at n = 1 … 5 has ended.
+MAX_ITER = 3000
 
 
 def _held(z, g, lo, hi):
@@ -56,14 +61,15 @@ def _newton(fun, z0, lo, hi, box, gtol, maxit=MAX_ITER, stop=None):
     Variables on a bound whose gradient points outward are held; steps are clipped to the
     bounds and judged by the ratio of actual to predicted decrease.  Converged when the
     projected gradient is ≤ gtol and the free Hessian has no eigenvalue below
-    −NEG_CURV·max|λ|.  Returns (z, converged, iterations); ``stop(z)`` may end it early.
+    −NEG_CURV·max|λ|.  Returns (z, converged, iterations); ``stop(z, U)`` (a non-empty
+    string) may end it early.
     """
     z = np.clip(np.asarray(z0, dtype=float), lo, hi)
     delta = 1.0
     U, g, H = fun(z, 2)
     it = 0
     while it < maxit:
-        if stop is not None and stop(z):
+        if stop is not None and stop(z, U):
             return z, False, it
         fr = np.flatnonzero(~_held(z, g, lo, hi))
         if fr.size == 0:  # every variable held by a bound: a KKT point
@@ -118,30 +124,58 @@ def _lbfgsb(fun, z0, lo, hi, box):
     return np.clip(res.x, lo, hi)
 
 
-def minimise(fun, z0, lo, hi, box, gtol, stop=None, newton=None):
+class StageResult(NamedTuple):
+    """Outcome of one solve stage.
+
+    ``reason`` is "converged"; what ``stop(z, U)`` returned when it ended the stage
+    (:func:`stop_reason`: "ejected" or "drained"); "max_iter" (the last Newton run took
+    ``MAX_ITER`` steps); or "stalled" (the trust region collapsed short of convergence,
+    also after the L-BFGS-B fallback)."""
+
+    z: np.ndarray
+    converged: bool
+    iterations: int
+    reason: str
+
+
+def minimise(fun, z0, lo, hi, box, gtol, stop=None, newton=None) -> StageResult:
     """Newton; if its line search stalls short of convergence, L-BFGS-B then Newton again.
 
     ``newton(z)`` → (z, converged, iterations) replaces :func:`_newton` (the compiled
-    solver of :func:`minimise_grasp`); ``fun`` then serves L-BFGS-B only."""
+    solver of :func:`minimise_grasp`, which must stop where ``stop`` says); ``fun`` then
+    serves L-BFGS-B only."""
     if newton is None:
         newton = lambda z_: _newton(fun, z_, lo, hi, box, gtol, stop=stop)  # noqa: E731
+    stopped = lambda z_: "" if stop is None else stop(z_, fun(z_, 1)[0])  # noqa: E731
     z, conv, it = newton(z0)
-    if not conv and it < MAX_ITER and not (stop is not None and stop(z)):
+    last = it
+    if not conv and it < MAX_ITER and not stopped(z):
         z = _lbfgsb(fun, z, lo, hi, box)
-        z, conv, it2 = newton(z)
-        it += it2
-    return z, conv, it
+        z, conv, last = newton(z)
+        it += last
+    reason = "converged" if conv else stopped(z) or ("max_iter" if last >= MAX_ITER else "stalled")
+    return StageResult(z, bool(conv), int(it), reason)
 
 
-def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0):
+def stop_reason(z, U, sc, q0, stop_at, u_floor) -> str:
+    """Why a grasp stage ends early: "ejected" when the object (z's first two variables,
+    scaled by ``sc``) is ``stop_at`` (m, when > 0) from ``q0``; "drained" when the
+    potential U (J) is below ``u_floor``; else "" (go on). The compiled Newton tests the
+    same two conditions."""
+    if escaped(z, sc, q0, stop_at):
+        return "ejected"
+    return "drained" if U < u_floor else ""
+
+
+def minimise_grasp(z0, lo, hi, box, gtol, problem, stop_at=-1.0, u_floor=-np.inf) -> StageResult:
     """:func:`minimise` of the grasp potential in one stage's variables, with the compiled
     Newton (:func:`~handopt.families.fractal.kernels.trust_region.newton_grasp`).
     ``problem`` is (u0, cols, sc, hand, shp) of
-    :func:`handopt.families.fractal.kernels.potential.objective`; ``stop_at`` as
-    :func:`~handopt.families.fractal.kernels.trust_region.newton_grasp`'s."""
+    :func:`handopt.families.fractal.kernels.potential.objective`; ``stop_at`` and
+    ``u_floor`` as :func:`stop_reason`'s."""
     u0, cols, sc, hand, shp = problem
     fun = lambda z, order: objective(order, z, u0, cols, sc, hand, shp)[:order + 1]  # noqa: E731
-    stop = lambda z: bool(escaped(z, sc, u0[:3], stop_at))  # noqa: E731
+    stop = lambda z, U: stop_reason(z, U, sc, u0[:3], stop_at, u_floor)  # noqa: E731
     newton = lambda z: newton_grasp(np.ascontiguousarray(z, dtype=float), lo, hi, box, gtol, MAX_ITER,  # noqa: E731
-                                    float(stop_at), u0, cols, sc, hand, shp)
+                                    float(stop_at), float(u_floor), u0, cols, sc, hand, shp)
     return minimise(fun, z0, lo, hi, box, gtol, stop=stop, newton=newton)

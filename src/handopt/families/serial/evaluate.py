@@ -20,6 +20,7 @@ from handopt.families.serial.metrics import METRICS
 from handopt.families.serial.scoring import field_scores
 from handopt.families.serial.tables import iter_shared_hand_fields
 from handopt.families.serial.wrench import wrench_field
+from handopt.families.serial.wrench_sets import PoseWrenches, finger_wrench_sets
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
            "field_for", "invalid_scores", "METRICS"]
@@ -31,18 +32,19 @@ class Evaluation:
 
     finger: FingerModel
     field: HandField
-    W: np.ndarray  # (C, nx, ny, nt, D)
+    W: np.ndarray  # (C, nx, ny, nt, D) the sampled pairs' wrenches
     B: np.ndarray  # (C, nx, ny, nt)
     caged: np.ndarray  # (C, nx, ny, nt) bool
+    sets: PoseWrenches  # the fingers' wrench sets over every node, at the test poses
 
 
-def _complete(fm: FingerModel, field: HandField, shape, constants: Constants) -> Evaluation:
-    grid = field.grid
-    W = wrench_field(field.E, field.feasible, grid.steps, float(shape.L), shape.symmetry_order == 0)
+def _complete(fm: FingerModel, field: HandField, shape, constants: Constants, res: Resolution) -> Evaluation:
+    sets = finger_wrench_sets([fm], shape, field.grid, [field.commands], [field.feasible], constants, res)[0]
+    W = wrench_field(fm, shape, field.grid, field.commands, field.feasible, constants, res)
     B = escape_barrier(field.E, field.feasible)
     with np.errstate(invalid="ignore"):
         caged = field.feasible[None] & (B - field.E >= constants.eps_cage)
-    return Evaluation(fm, field, W, B, caged)
+    return Evaluation(fm, field, W, B, caged, sets)
 
 
 def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants,
@@ -57,7 +59,7 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
         return None
     grid = grid if grid is not None else pose_grid(res, shape.symmetry_order)
     commands = commands if commands is not None else design_commands(fm, res, seed, design_id)
-    return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants)
+    return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants, res)
 
 
 def invalid_scores() -> dict:
@@ -67,12 +69,10 @@ def invalid_scores() -> dict:
     return out
 
 
-def _field_scores(field: HandField, shape, constants: Constants) -> dict:
+def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants) -> dict:
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
     of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), plus ``valid``."""
-    g = field.grid
-    out = field_scores(field.E, field.feasible, g.test, g.steps, float(shape.L), shape.symmetry_order == 0,
-                       constants.eps_cage)
+    out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage)
     out["valid"] = True
     return out
 
@@ -134,9 +134,12 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     if live:
         grid = pose_grid(res, shape.symmetry_order)
         cmds = [prep.commands[i] for i in live]
-        fields = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False)
-        for i, field in zip(live, fields):
-            results[i] = _field_scores(field, shape, constants)
+        fields = list(iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res,
+                                              parts=False))
+        sets = finger_wrench_sets([fms[i] for i in live], shape, grid, cmds, [f.feasible for f in fields],
+                                constants, res)
+        for i, field, ws in zip(live, fields, sets):
+            results[i] = _field_scores(field, ws, constants)
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:
         r["eval_seconds"] = share

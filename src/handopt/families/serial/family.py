@@ -30,7 +30,7 @@ class SerialFamily(Family):
     """Two mirrored fingers of 1–3 R/P joints on a palm, scored by manipulability."""
 
     name = "serial"
-    revision = 1
+    revision = 2
     param_columns = PARAM_COLUMNS
     metrics = METRICS
     default_metric = "H"
@@ -84,11 +84,6 @@ class SerialFamily(Family):
         from handopt.families.serial.resources import memory_bytes
 
         return memory_bytes(cfg, objects)
-
-    def warnings(self, cfg, objects: dict) -> list[str]:
-        from handopt.families.serial.resources import orientation_warnings
-
-        return orientation_warnings(cfg, objects)
 
     def kernels_cached(self) -> bool:
         import importlib

@@ -43,6 +43,15 @@ class PoseGrid:
         ht = self.thetas[1] - self.thetas[0] if len(self.thetas) > 1 else (self.period or 2 * math.pi)
         return (self.xs[1] - self.xs[0], self.ys[1] - self.ys[0], ht)
 
+    def theta_index(self, theta: float) -> int:
+        """Index of the orientation of ``theta`` (rad): the nearest modulo the symmetry
+        period (the grid covers one period from about −step/2, so an angle outside it is
+        the same orientation as one inside)."""
+        if not self.period:
+            return 0
+        diff = np.remainder(self.thetas - theta + 0.5 * self.period, self.period) - 0.5 * self.period
+        return int(np.argmin(np.abs(diff)))
+
     def poses(self) -> np.ndarray:
         """All poses, (nx·ny·nt, 3), C-order over (x, y, θ)."""
         X, Y, T = np.meshgrid(self.xs, self.ys, self.thetas, indexing="ij")

@@ -1,7 +1,10 @@
 """One serial design in full detail: ``handopt inspect`` and the design figures.
 
 Everything at one pose and one command: both fingers' settled configurations, the hand's
-energy, wrench, cage status and the pose's ball radius over the sampled commands.
+energy, exact wrench and cage status, and the pose's ball radius over every command pair
+(the Minkowski sum of the fingers' wrench sets, docs/model.md §6). Energies, wrenches and
+radii are those of the pose itself; the cage status comes from the pose grid shifted to
+put the pose on a node.
 """
 from __future__ import annotations
 
@@ -113,7 +116,10 @@ def inspect_serial(design: Design, shape, q, command_text: str | None, st) -> di
     """
     from handopt.families.serial.evaluate import field_for
     from handopt.families.serial.fields import finger_model, settle
+    from handopt.families.serial.gradients import finger_gradients, wrenches
     from handopt.families.serial.grids import design_commands, pose_grid
+    from handopt.families.serial.minkowski import minkowski_radius
+    from handopt.families.serial.wrench import pair_wrenches
 
     sd = design_from_params(design.topology, design.params)
     res, const = st.resolution, st.constants
@@ -131,30 +137,37 @@ def inspect_serial(design: Design, shape, q, command_text: str | None, st) -> di
     ev = field_for(sd, shape, res, const, st.seed, design.design_id, grid=grid, commands=cmds)
     i = int(np.argmin(np.abs(grid.xs - q[0])))
     j = int(np.argmin(np.abs(grid.ys - q[1])))
-    t = int(np.argmin(np.abs(grid.thetas - q[2])))
+    t = grid.theta_index(q[2])
     fingers = {}
     for side, c, right_side in (("left", used[0], False), ("right", used[1], True)):
         th, e = settle(fm, shape, q, c, const, res.boundary_iterations, right_side)
         fingers[side] = {"theta": None if th is None else th.tolist(), "energy": e}
     feas = bool(ev.field.feasible[i, j, t])
-    W = ev.W[:, i, j, t]
     caged = ev.caged[:, i, j, t]
     E = float(ev.field.E[-1, i, j, t])
     B = float(ev.B[-1, i, j, t])
+    # at q itself (not the grid node): the exact wrench of the command, and the wrench set
+    # of every node pair
+    pose = np.asarray(q, dtype=float)[None]
+    W = pair_wrenches(fm, shape, pose, cmds, const, res.boundary_iterations)[:, 0]
+    two_d = shape.symmetry_order == 0
+    sets = [finger_gradients(fm, shape, pose, const, res.boundary_iterations, r) for r in (False, True)]
+    radius = minkowski_radius(*(wrenches(g.at(0), float(shape.L), two_d) for g in sets)) if feas else 0.0
     return {
         "valid": True,
         "command_used": {"left": used[0], "right": used[1]},
         "fingers": fingers,
         "energy": E,
-        "wrench": None if np.isnan(W[-1]).any() else W[-1].tolist(),
-        "wrench_axes": ["fx", "fy"] if shape.symmetry_order == 0 else ["fx", "fy", "tau/L"],
+        "wrench": None if not feas or np.isnan(W[-1]).any() else W[-1].tolist(),
+        "wrench_axes": ["fx", "fy"] if two_d else ["fx", "fy", "tau/L"],
         "feasible": feas,
         "caged": bool(caged[-1]),
         "escape_barrier": B,
         "cage_depth": (B - E) if feas else None,
         "cageable": bool(caged[:-1].any()),
-        "radius": ball_radius(W[:-1]) if feas else 0.0,
+        "radius": radius,
         "radius_caged": ball_radius(W[:-1][caged[:-1]]) if feas and caged[:-1].any() else 0.0,
+        "wrench_set_sizes": {"left": int(len(sets[0].at(0))), "right": int(len(sets[1].at(0)))},
         "n_commands": int(len(sampled)),
         "grid_steps": list(grid.steps),
         "notes": notes,

@@ -1,12 +1,11 @@
-"""What a serial sweep needs before it starts: memory per worker, and warnings about a
-resolution that cannot score some object."""
+"""What a serial sweep needs before it starts: memory per worker."""
 from __future__ import annotations
 
 import math
 
 from handopt.objects.orientations import orientations
 
-__all__ = ["evaluation_size", "memory_bytes", "orientation_warnings"]
+__all__ = ["evaluation_size", "memory_bytes"]
 
 
 def evaluation_size(cfg, objects=None) -> tuple[float, float]:
@@ -37,27 +36,3 @@ def memory_bytes(cfg, objects=None) -> tuple[float, str]:
     nodes = float(cfg.resolution.joint_samples) ** 3
     shown = f"{poses:,.0f}" if poses < 1e15 else f"{poses:.3g}"
     return 8.0 * 12 * cmds * poses + 8.0 * 40 * nodes, f"one serial evaluation: {cmds:.0f} commands x {shown} poses"
-
-
-def orientation_warnings(cfg, objects: dict) -> list[str]:
-    """Warnings for objects whose θ grid is degenerate for the serial family.
-
-    The grid has ``round(period / angle_step)`` orientations per symmetry period
-    (docs/model.md §4). With one or two, the central difference in θ reaches the same
-    orientation on both sides, so every torque is 0, W(q) is flat and every ball radius is
-    0: the object scores 0 whatever the hand. Circles have no θ axis and are fine.
-    """
-    step = cfg.resolution.angle_step
-    hit = []  # (key, symmetry order, orientations)
-    for key, shape in objects.items():
-        k = getattr(shape, "symmetry_order", 1)
-        nt = orientations(k, step) if k else 3
-        if nt <= 2:
-            hit.append((key, k, nt))
-    if not hit:
-        return []
-    names = ", ".join(f"{key} ({k}-fold: {nt})" for key, k, nt in hit)
-    need = math.degrees(2 * math.pi / max(k for _, k, _ in hit) / 3)
-    return [f"handopt: warning: angle_step {math.degrees(step):g} deg gives too few orientations per "
-            f"symmetry period for {names}; there the θ central difference vanishes, every torque is 0 "
-            f"and the object scores 0 for every hand. angle_step {need:g} deg or less gives three."]

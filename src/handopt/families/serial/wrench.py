@@ -1,33 +1,56 @@
-"""Wrench fields: w(c; q) = −(∂E/∂x, ∂E/∂y, (1/L)∂E/∂θ) by finite differences (§3–4).
+"""Wrench fields: w(c; q) = −(∂E/∂x, ∂E/∂y, (1/L)∂E/∂θ) of sampled command pairs (§3–4).
 
-:func:`wrench_field` is the documented wrapper over the numba kernel
-:func:`handopt.families.serial.kernels.wrench.wrench_grid`.
+The gradients are exact (:mod:`handopt.families.serial.gradients`): a pair's wrench is
+the sum of its fingers' wrenches. For inspection and figures; the sweep needs them only
+at the test poses (:mod:`handopt.families.serial.wrench_sets`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.wrench import wrench_grid
+from handopt.config import Constants, Resolution
+from handopt.families.serial.gradients import finger_gradients, wrenches
+from handopt.families.serial.grids import PoseGrid
 
-__all__ = ["wrench_field"]
+__all__ = ["wrench_field", "pair_wrenches"]
 
 
-def wrench_field(E: np.ndarray, feasible: np.ndarray, steps, L: float, two_d: bool) -> np.ndarray:
-    """Wrench of every command at every pose.
+def pair_wrenches(fm, shape, poses: np.ndarray, commands: np.ndarray, constants: Constants,
+                  iters: int) -> np.ndarray:
+    """Wrench of each command pair at world poses.
 
     Parameters
     ----------
-    E : (C, nx, ny, nt) energies (J), +inf where infeasible.
-    feasible : (nx, ny, nt) bool.
-    steps : (hx, hy, hθ) grid steps (m, m, rad).
-    L : characteristic length (m); torque is divided by it.
-    two_d : drop the torque axis (objects with continuous symmetry).
+    fm : a valid FingerModel; poses : (P, 3) world poses (m, m, rad);
+    commands : (C, 2) int64 node pairs (left, right).
 
     Returns
     -------
-    (C, nx, ny, nt, D) float64, D = 2 or 3, in newtons; a NaN row means "no wrench" for
-    that command there (no valid difference along some axis).
+    (C, P, D) float64 (N), D = 2 for objects with continuous symmetry else 3; NaN rows
+    where the pose is infeasible for either finger.
     """
-    hx, hy, ht = (float(s) for s in steps)
-    return wrench_grid(np.ascontiguousarray(E), np.ascontiguousarray(feasible), hx, hy, ht,
-                  1.0 / float(L), 2 if two_d else 3)
+    two_d = shape.symmetry_order == 0
+    D = 2 if two_d else 3
+    out = np.zeros((len(commands), len(poses), D))
+    ok = np.ones(len(poses), bool)
+    for side, right in ((0, False), (1, True)):
+        fg = finger_gradients(fm, shape, poses, constants, iters, right, cmd_nodes=commands[:, side])
+        ok &= fg.feasible
+        w = wrenches(fg.grads, float(shape.L), two_d) if len(fg.grads) else np.zeros((0, D))
+        rows = fg.node_grad.T  # (C, P)
+        out += np.where((rows >= 0)[..., None], w[np.maximum(rows, 0)] if len(w) else 0.0, 0.0)
+    out[:, ~ok] = np.nan
+    return out
+
+
+def wrench_field(fm, shape, grid: PoseGrid, commands: np.ndarray, feasible: np.ndarray,
+                 constants: Constants, res: Resolution) -> np.ndarray:
+    """Wrench of every sampled command pair at every grid pose.
+
+    Returns
+    -------
+    (C, nx, ny, nt, D) float64 (N); NaN rows where the hand is infeasible.
+    """
+    W = pair_wrenches(fm, shape, grid.poses(), commands, constants, res.boundary_iterations)
+    W[:, ~np.asarray(feasible).ravel()] = np.nan
+    return W.reshape((len(commands),) + grid.shape + (W.shape[-1],))

@@ -28,8 +28,60 @@ RESOLVE = 1e-13          # predicted decreases below this share of |U| are lost 
 
 @kernel
 def symmetric_eigh(A):
-    # compiled LAPACK call: numpy's threaded BLAS costs ~5 ms per small eigh on a loaded host
-    return np.linalg.eigh(A)
+    """Eigenvalues (ascending) and eigenvectors of the symmetric A (m, m), block by block.
+
+    A grasp Hessian couples only the joints on the chains of touching tips (and the
+    object, and the actuator) with each other; every other joint has its spring k_s
+    alone on the diagonal. The variables fall into connected blocks of the graph of
+    non-zero off-diagonal entries, each block is decomposed on its own (LAPACK, compiled)
+    and a 1 × 1 block is its own eigenpair: the same decomposition as one call on A, at a
+    fraction of the cost (an eigh of the 33 variables of depth 4 took most of a Newton
+    step; a few touching tips couple a dozen). Ties are ordered by block, then by LAPACK.
+    """
+    m = A.shape[0]
+    label = np.full(m, -1, dtype=np.int64)
+    members = np.empty(m, dtype=np.int64)
+    starts = np.zeros(m + 1, dtype=np.int64)
+    nb = 0
+    top = 0
+    for i0 in range(m):  # breadth-first labelling of the blocks
+        if label[i0] >= 0:
+            continue
+        label[i0] = nb
+        head = top
+        members[top] = i0
+        top += 1
+        while head < top:
+            i = members[head]
+            head += 1
+            for j in range(m):
+                if label[j] < 0 and A[i, j] != 0.0:
+                    label[j] = nb
+                    members[top] = j
+                    top += 1
+        nb += 1
+        starts[nb] = top
+    w = np.empty(m)
+    V = np.zeros((m, m))
+    for b in range(nb):
+        lo, hi = starts[b], starts[b + 1]
+        k = hi - lo
+        if k == 1:
+            i = members[lo]
+            w[lo] = A[i, i]
+            V[i, lo] = 1.0
+            continue
+        sub = np.empty((k, k))
+        for r in range(k):
+            for c in range(k):
+                sub[r, c] = A[members[lo + r], members[lo + c]]
+        ws, Vs = np.linalg.eigh(sub)
+        for c in range(k):
+            w[lo + c] = ws[c]
+            for r in range(k):
+                V[members[lo + r], lo + c] = Vs[r, c]
+    order = np.argsort(w, kind="mergesort")
+    return w[order].copy(), np.ascontiguousarray(V[:, order])
 
 
 @kernel
@@ -110,11 +162,13 @@ def _clip(z, lo, hi):
 
 
 @kernel
-def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp):
+def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u_floor, u0, cols, sc, hand, shp):
     """:func:`handopt.families.fractal.solver._newton` on the grasp objective
-    (:func:`handopt.families.fractal.kernels.potential.objective` with u0, cols, sc, hand, shp), compiled: the same steps (its vector products are BLAS
-    calls, as numpy's are); ``stop_at`` > 0 ends it when the object has moved that far
-    from u0's pose. Returns (z, converged, iterations)."""
+    (:func:`handopt.families.fractal.kernels.potential.objective` with u0, cols, sc, hand,
+    shp), compiled: the same steps (its vector products are BLAS calls, as numpy's are).
+    ``stop_at`` > 0 ends it when the object has moved that far from u0's pose, and U below
+    ``u_floor`` (J) ends it too (see :func:`handopt.families.fractal.solver.stop_reason`).
+    Returns (z, converged, iterations)."""
     m = z0.shape[0]
     q0 = u0[:3]
     z = _clip(z0, lo, hi)
@@ -123,7 +177,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
     it = 0
     fr = np.empty(m, dtype=np.int64)
     while it < maxit:
-        if escaped(z, sc, q0, stop_at):
+        if escaped(z, sc, q0, stop_at) or U < u_floor:
             return z, False, it
         nf = 0
         for i in range(m):
@@ -143,7 +197,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u0, cols, sc, hand, shp)
         for i in range(nf):
             for j in range(nf):
                 A[i, j] = H[fr[i], fr[j]] * (B[i] * B[j])
-        w, V = np.linalg.eigh(A)
+        w, V = symmetric_eigh(A)
         wmax = 1e-30
         for i in range(nf):
             wmax = max(wmax, abs(w[i]))

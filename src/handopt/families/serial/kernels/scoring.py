@@ -1,7 +1,8 @@
-"""Numba kernels of the fast scoring path: wrenches at test poses, caged flags at test
-poses (the flood of :mod:`handopt.families.serial.kernels.caging`) and certified ball radii
-(:mod:`handopt.families.serial.kernels.hull`), with the flags that send a pose back to
-:func:`handopt.families.serial.ball.ball_radius`.
+"""Numba kernels of the fast scoring path: caged flags at test poses (the flood of
+:mod:`handopt.families.serial.kernels.caging`), certified ball radii of the Minkowski wrench
+sets (:mod:`handopt.families.serial.kernels.minkowski`) and of the caged pairs' wrenches
+(:mod:`handopt.families.serial.kernels.hull`), with the flags that send a pose back to the
+explicit path.
 
 The public wrappers, and why their results equal the reference path's, are in
 :mod:`handopt.families.serial.scoring`.
@@ -12,6 +13,7 @@ import numpy as np
 
 from handopt.families.serial.kernels.caging import _border, _flood, _neighbours
 from handopt.families.serial.kernels.hull import EPS, _radius2, _radius3, hull_work
+from handopt.families.serial.kernels.minkowski import minkowski_work, pose_minkowski_radius
 from handopt.jit import kernel, nrt_free
 
 __all__ = ["REL_TOL", "HULL_TOL", "ACCURACY"]
@@ -19,51 +21,6 @@ __all__ = ["REL_TOL", "HULL_TOL", "ACCURACY"]
 REL_TOL = 1e-7  # ball_radius's default, which _scores uses
 HULL_TOL = 32.0 * EPS  # × the largest coordinate: "inside the hull" tolerance of the kernels
 ACCURACY = 5e-13  # N: certified radii must be this tight (half the 1e-12 contract), else qhull
-
-
-@nrt_free
-def pose_wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok):
-    """Wrenches of every command at pose (i, j, t) into W (C, D) (N); ok[c] False where
-    :func:`handopt.families.serial.wrench.wrench_field` would give a NaN row. Same rule and
-    arithmetic as :func:`handopt.families.serial.kernels.wrench._diff`."""
-    C, nx, ny, nt = E.shape
-    tm = (t - 1) % nt
-    tp = (t + 1) % nt
-    # which neighbours exist is the same for all commands
-    okm0 = i > 0 and feas[i - 1, j, t]
-    okp0 = i < nx - 1 and feas[i + 1, j, t]
-    okm1 = j > 0 and feas[i, j - 1, t]
-    okp1 = j < ny - 1 and feas[i, j + 1, t]
-    okm2 = feas[i, j, tm]
-    okp2 = feas[i, j, tp]
-    for c in range(C):
-        e0 = E[c, i, j, t]
-        ok[c] = True
-        for a in range(D):
-            if a == 0:
-                okm, okp, h = okm0, okp0, hx
-                em = E[c, i - 1, j, t] if okm else 0.0
-                ep = E[c, i + 1, j, t] if okp else 0.0
-            elif a == 1:
-                okm, okp, h = okm1, okp1, hy
-                em = E[c, i, j - 1, t] if okm else 0.0
-                ep = E[c, i, j + 1, t] if okp else 0.0
-            else:
-                okm, okp, h = okm2, okp2, ht
-                em = E[c, i, j, tm]
-                ep = E[c, i, j, tp]
-            if okm and okp:
-                g = (ep - em) / (2.0 * h)
-            elif okp:
-                g = (ep - e0) / h
-            elif okm:
-                g = (e0 - em) / h
-            else:
-                g = np.nan
-            if np.isnan(g):
-                ok[c] = False
-                break
-            W[c, a] = -g * (inv_L if a == 2 else 1.0)
 
 
 @kernel
@@ -143,20 +100,16 @@ def _nonzero_rows(X, m, D, Y):
 
 
 @nrt_free
-def _gather(W, ok, caged, p, which, D, X):
-    """Copy into X the valid wrenches W[c] (``ok[c]``), only the caged ones at test pose p
-    when ``which`` is 1; returns their count (see :func:`_nonzero_rows` for why a call)
-    and, when ``which`` is 1, whether any command is caged at p (valid or not)."""
+def _gather_caged(XL, rowL, XR, rowR, caged, p, D, X):
+    """Copy into X the wrenches w_L(c_L) + w_R(c_R) of the sampled pairs caged at test pose
+    p; returns their count (a counter returned from a call: see :func:`_nonzero_rows`)."""
     m = 0
-    any_caged = False
-    for c in range(W.shape[0]):
-        if which == 1 and caged[c, p]:
-            any_caged = True
-        if ok[c] and (which == 0 or caged[c, p]):
+    for c in range(caged.shape[0]):
+        if caged[c, p] and rowL[p, c] >= 0 and rowR[p, c] >= 0:
             for a in range(D):
-                X[m, a] = W[c, a]
+                X[m, a] = XL[rowL[p, c], a] + XR[rowR[p, c], a]
             m += 1
-    return m, any_caged
+    return m
 
 
 @kernel
@@ -240,38 +193,46 @@ def caged_at(E, feas, nx, ny, nt, tidx, eps):
 
 
 @kernel
-def score_poses(E, feas, ti, tj, tt, hx, hy, ht, inv_L, D, caged, rel_tol):
-    """Per test pose: radius, caged radius (N), cageable, feasible, fallback bits
-    (1: radius, 2: caged radius must come from ball_radius)."""
-    C = E.shape[0]
-    P = ti.shape[0]
-    r = np.zeros(P)
-    rc = np.zeros(P)
-    cg = np.zeros(P, np.bool_)
-    fe = np.zeros(P, np.bool_)
-    fb = np.zeros(P, np.int8)
-    W = np.empty((C, D))
-    ok = np.empty(C, np.bool_)
-    X = np.empty((C, D))
-    Y = np.empty((C, D))
-    work = hull_work(C)
-    for p in range(P):
-        i, j, t = ti[p], tj[p], tt[p]
-        if not feas[i, j, t]:
+def score_sets(feas, XL, offL, rowL, XR, offR, rowR, caged, D, rel_tol):
+    """Per test pose: the radius of W_L ⊕ W_R, the caged radius (N), cageable, feasible
+    and fallback bits (1: radius, 2: caged radius must come from the explicit path).
+
+    ``feas`` (T,) bool; ``XL``/``XR`` (M, D) the fingers' distinct wrenches with offsets
+    (T + 1,) and sampled-command rows (T, C); ``caged`` (C, T) bool."""
+    T = feas.shape[0]
+    C = caged.shape[0]
+    r = np.zeros(T)
+    rc = np.zeros(T)
+    cg = np.zeros(T, np.bool_)
+    fe = np.zeros(T, np.bool_)
+    fb = np.zeros(T, np.int8)
+    X = np.empty((max(C, 1), D))
+    Y = np.empty((max(C, 1), D))
+    work = hull_work(max(C, 1))
+    mL = 1
+    mR = 1
+    for p in range(T):
+        mL = max(mL, offL[p + 1] - offL[p])
+        mR = max(mR, offR[p + 1] - offR[p])
+    mwork = minkowski_work(mL, mR)
+    for p in range(T):
+        if not feas[p]:
             continue
         fe[p] = True
-        pose_wrenches(E, feas, i, j, t, hx, hy, ht, inv_L, D, W, ok)
-        for which in range(2):  # all commands, then the caged ones
-            m, any_caged = _gather(W, ok, caged, p, which, D, X)
-            if any_caged:
+        back, v = pose_minkowski_radius(XL[offL[p]:offL[p + 1]], offL[p + 1] - offL[p],
+                                        XR[offR[p]:offR[p + 1]], offR[p + 1] - offR[p], D, rel_tol, mwork)
+        r[p] = v
+        if back:
+            fb[p] |= 1
+        for c in range(C):
+            if caged[c, p]:
                 cg[p] = True
-            if which == 1 and not cg[p]:
                 break
-            back, v = pose_radius(X, m, D, rel_tol, Y, work)
-            if which == 0:
-                r[p] = v
-            else:
-                rc[p] = v
-            if back:
-                fb[p] |= 1 << which
+        if not cg[p]:
+            continue
+        m = _gather_caged(XL, rowL, XR, rowR, caged, p, D, X)
+        back, v = pose_radius(X, m, D, rel_tol, Y, work)
+        rc[p] = v
+        if back:
+            fb[p] |= 2
     return r, rc, cg, fe, fb

@@ -1,0 +1,366 @@
+"""Exact pose gradients of a finger's settled energy, for every grid node as command.
+
+For one finger (its own frame, docs/model.md §3–4) at object pose q, every command c
+settles on the source s minimising U(s; c) over the free component's nodes and the
+boundary points (see :mod:`handopt.families.serial.kernels.freeset`). By the envelope
+theorem ∂E_f/∂q is 0 on a free node, and on the boundary point b of the edge i → j along
+joint axis a (direction ``dirn``)
+
+    ∂E_f/∂q = w_a · sign(b − c_a) · ∂b/∂q,   ∂b/∂q = −(∂g/∂q) / (∂g/∂θ_a),
+
+where g is the signed clearance of the touching link at b. A boundary point can be the
+minimiser only for commands at or beyond j along a (closer ones settle on node i), so
+sign(b − c_a) = −dirn. ∂g is the clearance's gradient with respect to the touching
+link's end points, (1 − t)·n and t·n from the witness parameter t and the contact normal
+n (:mod:`handopt.families.serial.kernels.witness`), chained with how θ_a and q move those
+ends. Where an ellipse is nearest, the end-point gradient is taken by central
+differences of the exact distance with a step of :data:`H_WITNESS` instead.
+
+Only the lowest boundary point into a penetrating node j can be a minimiser (all of them
+propagate from j alike), so each such node is one source. A labelled distance transform
+carries, for every node, which source it settles on; ties in value take the lower label
+(free nodes first, then the boundary sources by their node j; into one j, the lower edge
+slot of :func:`handopt.families.serial.kernels.gridgraph._neighbours`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handopt.families.serial.kernels.boundary import (
+    R_JOINT,
+    _bisect,
+    _edge_into,
+    _edge_links,
+    _edge_step,
+    _isolate,
+    _refine,
+)
+from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
+from handopt.families.serial.kernels.geometry import shape_segment_distance
+from handopt.families.serial.kernels.segments import pt_seg_dist
+from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours
+from handopt.families.serial.kernels.witness import segment_witness
+from handopt.jit import kernel, nrt_free
+
+__all__ = ["finger_gradient_sets", "H_WITNESS"]
+
+#: metres: the step of the end-point differences next to ellipses (truncation
+#: ~h²/r_link², rounding ~1e-15/h of the ellipse distance: ~1e-8 relative)
+H_WITNESS = 1e-7
+
+
+@nrt_free
+def _pass_labels(v, lab, b, gvals, w, n, N, stride):
+    """1-D weighted-L1 transform along axis b with labels: v ← min_s v(s) + w_b·|s − ·|,
+    and ``lab`` the label of the minimising source (lower label on equal values). The same
+    additions in the same order as :func:`handopt.families.serial.kernels.gridgraph._pass`."""
+    st = stride[b]
+    step = w[b] * (gvals[b, 1] - gvals[b, 0])
+    block = n * st
+    for outer in range(0, N, block):
+        for r in range(outer, outer + st):
+            for m in range(1, n):
+                node = r + m * st
+                prev = node - st
+                cand = v[prev] + step
+                if cand < v[node] or (cand == v[node] and lab[prev] < lab[node]):
+                    v[node] = cand
+                    lab[node] = lab[prev]
+            for m in range(n - 2, -1, -1):
+                node = r + m * st
+                prev = node + st
+                cand = v[prev] + step
+                if cand < v[node] or (cand == v[node] and lab[prev] < lab[node]):
+                    v[node] = cand
+                    lab[node] = lab[prev]
+
+
+@nrt_free
+def _clearance(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs):
+    """Distance (m) from the segment AB (finger frame) to the object at (x, y, θ)."""
+    ox0 = c * (ax - x) + s * (ay - y)
+    oy0 = -s * (ax - x) + c * (ay - y)
+    ox1 = c * (bx - x) + s * (by - y)
+    oy1 = -s * (bx - x) + c * (by - y)
+    return shape_segment_distance(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, 0.0, False)
+
+
+@nrt_free
+def _link_gradient(ax, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs, wk):
+    """Clearance gradient of link AB (finger frame): ∂d/∂(ax, ay, bx, by) into ``wk[3:7]``
+    (finger frame), from the witness, or by central differences of the exact distance
+    (step :data:`H_WITNESS`) where an ellipse is nearest. Returns the distance (m)."""
+    ox0 = c * (ax - x) + s * (ay - y)
+    oy0 = -s * (ax - x) + c * (ay - y)
+    ox1 = c * (bx - x) + s * (by - y)
+    oy1 = -s * (bx - x) + c * (by - y)
+    d, ok = segment_witness(circ, ell, cap, verts, offs, ox0, oy0, ox1, oy1, wk)
+    if ok:  # object frame → finger frame: rotate by +θ
+        for q in range(3, 7, 2):
+            gx = wk[q]
+            gy = wk[q + 1]
+            wk[q] = c * gx - s * gy
+            wk[q + 1] = s * gx + c * gy
+        return d
+    h = H_WITNESS
+    wk[3] = (_clearance(ax + h, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs)
+             - _clearance(ax - h, ay, bx, by, x, y, c, s, circ, ell, cap, verts, offs)) / (2.0 * h)
+    wk[4] = (_clearance(ax, ay + h, bx, by, x, y, c, s, circ, ell, cap, verts, offs)
+             - _clearance(ax, ay - h, bx, by, x, y, c, s, circ, ell, cap, verts, offs)) / (2.0 * h)
+    wk[5] = (_clearance(ax, ay, bx + h, by, x, y, c, s, circ, ell, cap, verts, offs)
+             - _clearance(ax, ay, bx - h, by, x, y, c, s, circ, ell, cap, verts, offs)) / (2.0 * h)
+    wk[6] = (_clearance(ax, ay, bx, by + h, x, y, c, s, circ, ell, cap, verts, offs)
+             - _clearance(ax, ay, bx, by - h, x, y, c, s, circ, ell, cap, verts, offs)) / (2.0 * h)
+    return d
+
+
+@nrt_free
+def _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, b, x, y, c, s, circ, ell, cap, verts, offs,
+                   bound, r_link, seg, wk, out):
+    """∂E_f/∂q (finger frame: J/m, J/m, J/rad) of the boundary point b on edge (i, a, dirn)
+    into ``out`` (3,). Zero when the touching link's clearance does not change with θ_a
+    (a tangential crossing, of measure zero). ``wk`` (14,) is workspace."""
+    k = types.shape[0]
+    n = gvals.shape[1]
+    seg0 = segs[i]
+    ia = (i // stride[a]) % n
+    rot = types[a] == R_JOINT
+    ux = 0.0
+    uy = 0.0
+    if not rot:
+        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
+        ux = (seg0[a, 2] - seg0[a, 0]) / ln
+        uy = (seg0[a, 3] - seg0[a, 1]) / ln
+    _edge_links(seg0, a, k, rot, ux, uy, b - gvals[a, ia], seg)
+    # the touching link: the nearest of those the joint moves. At b it is within the
+    # bisection's tolerance of contact, so a link whose core is farther than L + 2·r_link
+    # from the object's centre is not it (the margin r_link is far above that tolerance).
+    best = np.inf
+    lt = a
+    for lk in range(a, k):
+        far = pt_seg_dist(x, y, seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3]) > bound + r_link
+        if far and not (lk == k - 1 and best == np.inf):  # (never all of them: be safe)
+            continue
+        g = _link_gradient(seg[lk, 0], seg[lk, 1], seg[lk, 2], seg[lk, 3], x, y, c, s, circ, ell, cap, verts, offs,
+                           wk)
+        if g < best:
+            best = g
+            lt = lk
+            for q in range(3, 7):
+                wk[q + 7] = wk[q]  # the best link's gradient, in wk[10:14]
+    ax = seg[lt, 0]
+    ay = seg[lt, 1]
+    bx = seg[lt, 2]
+    by = seg[lt, 3]
+    gax = wk[10]
+    gay = wk[11]
+    gbx = wk[12]
+    gby = wk[13]
+    # how θ_a moves the end points: about joint a (R), or along link a (P: link a
+    # stretches, so only its far end moves; the links after it shift)
+    if rot:
+        jx = seg[a, 0]
+        jy = seg[a, 1]
+        g_th = gax * -(ay - jy) + gay * (ax - jx) + gbx * -(by - jy) + gby * (bx - jx)
+    elif lt == a:
+        g_th = gbx * ux + gby * uy
+    else:
+        g_th = (gax + gbx) * ux + (gay + gby) * uy
+    # the object moving by dq is the links moving by −dq relative to it
+    g_x = -(gax + gbx)
+    g_y = -(gay + gby)
+    g_t = gax * (ay - y) - gay * (ax - x) + gbx * (by - y) - gby * (bx - x)
+    if g_th == 0.0:
+        out[0] = 0.0
+        out[1] = 0.0
+        out[2] = 0.0
+        return
+    f = w[a] * -dirn * -1.0 / g_th
+    out[0] = f * g_x
+    out[1] = f * g_y
+    out[2] = f * g_t
+
+
+@nrt_free
+def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap, verts, offs,
+                    bound, r_link, iters, seg, wact, wlip, wf, bj):
+    """The lowest boundary point on an edge into the penetrating node j from the free
+    component: its edge slot (−1 when no component node neighbours j), its value in
+    ``bj[j]``. As in :func:`handopt.families.serial.kernels.boundary._sources_at`, with
+    several edges each is first isolated and only those whose bracket can still be the
+    lowest are refined; equal values keep the lower slot."""
+    n = gvals.shape[1]
+    K2 = nb.shape[1]
+    best = np.inf
+    eb = -1
+    ne = 0
+    last = -1
+    for e in range(K2):
+        i = nb[j, e]
+        if i >= 0 and comp[i]:
+            ne += 1
+            last = e
+    if ne == 0:
+        return -1
+    if ne == 1:
+        i, a, dirn = _edge_into(nb, j, last)
+        bj[j] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                        bound, r_link, iters, seg, wact[0], wlip[0])
+        return last
+    up = np.inf  # the least upper bound of the edges' values (their free ends)
+    for e in range(K2):
+        i = nb[j, e]
+        if i < 0 or not comp[i]:
+            continue
+        i, a, dirn = _edge_into(nb, j, e)
+        lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
+                                            verts, offs, bound, r_link, iters, seg, wact[e], wlip[e])
+        wf[e, 0] = lo
+        wf[e, 1] = hi
+        wf[e, 2] = glo
+        wf[e, 3] = ghi
+        wf[e, 4] = ux
+        wf[e, 5] = uy
+        base, step = _edge_step(gvals, stride, n, i, a, dirn)
+        u = w[a] * abs(nodes[j, a] - (base + lo * step))
+        if u < up:
+            up = u
+    for e in range(K2):
+        i = nb[j, e]
+        if i < 0 or not comp[i]:
+            continue
+        i, a, dirn = _edge_into(nb, j, e)
+        base, step = _edge_step(gvals, stride, n, i, a, dirn)
+        if w[a] * abs(nodes[j, a] - (base + wf[e, 1] * step)) > up + 1e-15:
+            continue  # even its bracket's far end is above another edge's free end
+        b = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs, bound,
+                    r_link, iters, seg, wact[e], wlip[e], wf[e, 0], wf[e, 1], wf[e, 2], wf[e, 3], wf[e, 4],
+                    wf[e, 5])
+        val = w[a] * abs(nodes[j, a] - b)
+        if val < best:
+            best = val
+            eb = e
+            bj[j] = b
+    return eb
+
+
+@kernel
+def finger_gradient_sets(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
+                         poses, cmd_nodes, iters):
+    """Distinct ∂E_f/∂q over every command node, and each requested node's, per pose.
+
+    Parameters
+    ----------
+    types, d, phi, gvals, w, adm, open_idx, circ … offs, L, r_link, iters
+        As :func:`handopt.families.serial.energy_tables.finger_energy_table` (one
+        palm-admissible set; the palm test is the caller's).
+    poses : (P, 3) float64
+        Object poses in the finger frame.
+    cmd_nodes : (C,) int64
+        Flat node indices whose gradient row is wanted.
+
+    Returns
+    -------
+    feasible : (P,) bool
+        False where the object overlaps the open configuration.
+    offsets : (P + 1,) int64
+        Pose p's distinct gradients are rows ``offsets[p]:offsets[p + 1]`` of ``grads``;
+        the first is the zero gradient of the free nodes.
+    grads : (M, 3) float64
+        ∂E_f/∂q in the finger frame (J/m, J/m, J/rad).
+    node_row : (P, C) int64
+        The row of ``grads`` each command node settles with; −1 where infeasible.
+    """
+    k = types.shape[0]
+    n = gvals.shape[1]
+    N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
+    P = poses.shape[0]
+    C = cmd_nodes.shape[0]
+    status = np.zeros((k, N), dtype=np.int8)
+    col = np.zeros(N, dtype=np.bool_)
+    free = np.zeros(N, dtype=np.bool_)
+    comp = np.zeros(N, dtype=np.bool_)
+    queue = np.empty(N, dtype=np.int64)
+    edges = np.empty((2 * k * N, 3), dtype=np.int64)
+    v = np.empty(N)
+    lab = np.empty(N, dtype=np.int64)
+    used = np.full(N, -1, dtype=np.int64)  # source node → its row (this pose), −1 unused
+    bj = np.empty(N)  # the best boundary point into a penetrating node, and its edge slot
+    ej = np.zeros(N, dtype=np.int64)
+    seg = np.empty((k, 4))
+    wact = np.empty((2 * k, k), dtype=np.bool_)
+    wlip = np.empty((2 * k, k))
+    wf = np.empty((2 * k, 6))
+    gout = np.empty(3)
+    wk = np.empty(14)
+    nb = _neighbours(n, k, N, stride)
+    live = _live_prefixes(_reachable(adm.reshape(1, N), np.array([open_idx], dtype=np.int64), nb, N), k, n, N,
+                          stride)
+    bound = L + r_link
+    feasible = np.zeros(P, dtype=np.bool_)
+    offsets = np.zeros(P + 1, dtype=np.int64)
+    node_row = np.full((P, C), -1, dtype=np.int64)
+    cap_rows = max(16, 4 * P)
+    grads = np.empty((cap_rows, 3))
+    M = 0
+    for p in range(P):
+        x = poses[p, 0]
+        y = poses[p, 1]
+        c = math.cos(poses[p, 2])
+        s = math.sin(poses[p, 2])
+        _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
+                 segs, reach, total_reach, live, status, col)
+        ok, _ = _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, False)
+        if not ok:
+            offsets[p + 1] = M
+            continue
+        feasible[p] = True
+        for i in range(N):
+            v[i] = 0.0 if comp[i] else np.inf
+            lab[i] = -1
+        nused = 0
+        for j in range(N):
+            if col[j] and adm[j]:
+                e = _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap,
+                                    verts, offs, bound, r_link, iters, seg, wact, wlip, wf, bj)
+                if e >= 0:
+                    ej[j] = e
+                    a = e // 2
+                    v[j] = w[a] * abs(nodes[j, a] - bj[j])
+                    lab[j] = j
+        for ax in range(k):
+            _pass_labels(v, lab, ax, gvals, w, n, N, stride)
+        # rows: the zero gradient, then every boundary point some node settles on, by node
+        for i in range(N):
+            used[i] = -1
+        for i in range(N):
+            if lab[i] >= 0 and used[lab[i]] < 0:
+                used[lab[i]] = 0
+                nused += 1
+        if M + 1 + nused > grads.shape[0]:
+            bigger = np.empty((max(2 * grads.shape[0], M + 1 + nused), 3))
+            bigger[:M] = grads[:M]
+            grads = bigger
+        grads[M, 0] = 0.0
+        grads[M, 1] = 0.0
+        grads[M, 2] = 0.0
+        zero_row = M
+        M += 1
+        for j in range(N):
+            if used[j] < 0:
+                continue
+            i, a, dirn = _edge_into(nb, j, ej[j])
+            _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, bj[j], x, y, c, s, circ, ell, cap, verts,
+                           offs, bound, r_link, seg, wk, gout)
+            grads[M, 0] = gout[0]
+            grads[M, 1] = gout[1]
+            grads[M, 2] = gout[2]
+            used[j] = M
+            M += 1
+        for cc in range(C):
+            lb = lab[cmd_nodes[cc]]
+            node_row[p, cc] = zero_row if lb < 0 else used[lb]
+        offsets[p + 1] = M
+    return feasible, offsets, grads[:M].copy(), node_row
