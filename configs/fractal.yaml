@@ -18,7 +18,7 @@ families:
     d_p: {values: [20 mm]}           # level-1 triangle pitch (height)
     level_scale: {values: [0.5]}     # each level is half the size of its parent
     r: {values: [10 mm]}             # fingertip joint to tip surface point
-    rho: {values: [5 mm]}            # fingertip radius (1 / curvature)
+    rho: {values: [20 mm]}           # fingertip radius (1 / curvature); rho >= r: flat tips rock stably
     k_s: {values: [1.0e-3]}          # joint springs, N m / rad
     k_c: {values: [1.0e6]}           # Hertz contact stiffness, N / m^1.5
     F_a: {values: [10.0]}            # actuator closing force, N

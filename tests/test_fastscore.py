@@ -99,7 +99,7 @@ def test_barrier_and_wrenches_of_real_fields():
             assert (np.abs(pair - W[:, p]) <= 1e-7 * scale + 1e-12).all()
             # every sampled pair's finger wrench is one of the finger's set
             assert (s.off_left[p] <= s.row_left[p]).all() and (s.row_left[p] < s.off_left[p + 1]).all()
-        assert not np.isnan(W[:, mask][:, feas]).any() and np.isnan(W[:, mask][:, ~feas]).all()
+        assert not np.isnan(W[:, feas]).any() and np.isnan(W[:, ~feas]).all()
 
 
 # --- (2) synthetic fields: the flood barrier == the union–find barrier -------------------

@@ -143,12 +143,12 @@ def test_zero_gradient_where_no_settled_configuration_touches():
         for right in (False, True):
             f = OneFinger(design, shape, 4, right)
             far = (0.0, 0.5, 0.3)  # out of every finger's reach (links ≤ 60 mm + 40 mm stroke)
-            E, srcs = f.energies(far, sources=True)
+            _, srcs = f.energies(far, sources=True)
             assert all(s.kind == "free" for s in srcs)
             assert (f.gradients(far) == 0).all()
             # at touching poses, exactly the commands that settle on a free node are zero
             for q in f.touching_poses(rng, 2):
-                E, srcs = f.energies(q, sources=True)
+                _, srcs = f.energies(q, sources=True)
                 free = np.array([s.kind == "free" for s in srcs])
                 G = f.gradients(q)
                 assert (G[free] == 0).all()
@@ -167,7 +167,7 @@ def test_sources_follow_the_tie_order():
     assert [s.node for s in srcs[:nfree]] == sorted(s.node for s in srcs[:nfree])
     keys = [(s.node, s.axis, s.dirn) for s in srcs[nfree:]]
     assert keys == sorted(keys) and len(set(keys)) == len(keys)
-    E, arg = f.energies(q, sources=True)
+    _, arg = f.energies(q, sources=True)
     for node, s in zip(f.nodes, arg):
         cmd = f.fing.config(np.unravel_index(node, (4,) * 3))
         u = [sum(w * abs(a - b) for w, a, b in zip(f.fing.w, t.config, cmd)) for t in srcs]
@@ -202,7 +202,7 @@ def test_derivative_steps_past_a_witness_change():
     assert abs(_derivative(smooth) - 0.003 / math.hypot(rho, 0.003)) <= 1e-9
 
 
-def test_ellipse_distance_to_the_last_bits():
+def test_ellipse_distance_matches_a_fine_inscribed_polygon():
     geom = ReferenceGeometry(builtin("T7"))
     a, b = geom.ellipses[0][2:4]
     t = np.linspace(0, 2 * np.pi, 400_000, endpoint=False)

@@ -371,7 +371,16 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     assert out["cage_depth"] == pytest.approx(ev.B[-1, i, j, 0] - E, abs=1e-12)
     assert out["caged"] == bool(ev.caged[-1, i, j, 0])
     assert out["cageable"] is True and ev.caged[:-1, i, j, 0].any()
-    assert out["radius"] == pytest.approx(ball_radius(ev.W[:-1, i, j, 0]), abs=1e-12) and out["radius"] > 0
+    # the radius is that of every node pair (the Minkowski sum of the fingers' sets), so at
+    # least the sampled pairs' (a subset)
+    from handopt.families.serial.minkowski import explicit_minkowski_radius
+    from handopt.families.serial.wrench_sets import pose_indices_of_tests
+
+    p = int(np.flatnonzero(pose_indices_of_tests(grid) == (i * len(grid.ys) + j) * len(grid.thetas))[0])
+    s = ev.sets
+    full = explicit_minkowski_radius(s.left[s.off_left[p]:s.off_left[p + 1]], s.right[s.off_right[p]:s.off_right[p + 1]])
+    assert out["radius"] == pytest.approx(full, rel=1e-7) and out["radius"] > 0
+    assert out["radius"] >= ball_radius(ev.W[:-1, i, j, 0]) - 1e-12
     # an off-grid pose works too
     r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T1", "--pose", "3 mm", "71.5 mm", "0",
                                   "--command", '{"left": [0, 0, 0], "right": [0, 0, 0]}', "--config", str(TINY)])

@@ -23,7 +23,7 @@ from handopt.config import Constants, Resolution
 from handopt.families.serial.design import PALM_CLEARANCE_ANGLE, SerialDesign
 from handopt.families.serial.grids import command_seed, pose_grid, sample_commands
 
-__all__ = ["reference_evaluate", "ReferenceGeometry", "Source", "TIE_ENERGY"]
+__all__ = ["TIE_ENERGY", "ReferenceGeometry", "Source", "reference_evaluate"]
 
 
 _ELL_T = np.linspace(0.0, 2 * np.pi, 2001)

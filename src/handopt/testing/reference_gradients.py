@@ -22,8 +22,8 @@ from handopt.config import Constants, Resolution
 from handopt.families.serial.design import SerialDesign
 from handopt.testing.reference import ReferenceGeometry, _Finger, _fk, _mirror_shape, finger_pose, to_object
 
-__all__ = ["reference_finger_gradients", "reference_minkowski_radius", "node_gradients", "finger_wrenches",
-           "clearance", "pose_wrench_sets", "STEP", "AGREE"]
+__all__ = ["AGREE", "STEP", "clearance", "finger_wrenches", "node_gradients", "pose_wrench_sets",
+           "reference_finger_gradients", "reference_minkowski_radius"]
 
 #: First central-difference step of the clearance derivatives (m for x, y and P joints,
 #: rad for θ and R joints). A clearance's curvature radius is ρ ≥ r_link = 5 mm (around a

@@ -90,8 +90,8 @@ class SerialFamily(Family):
 
         from handopt.jit import kernels_cached
 
-        names = ("assemble", "boundary", "caging", "collide", "ellipses", "freeset", "geometry", "gridgraph",
-                 "hull", "palm_lanes", "scoring", "segments", "wrench")
+        names = ("assemble", "boundary", "caging", "collide", "ellipses", "freeset", "geometry", "gradients",
+                 "gridgraph", "hull", "minkowski", "palm_lanes", "scoring", "segments", "witness")
         return kernels_cached([importlib.import_module(f"handopt.families.serial.kernels.{n}") for n in names])
 
     def warm_up(self, cfg, objects: dict) -> None:
