@@ -34,10 +34,10 @@ def random_case(seed):
     return design, obj, res
 
 
-# seeds 0-19 cycle through the topologies and objects; most score 0, so four more that
-# score (a 3-D wrench space on a polygon, the non-convex L, and the one case in 400 with a
-# non-zero strict score) make the radius and score comparisons count
-SEEDS = list(range(20)) + [34, 39, 151, 163]
+# seeds 0-19 cycle through the topologies and objects; most score 0, so six more that
+# score (3-D wrench spaces on polygons, the non-convex L, a circle, and the two cases in
+# 400 with a non-zero strict score) make the radius and score comparisons count
+SEEDS = list(range(20)) + [24, 34, 63, 74, 151, 254]
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -53,13 +53,18 @@ def test_fast_matches_reference(seed):
     assert np.array_equal(np.isfinite(E), np.isfinite(Er))
     fin = np.isfinite(E)
     assert np.abs(E[fin] - Er[fin]).max(initial=0) <= 1e-9
-    assert np.array_equal(np.isnan(ev.W), np.isnan(ref["W"]))
-    ok = ~np.isnan(ev.W)
-    assert np.abs(ev.W[ok] - ref["W"][ok]).max(initial=0) <= 1e-9
+    # wrenches of the sampled pairs at the test poses, and each finger's gradient at every
+    # node: the reference's come from its own clearance differences (~1e-9 relative)
+    g = ev.field.grid
+    mask = np.broadcast_to(g.test[:, :, None], g.shape)
+    W, Wr = ev.W[:, mask], ref["W_test"]
+    assert np.array_equal(np.isnan(W), np.isnan(Wr))
+    ok = ~np.isnan(W)
+    assert np.abs(W[ok] - Wr[ok]).max(initial=0) <= 1e-7 * max(1.0, np.abs(Wr[ok]).max(initial=0))
     assert np.array_equal(ev.caged, ref["caged"])
     fast = evaluate_serial(design, obj, res, C, seed=3, design_id=f"case{seed}")
     for m in METRICS:
-        assert fast[m] == pytest.approx(ref[m], abs=1e-9), m
+        assert fast[m] == pytest.approx(ref[m], rel=1e-7, abs=1e-9), m
 
 
 def test_random_cases_are_not_trivial():

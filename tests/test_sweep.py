@@ -376,11 +376,24 @@ def test_inspect_matches_the_sweep_grid(tiny_serial):
     from handopt.families.serial.minkowski import explicit_minkowski_radius
     from handopt.families.serial.wrench_sets import pose_indices_of_tests
 
-    p = int(np.flatnonzero(pose_indices_of_tests(grid) == (i * len(grid.ys) + j) * len(grid.thetas))[0])
     s = ev.sets
-    full = explicit_minkowski_radius(s.left[s.off_left[p]:s.off_left[p + 1]], s.right[s.off_right[p]:s.off_right[p + 1]])
-    assert out["radius"] == pytest.approx(full, rel=1e-7) and out["radius"] > 0
+
+    def radius_at(p):
+        return explicit_minkowski_radius(s.left[s.off_left[p]:s.off_left[p + 1]],
+                                         s.right[s.off_right[p]:s.off_right[p + 1]])
+
+    tidx = pose_indices_of_tests(grid)
+    p = int(np.flatnonzero(tidx == (i * len(grid.ys) + j) * len(grid.thetas))[0])
+    assert out["radius"] == pytest.approx(radius_at(p), rel=1e-7, abs=1e-12)
     assert out["radius"] >= ball_radius(ev.W[:-1, i, j, 0]) - 1e-12
+    # and at the test pose of largest radius (so a non-zero one is compared)
+    radii = [radius_at(q) for q in range(len(tidx))]
+    best = int(np.argmax(radii))
+    x, y, th = grid.poses()[tidx[best]]
+    r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T3", "--pose", str(x), str(y), str(th),
+                                  "--command", "closed", "--config", str(TINY)])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["radius"] == pytest.approx(radii[best], rel=1e-7) and radii[best] > 0
     # an off-grid pose works too
     r = CliRunner().invoke(main, ["inspect", "--design", design, "--object", "T1", "--pose", "3 mm", "71.5 mm", "0",
                                   "--command", '{"left": [0, 0, 0], "right": [0, 0, 0]}', "--config", str(TINY)])

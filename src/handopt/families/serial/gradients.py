@@ -107,7 +107,7 @@ def finger_gradients(fm, shape, poses_world, constants: Constants, iters: int, r
         g = g[keep]
         off = np.concatenate([[0], np.cumsum(np.where(feas, np.diff(off), 0))]).astype(np.int64)
         remap = np.cumsum(keep) - 1
-        rows = np.where(rows >= 0, remap[np.maximum(rows, 0)], -1)
+        rows = np.where(rows >= 0, remap[np.maximum(rows, 0)], -1) if len(remap) else np.full_like(rows, -1)
     return FingerGradients(feas, off, to_world(g, right), rows)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.kernels.minkowski import minkowski_work, pose_minkowski_radius
 
-__all__ = ["explicit_minkowski_radius", "minkowski_radius"]
+__all__ = ["explicit_minkowski_radius", "minkowski_radius", "minkowski_vertices"]
 
 _local = threading.local()  # .work, .cap: this thread's minkowski_work arrays and their capacity
 
@@ -96,3 +96,25 @@ def minkowski_radius(WL, WR, rel_tol: float = 1e-7) -> float:
         _local.work = minkowski_work(*cap)
     back, r = pose_minkowski_radius(XL, mL, XR, mR, D, float(rel_tol), _local.work)
     return explicit_minkowski_radius(XL, XR, rel_tol) if back else float(r)
+
+
+def _extreme(X: np.ndarray) -> np.ndarray:
+    """The vertices of conv X, or X itself when it has no full-dimensional hull."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(X) <= X.shape[1]:
+        return X
+    try:
+        return X[ConvexHull(X).vertices]
+    except QhullError:
+        return X
+
+
+def minkowski_vertices(WL, WR) -> np.ndarray:
+    """The vertices (m, D) of conv(WL ⊕ WR) (N), for figures: the sums of the fingers' hull
+    vertices, reduced to their own hull's (all of them for a flat set, which has no hull)."""
+    XL, XR = _sets(WL, WR)
+    if len(XL) == 0 or len(XR) == 0:
+        return np.zeros((0, XL.shape[1]))
+    A, B = _extreme(np.unique(XL, axis=0)), _extreme(np.unique(XR, axis=0))
+    return _extreme(np.unique((A[:, None, :] + B[None, :, :]).reshape(-1, XL.shape[1]), axis=0))
