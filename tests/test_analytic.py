@@ -1,4 +1,5 @@
-"""The analytic validation cases of docs/model.md §9 (with its tolerances)."""
+"""The analytic validation cases of docs/model.md §9 (with its tolerances: revision 2's exact
+wrenches to 1e-6 relative)."""
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ from handopt.families.serial.ball import ball_radius
 from handopt.families.serial.design import SerialDesign
 from handopt.families.serial.evaluate import field_for
 from handopt.families.serial.fields import finger_model, finger_tables
+from handopt.families.serial.gradients import finger_gradients
 from handopt.families.serial.grids import pose_grid
 from handopt.objects import builtin
 
@@ -28,22 +30,22 @@ def left_energy(design, shape, poses, command_cfg, res=RES):
     return E[:, 0], feas
 
 
-def grad_central(design, shape, pose, command, h=0.01):
-    pts = [pose]
-    for ax in range(2):
-        for sgn in (1, -1):
-            q = list(pose)
-            q[ax] += sgn * h
-            pts.append(q)
-    E, feas = left_energy(design, shape, pts, command)
-    assert feas.all()
-    return np.array([(E[1] - E[2]) / (2 * h), (E[3] - E[4]) / (2 * h)]), E[0]
+def left_gradient(design, shape, pose, command_cfg, res=RES):
+    """The exact ∂E_left/∂(x, y) at a world pose for one command (the kernel of
+    :mod:`handopt.families.serial.gradients`), and E_left there."""
+    fm = finger_model(design, C, res.joint_samples)
+    node = int(np.ravel_multi_index(fm.grid.snap(command_cfg), fm.grid.shape))
+    fg = finger_gradients(fm, shape, np.array([pose], float), C, res.boundary_iterations, False,
+                          cmd_nodes=np.array([node]))
+    assert fg.feasible[0]
+    E, _ = left_energy(design, shape, [pose], command_cfg, res)
+    return fg.grads[fg.node_grad[0, 0]][:2], E[0]
 
 
 def tool_wrench(design, shape, pose, left, right, res):
-    """The hand wrench the tool computes (:func:`field_for`: both fingers, its own central
-    differences and signs) at ``pose``, a node of a pose grid anchored there, under the one
-    command pair of grid nodes (``left``, ``right``)."""
+    """The hand wrench the tool computes (:func:`field_for`: both fingers' exact gradients,
+    their signs and the right finger's mirror) at ``pose``, a node of a pose grid anchored
+    there, under the one command pair of grid nodes (``left``, ``right``)."""
     grid = pose_grid(res, shape.symmetry_order, anchor=pose)
     ev = field_for(design, shape, res, C, seed=0, design_id="analytic", grid=grid,
                    commands=np.array([[left, right]], dtype=np.int64))
@@ -67,41 +69,41 @@ def s_contact(x, y):
 
 def test_p_finger_on_axis_wrench_is_F_along_axis():
     pose = (XB, 0.09, 0.0)
-    g, E = grad_central(P_DESIGN, DISK, pose, [C.stroke])
+    g, E = left_gradient(P_DESIGN, DISK, pose, [C.stroke])
     w = -g
     assert E == pytest.approx(C.force * (C.stroke - s_contact(*pose[:2])), rel=1e-6)
-    assert w[1] == pytest.approx(C.force, rel=0.01)
-    assert abs(w[0]) < 0.01 * C.force
+    assert w[1] == pytest.approx(C.force, rel=1e-6)
+    assert abs(w[0]) <= 1e-6 * C.force
 
 
 def test_p_finger_on_axis_hand_wrench_at_the_default_pose_step():
     # left finger extended, right retracted (80 mm away: it never touches the disk)
     w = tool_wrench(P_DESIGN, DISK, (XB, 0.09, 0.0), RES.joint_samples - 1, 0, RES)
     assert w.shape == (2,)  # a disk: no torque axis
-    assert w[1] == pytest.approx(C.force, rel=0.01)
-    assert abs(w[0]) < 0.01 * C.force
+    assert w[1] == pytest.approx(C.force, rel=1e-6)
+    assert abs(w[0]) <= 1e-6 * C.force
+
+
+def _p_expected(x):
+    e = x - XB
+    return C.force * np.array([e / math.sqrt((R + C.r_link) ** 2 - e * e), 1.0])  # F·∇s_contact
 
 
 @pytest.mark.parametrize("offset", [0.006, -0.01, 0.015])
 def test_p_finger_off_axis_hand_wrench_matches_closed_form(offset):
-    # At the default 10 mm step the central difference of the curved s_contact is off by
-    # up to 8 % in x (offset 10 mm); §9's 2 % holds from a 2 mm step.
+    # exact at the default 10 mm pose step (revision 1's grid differences: 8 % off at 10 mm)
     x, y = XB + offset, 0.09
-    w = tool_wrench(P_DESIGN, DISK, (x, y, 0.0), RES.joint_samples - 1, 0, Resolution(pose_step=0.002))
-    e = x - XB
-    expected = C.force * np.array([e / math.sqrt((R + C.r_link) ** 2 - e * e), 1.0])
-    assert np.abs(w - expected).max() <= 0.02 * np.linalg.norm(expected)
+    w = tool_wrench(P_DESIGN, DISK, (x, y, 0.0), RES.joint_samples - 1, 0, RES)
+    expected = _p_expected(x)
+    assert np.abs(w - expected).max() <= 1e-6 * np.linalg.norm(expected)
 
 
 @pytest.mark.parametrize("offset", [0.006, -0.01, 0.015])
 def test_p_finger_off_axis_wrench_matches_closed_form(offset):
     x, y = XB + offset, 0.09
-    # a finer pose step keeps the central difference within the 2 % the design asks
-    g, _ = grad_central(P_DESIGN, DISK, (x, y, 0.0), [C.stroke], h=0.002)
-    e = x - XB
-    root = math.sqrt((R + C.r_link) ** 2 - e * e)
-    expected = C.force * np.array([e / root, 1.0])  # F·∇s_contact
-    assert np.linalg.norm(-g - expected) <= 0.02 * np.linalg.norm(expected)
+    g, _ = left_gradient(P_DESIGN, DISK, (x, y, 0.0), [C.stroke])
+    expected = _p_expected(x)
+    assert np.linalg.norm(-g - expected) <= 1e-6 * np.linalg.norm(expected)
 
 
 def test_p_finger_energy_continuous_between_grid_cells():
@@ -125,27 +127,52 @@ def theta_contact(x, y):
     return beta + math.asin((R + C.r_link) / rho) - math.pi / 2
 
 
+def grad_theta_contact(x, y):
+    """∇θ_contact (rad/m), in closed form: θ = β + asin(ρ₀/ρ) − π/2 with β the bearing
+    and ρ the distance of the disk's centre from the joint, ρ₀ = R + r_link."""
+    dx, dy = x - XB, y
+    rho2 = dx * dx + dy * dy
+    rho = math.sqrt(rho2)
+    r0 = R + C.r_link
+    dbeta = np.array([-dy, dx]) / rho2
+    dasin = -r0 / (rho2 * math.sqrt(1.0 - (r0 / rho) ** 2)) * np.array([dx, dy]) / rho
+    return dbeta + dasin
+
+
 def test_r_finger_wrench_is_tau_grad_theta_contact():
     x, y = XB + 0.025, 0.0433
-    h = 1e-6
-    grad_th = np.array([(theta_contact(x + h, y) - theta_contact(x - h, y)) / (2 * h),
-                        (theta_contact(x, y + h) - theta_contact(x, y - h)) / (2 * h)])
-    g, E = grad_central(R_DESIGN, DISK, (x, y, 0.0), [C.theta_min], h=0.002)
+    g, E = left_gradient(R_DESIGN, DISK, (x, y, 0.0), [C.theta_min])
     assert E == pytest.approx(C.torque * (theta_contact(x, y) - C.theta_min), rel=1e-6)
-    expected = -C.torque * grad_th
-    assert np.linalg.norm(-g - expected) <= 0.02 * np.linalg.norm(expected)
+    expected = -C.torque * grad_theta_contact(x, y)
+    assert np.linalg.norm(-g - expected) <= 1e-6 * np.linalg.norm(expected)
 
 
 def test_r_finger_hand_wrench_is_tau_grad_theta_contact():
     x, y = XB + 0.025, 0.0433
-    h = 1e-6
-    grad_th = np.array([(theta_contact(x + h, y) - theta_contact(x - h, y)) / (2 * h),
-                        (theta_contact(x, y + h) - theta_contact(x, y - h)) / (2 * h)])
     # left finger commanded closed (θ_min, node 0), right one open (θ_max): it points
     # away from the disk and keeps zero energy
-    w = tool_wrench(R_DESIGN, DISK, (x, y, 0.0), 0, RES.joint_samples - 1, Resolution(pose_step=0.002))
-    expected = -C.torque * grad_th
-    assert np.abs(w - expected).max() <= 0.02 * np.linalg.norm(expected)
+    w = tool_wrench(R_DESIGN, DISK, (x, y, 0.0), 0, RES.joint_samples - 1, RES)
+    expected = -C.torque * grad_theta_contact(x, y)
+    assert np.abs(w - expected).max() <= 1e-6 * np.linalg.norm(expected)
+
+
+def test_zero_energy_gets_zero_wrench():
+    """An object the settled fingers do not touch gets no force, even within a grid step
+    of contact (revision 1's differences gave a box-shaped RR hand's object at (0, 0.04)
+    E = 0 but fy = −1.20 N)."""
+    design = SerialDesign("RR", 0.06, (0.05, 0.045), (-0.2, 0.4))
+    square = builtin("T3")
+    res = Resolution(joint_samples=12)
+    fm = finger_model(design, C, res.joint_samples)
+    pose = np.array([[0.0, 0.04, 0.0]])
+    for right in (False, True):
+        fg = finger_gradients(fm, square, pose, C, res.boundary_iterations, right)
+        E, _ = finger_tables(fm, square, pose, np.arange(fm.grid.n_nodes), C, res.boundary_iterations, right)
+        rows = fg.node_grad[0]
+        zero = E[0] == 0.0
+        assert zero.any() and (~zero).any()  # some commands touch, some do not
+        assert (fg.grads[rows[zero]] == 0.0).all()
+        assert (np.abs(fg.grads[rows[~zero]]).max(axis=1) > 0).all()  # the touching ones push
 
 
 def test_r_finger_energy_continuous_between_grid_cells():
