@@ -123,6 +123,57 @@ def test_sets_computed_together_equal_each_set_alone(obj):
     assert touched == len(order)
 
 
+@pytest.mark.parametrize("obj", ["T3", "T9"])
+def test_gradient_sets_computed_together_equal_each_set_alone(obj):
+    """finger_gradient_sets shares a pose's collisions, boundary points and gradients among
+    several admissible sets; each set's rows must be the single-set ones, bit for bit, and
+    its energies the energy table's (to rounding: another order of additions)."""
+    from handopt.families.serial.energy_tables import finger_energy_table
+    from handopt.families.serial.gradients import finger_frame_gradients
+    from handopt.families.serial.kernels.gradients import finger_gradient_sets
+    from handopt.families.serial.packing import pack_shape
+
+    designs = [SerialDesign("RRR", p, (0.045, 0.04, 0.035), (0.6, -0.9, 0.3)) for p in (0.02, 0.05, 0.08, 0.12)]
+    fms = [finger_model(d, C, 6) for d in designs]
+    assert len({fm.admissible.tobytes() for fm in fms}) >= 3
+    shape = builtin(obj)
+    poses = pose_grid(RES, shape.symmetry_order).poses()[::3]
+    poses[:, 0] += 0.04
+    rng = np.random.default_rng(3)
+    cmds = [np.sort(rng.choice(fms[0].grid.n_nodes, 30, replace=False)) for _ in fms]
+    rowmap = np.where(rng.random((len(fms), len(poses))) < 0.7, 0, -1)
+    for g in range(len(fms)):
+        hit = rowmap[g] >= 0
+        rowmap[g, hit] = np.arange(hit.sum())
+    R = (rowmap >= 0).sum(axis=1)
+    row_off = np.concatenate([[0], np.cumsum(R)])
+    out_off = np.concatenate([[0], np.cumsum(R * 30)])
+    common = (np.zeros(3, np.int64), np.array(designs[0].d), np.array(designs[0].phi),
+              np.ascontiguousarray(np.stack(fms[0].grid.values)), fms[0].grid.weights)
+    feas, off, grads, rows, energy = finger_gradient_sets(
+        *common, np.stack([fm.admissible for fm in fms]), np.array([fm.open_idx for fm in fms], dtype=np.int64),
+        *pack_shape(shape), float(shape.L), C.r_link, poses, rowmap, np.concatenate(cmds).astype(np.int64),
+        np.arange(len(fms) + 1, dtype=np.int64) * 30, 30)
+    touched = 0
+    for g, fm in enumerate(fms):
+        hit = rowmap[g] >= 0
+        f1, off1, g1, rows1 = finger_frame_gradients(fm, pack_shape(shape), shape.L, C.r_link, poses[hit], cmds[g], 30)
+        sl = slice(row_off[g], row_off[g + 1])
+        assert np.array_equal(feas[sl], f1)
+        for r in range(R[g]):
+            a, b = off[row_off[g] + r], off[row_off[g] + r + 1]
+            assert np.array_equal(grads[a:b], g1[off1[r]:off1[r + 1]])
+            block = rows[out_off[g]:out_off[g + 1]].reshape(R[g], 30)[r]
+            assert np.array_equal(block - a, np.where(rows1[r] >= 0, rows1[r] - off1[r], -1 - a)) or not f1[r]
+        E1, _ = finger_energy_table(*common, fm.admissible, fm.open_idx, *pack_shape(shape), float(shape.L),
+                                    C.r_link, -1.0, poses[hit], cmds[g].astype(np.int64), 30, True)
+        Eg = energy[out_off[g]:out_off[g + 1]].reshape(R[g], 30)
+        fin = np.isfinite(E1)
+        assert np.array_equal(np.isfinite(Eg), fin) and np.abs(Eg[fin] - E1[fin]).max(initial=0) <= 1e-12
+        touched += int((off1[1:] - off1[:-1] > 1).any())
+    assert touched == len(fms)
+
+
 def test_group_rows_equal_design_rows(tmp_path):
     from pathlib import Path
 

@@ -61,15 +61,19 @@ def to_world(grads: np.ndarray, right: bool) -> np.ndarray:
 
 def finger_frame_gradients(fm, packed, L: float, r_link: float, poses_f: np.ndarray,
                            cmd_nodes: np.ndarray, iters: int):
-    """The kernel's outputs for finger-frame poses (P, 3) and an already packed object:
-    ``(feasible, offsets, grads (finger frame), node_row)``; the palm is not tested."""
+    """The kernel's outputs for finger-frame poses (P, 3) and an already packed object, one
+    palm-admissible set: ``(feasible (P,), offsets (P + 1,), grads (finger frame),
+    node_row (P, C))``; the palm is not tested."""
     d = fm.design
     types = np.array([1 if c == "P" else 0 for c in d.topology], dtype=np.int64)
     gvals = np.ascontiguousarray(np.stack(fm.grid.values))
-    return finger_gradient_sets(types, np.array(d.d), np.array(d.phi), gvals, fm.grid.weights, fm.admissible,
-                                int(fm.open_idx), *packed, float(L), float(r_link),
-                                np.ascontiguousarray(poses_f, dtype=np.float64),
-                                np.ascontiguousarray(cmd_nodes, dtype=np.int64), int(iters))
+    P, C = len(poses_f), len(cmd_nodes)
+    feas, off, g, rows, _ = finger_gradient_sets(
+        types, np.array(d.d), np.array(d.phi), gvals, fm.grid.weights, np.ascontiguousarray(fm.admissible[None]),
+        np.array([fm.open_idx], dtype=np.int64), *packed, float(L), float(r_link),
+        np.ascontiguousarray(poses_f, dtype=np.float64), np.arange(P, dtype=np.int64)[None],
+        np.ascontiguousarray(cmd_nodes, dtype=np.int64), np.array([0, C], dtype=np.int64), int(iters))
+    return feas, off, g, rows.reshape(P, C)
 
 
 def finger_gradients(fm, shape, poses_world, constants: Constants, iters: int, right: bool,

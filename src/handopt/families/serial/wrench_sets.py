@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handopt.config import Constants, Resolution
-from handopt.families.serial.gradients import finger_frame_gradients
+from handopt.families.serial.kernels.gradients import finger_gradient_sets
 from handopt.families.serial.grids import PoseGrid
 from handopt.families.serial.packing import pack_shape
 from handopt.families.serial.tables import _key, _mirror_angle_cached, _unique_rows
@@ -101,54 +101,71 @@ def finger_wrench_sets(fms: list, shape, grid: PoseGrid, commands: list, feasibl
     groups: dict = {}
     for i, fm in enumerate(fms):
         groups.setdefault((fm.admissible.tobytes(), fm.open_idx), []).append(i)
+    sets = list(groups.values())
+    set_of = {i: g for g, idx in enumerate(sets) for i in idx}
+    nodes = [np.unique(np.concatenate([commands[i].ravel() for i in idx])) for idx in sets]
+    cmd_off = np.concatenate([[0], np.cumsum([len(v) for v in nodes])]).astype(np.int64)
+    d0 = fms[0].design
+    types = np.array([1 if c == "P" else 0 for c in d0.topology], dtype=np.int64)
+    gvals = np.ascontiguousarray(np.stack(fms[0].grid.values))
+    adms = np.ascontiguousarray(np.stack([fms[idx[0]].admissible for idx in sets]))
+    opens = np.array([fms[idx[0]].open_idx for idx in sets], dtype=np.int64)
     per: dict = {}  # (design, right) → (grads, offsets, rows) over its T test poses
-    node_of: dict = {}  # design → its group's command nodes (the kernel's columns)
-    for idx in groups.values():
-        nodes = np.unique(np.concatenate([commands[i].ravel() for i in idx]))
-        for i in idx:
-            node_of[i] = nodes
-        wants = {"S": [(i, False) for i in idx], "M": []}
-        wants["S" if beta is not None else "M"] += [(i, True) for i in idx]
-        for tag, ws in wants.items():
-            if not ws:
-                continue
-            fp = [finger_poses(fms[i].design.palm, r)[feas_t[i]] for i, r in ws]
-            allp = np.concatenate(fp)
-            if len(allp) == 0:
-                for i, r in ws:
-                    per[(i, r)] = (np.empty((0, 3)), np.zeros(T + 1, np.int64), np.full((T, len(nodes)), -1))
-                continue
-            first, inv = _unique_rows(_key(allp))
-            _, off, g, rows = finger_frame_gradients(fms[idx[0]], packed[tag], L, constants.r_link,
-                                                     allp[first], nodes, res.boundary_iterations)
-            start = 0
-            for (i, r), q in zip(ws, fp):
-                u = inv[start:start + len(q)]
-                start += len(q)
-                per[(i, r)] = _gather(g, off, rows, u, feas_t[i], T)
+    wants = {"S": [(i, False) for i in range(len(fms))], "M": []}
+    wants["S" if beta is not None else "M"] += [(i, True) for i in range(len(fms))]
+    for tag, ws in wants.items():
+        if not ws:
+            continue
+        fp = [finger_poses(fms[i].design.palm, r)[feas_t[i]] for i, r in ws]
+        allp = np.concatenate(fp)
+        if len(allp) == 0:
+            for i, r in ws:
+                per[(i, r)] = (np.empty((0, 3)), np.zeros(T + 1, np.int64), np.full((T, len(nodes[set_of[i]])), -1))
+            continue
+        first, inv = _unique_rows(_key(allp))
+        rowmap = np.full((len(sets), len(first)), -1, dtype=np.int64)
+        start = 0
+        spans = []
+        for (i, _), q in zip(ws, fp):
+            spans.append(inv[start:start + len(q)])
+            rowmap[set_of[i], spans[-1]] = 0
+            start += len(q)
+        for g in range(len(sets)):
+            hit = rowmap[g] >= 0
+            rowmap[g, hit] = np.arange(hit.sum())
+        R = (rowmap >= 0).sum(axis=1)
+        row_off = np.concatenate([[0], np.cumsum(R)])
+        out_off = np.concatenate([[0], np.cumsum(R * np.diff(cmd_off))])
+        _, off, g_all, node_row, _ = finger_gradient_sets(
+            types, np.array(d0.d), np.array(d0.phi), gvals, fms[0].grid.weights, adms, opens, *packed[tag], L,
+            float(constants.r_link), np.ascontiguousarray(allp[first]), rowmap, np.concatenate(nodes).astype(np.int64),
+            cmd_off, int(res.boundary_iterations))
+        for (i, r), u in zip(ws, spans):
+            g = set_of[i]
+            block = node_row[out_off[g]:out_off[g + 1]].reshape(R[g], -1)
+            rows = rowmap[g, u]
+            per[(i, r)] = _gather(g_all, off, block[rows], row_off[g] + rows, feas_t[i], T)
     out = []
     for i, fm in enumerate(fms):
         cm = commands[i]
         parts = []
         for side, r in ((0, False), (1, True)):
             g, off, rows = per[(i, r)]
-            col = np.searchsorted(node_of[i], cm[:, side])
-            rr = np.where(rows[:, col] >= 0, rows[:, col], -1)
-            parts += [_to_wrench(g, r, L, D), off, rr]
+            col = np.searchsorted(nodes[set_of[i]], cm[:, side])
+            parts += [_to_wrench(g, r, L, D), off, rows[:, col]]
         out.append(PoseWrenches(*parts))
     return out
 
 
-def _gather(g, off, rows, u, feas, T):
-    """Rows of the unique-pose outputs for one design's feasible test poses ``u``,
-    renumbered: (grads (M, 3), offsets (T + 1,), rows (T, C))."""
+def _gather(g, off, rows, slots, feas, T):
+    """One design's rows of the kernel's outputs, renumbered: its feasible test poses are
+    the kernel's rows ``slots``, whose node rows are ``rows`` (n, C). Returns (grads
+    (M, 3), offsets (T + 1,), rows (T, C))."""
     counts = np.zeros(T, np.int64)
-    counts[feas] = off[u + 1] - off[u]
+    counts[feas] = off[slots + 1] - off[slots]
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    src = np.concatenate([np.arange(off[a], off[a + 1]) for a in u]) if len(u) else np.empty(0, np.int64)
-    grads = g[src]
+    src = np.concatenate([np.arange(off[a], off[a + 1]) for a in slots]) if len(slots) else np.empty(0, np.int64)
     R = np.full((T, rows.shape[1]), -1, dtype=np.int64)
-    shift = offsets[:-1][feas] - off[u]  # new row = old row + shift, per pose
-    ru = rows[u]
-    R[feas] = np.where(ru >= 0, ru + shift[:, None], -1)
-    return grads, offsets, R
+    shift = offsets[:-1][feas] - off[slots]  # new row = old row + shift, per pose
+    R[feas] = np.where(rows >= 0, rows + shift[:, None], -1)
+    return g[src], offsets, R

@@ -185,16 +185,16 @@ def _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, b, x, y, c, s, cir
 
 @nrt_free
 def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap, verts, offs,
-                    bound, r_link, iters, seg, wact, wlip, wf, bj):
+                    bound, r_link, iters, seg, wact, wlip, wf, bc, bstamp, stamp):
     """The lowest boundary point on an edge into the penetrating node j from the free
-    component: its edge slot (−1 when no component node neighbours j), its value in
-    ``bj[j]``. As in :func:`handopt.families.serial.kernels.boundary._sources_at`, with
-    several edges each is first isolated and only those whose bracket can still be the
-    lowest are refined; equal values keep the lower slot."""
+    component: returns (edge slot, its value b); slot −1 when no component node
+    neighbours j. As in :func:`handopt.families.serial.kernels.boundary._sources_at`,
+    with several edges each is first isolated and only those whose bracket can still be
+    the lowest are refined; equal values keep the lower slot. A refined edge's b is kept
+    in ``bc[j, e]`` (valid while ``bstamp[j, e] == stamp``): the palm-admissible sets of
+    one pose share it."""
     n = gvals.shape[1]
     K2 = nb.shape[1]
-    best = np.inf
-    eb = -1
     ne = 0
     last = -1
     for e in range(K2):
@@ -203,164 +203,248 @@ def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, 
             ne += 1
             last = e
     if ne == 0:
-        return -1
+        return -1, 0.0
     if ne == 1:
-        i, a, dirn = _edge_into(nb, j, last)
-        bj[j] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                        bound, r_link, iters, seg, wact[0], wlip[0])
-        return last
-    up = np.inf  # the least upper bound of the edges' values (their free ends)
+        if bstamp[j, last] != stamp:
+            i, a, dirn = _edge_into(nb, j, last)
+            bc[j, last] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                                  bound, r_link, iters, seg, wact[0], wlip[0])
+            bstamp[j, last] = stamp
+        return last, bc[j, last]
+    up = np.inf  # the least upper bound of the edges' values (their free ends, or exact)
     for e in range(K2):
         i = nb[j, e]
         if i < 0 or not comp[i]:
             continue
         i, a, dirn = _edge_into(nb, j, e)
-        lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
-                                            verts, offs, bound, r_link, iters, seg, wact[e], wlip[e])
-        wf[e, 0] = lo
-        wf[e, 1] = hi
-        wf[e, 2] = glo
-        wf[e, 3] = ghi
-        wf[e, 4] = ux
-        wf[e, 5] = uy
-        base, step = _edge_step(gvals, stride, n, i, a, dirn)
-        u = w[a] * abs(nodes[j, a] - (base + lo * step))
+        if bstamp[j, e] == stamp:
+            u = w[a] * abs(nodes[j, a] - bc[j, e])
+        else:
+            lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
+                                                verts, offs, bound, r_link, iters, seg, wact[e], wlip[e])
+            wf[e, 0] = lo
+            wf[e, 1] = hi
+            wf[e, 2] = glo
+            wf[e, 3] = ghi
+            wf[e, 4] = ux
+            wf[e, 5] = uy
+            base, step = _edge_step(gvals, stride, n, i, a, dirn)
+            u = w[a] * abs(nodes[j, a] - (base + lo * step))
         if u < up:
             up = u
+    best = np.inf
+    eb = -1
+    bb = 0.0
     for e in range(K2):
         i = nb[j, e]
         if i < 0 or not comp[i]:
             continue
         i, a, dirn = _edge_into(nb, j, e)
-        base, step = _edge_step(gvals, stride, n, i, a, dirn)
-        if w[a] * abs(nodes[j, a] - (base + wf[e, 1] * step)) > up + 1e-15:
-            continue  # even its bracket's far end is above another edge's free end
-        b = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs, bound,
-                    r_link, iters, seg, wact[e], wlip[e], wf[e, 0], wf[e, 1], wf[e, 2], wf[e, 3], wf[e, 4],
-                    wf[e, 5])
-        val = w[a] * abs(nodes[j, a] - b)
+        if bstamp[j, e] != stamp:
+            base, step = _edge_step(gvals, stride, n, i, a, dirn)
+            if w[a] * abs(nodes[j, a] - (base + wf[e, 1] * step)) > up + 1e-15:
+                continue  # even its bracket's far end is above another edge's value
+            bc[j, e] = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
+                               bound, r_link, iters, seg, wact[e], wlip[e], wf[e, 0], wf[e, 1], wf[e, 2], wf[e, 3],
+                               wf[e, 4], wf[e, 5])
+            bstamp[j, e] = stamp
+        val = w[a] * abs(nodes[j, a] - bc[j, e])
         if val < best:
             best = val
             eb = e
-            bj[j] = b
-    return eb
+            bb = bc[j, e]
+    return eb, bb
 
 
 @kernel
-def finger_gradient_sets(types, d, phi, gvals, w, adm, open_idx, circ, ell, cap, verts, offs, L, r_link,
-                         poses, cmd_nodes, iters):
-    """Distinct ∂E_f/∂q over every command node, and each requested node's, per pose.
+def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
+                         poses, rowmap, cmd_nodes, cmd_off, iters):
+    """Distinct ∂E_f/∂q over every command node, each requested node's row and energy,
+    per pose, for several palm-admissible sets of one finger geometry at once.
+
+    The palm only removes nodes, so the collision tests, boundary points and their
+    gradients at a pose are computed once for every set; the free component, the sources
+    and the labelled transform are per set.
 
     Parameters
     ----------
-    types, d, phi, gvals, w, adm, open_idx, circ … offs, L, r_link, iters
-        As :func:`handopt.families.serial.energy_tables.finger_energy_table` (one
-        palm-admissible set; the palm test is the caller's).
+    types, d, phi, gvals, w, circ … offs, L, r_link, iters
+        As :func:`handopt.families.serial.energy_tables.finger_energy_table` (the palm test
+        is the caller's).
+    adms : (G, N) bool
+        Palm admissibility per node of each set; ``opens`` (G,) their θ_open indices.
     poses : (P, 3) float64
         Object poses in the finger frame.
-    cmd_nodes : (C,) int64
-        Flat node indices whose gradient row is wanted.
+    rowmap : (G, P) int64
+        Row of pose p in set g's output (0 … R_g − 1), −1 when set g does not need it.
+    cmd_nodes, cmd_off
+        Set g's wanted command nodes are ``cmd_nodes[cmd_off[g]:cmd_off[g + 1]]`` (C_g).
 
     Returns
     -------
-    feasible : (P,) bool
-        False where the object overlaps the open configuration.
-    offsets : (P + 1,) int64
-        Pose p's distinct gradients are rows ``offsets[p]:offsets[p + 1]`` of ``grads``;
-        the first is the zero gradient of the free nodes.
+    feasible : (ΣR_g,) bool
+        Set g's rows follow those of the sets before it; False where the object overlaps
+        the open configuration.
+    offsets : (ΣR_g + 1,) int64
+        Row r's distinct gradients are ``grads[offsets[r]:offsets[r + 1]]``; the first is
+        the zero gradient of the free nodes.
     grads : (M, 3) float64
         ∂E_f/∂q in the finger frame (J/m, J/m, J/rad).
-    node_row : (P, C) int64
-        The row of ``grads`` each command node settles with; −1 where infeasible.
+    node_row : (Σ R_g·C_g,) int64
+        Set g's (R_g, C_g) block, row-major, after the sets before it: the row of
+        ``grads`` each wanted node settles with, −1 where infeasible.
+    energy : (Σ R_g·C_g,) float64
+        The same block of settled energies (J), +inf where infeasible.
     """
     k = types.shape[0]
     n = gvals.shape[1]
+    G = adms.shape[0]
     N, stride, nodes, segs, reach, total_reach = _prepare(types, d, phi, gvals)
     P = poses.shape[0]
-    C = cmd_nodes.shape[0]
+    K2 = 2 * k
+    R = np.zeros(G, dtype=np.int64)
+    for g in range(G):
+        for p in range(P):
+            if rowmap[g, p] >= 0:
+                R[g] += 1
+    row_off = np.zeros(G + 1, dtype=np.int64)
+    out_off = np.zeros(G + 1, dtype=np.int64)
+    for g in range(G):
+        row_off[g + 1] = row_off[g] + R[g]
+        out_off[g + 1] = out_off[g] + R[g] * (cmd_off[g + 1] - cmd_off[g])
+    S = row_off[G]
     status = np.zeros((k, N), dtype=np.int8)
     col = np.zeros(N, dtype=np.bool_)
     free = np.zeros(N, dtype=np.bool_)
     comp = np.zeros(N, dtype=np.bool_)
     queue = np.empty(N, dtype=np.int64)
-    edges = np.empty((2 * k * N, 3), dtype=np.int64)
+    edges = np.empty((1, 3), dtype=np.int64)  # (the component's edges are not listed here)
     v = np.empty(N)
     lab = np.empty(N, dtype=np.int64)
-    used = np.full(N, -1, dtype=np.int64)  # source node → its row (this pose), −1 unused
+    used = np.full(N, -1, dtype=np.int64)  # source node → its row (this pose and set), −1 unused
     bj = np.empty(N)  # the best boundary point into a penetrating node, and its edge slot
     ej = np.zeros(N, dtype=np.int64)
+    bc = np.empty((N, K2))  # per pose, shared by the sets: refined boundary points …
+    bstamp = np.zeros((N, K2), dtype=np.int64)
+    gc = np.empty((N, K2, 3))  # … and their gradients
+    gstamp = np.zeros((N, K2), dtype=np.int64)
     seg = np.empty((k, 4))
-    wact = np.empty((2 * k, k), dtype=np.bool_)
-    wlip = np.empty((2 * k, k))
-    wf = np.empty((2 * k, 6))
+    wact = np.empty((K2, k), dtype=np.bool_)
+    wlip = np.empty((K2, k))
+    wf = np.empty((K2, 6))
     gout = np.empty(3)
     wk = np.empty(14)
     nb = _neighbours(n, k, N, stride)
-    live = _live_prefixes(_reachable(adm.reshape(1, N), np.array([open_idx], dtype=np.int64), nb, N), k, n, N,
-                          stride)
+    live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
     bound = L + r_link
-    feasible = np.zeros(P, dtype=np.bool_)
-    offsets = np.zeros(P + 1, dtype=np.int64)
-    node_row = np.full((P, C), -1, dtype=np.int64)
-    cap_rows = max(16, 4 * P)
-    grads = np.empty((cap_rows, 3))
+    feasible = np.zeros(S, dtype=np.bool_)
+    offsets = np.zeros(S + 1, dtype=np.int64)
+    node_row = np.full(out_off[G], -1, dtype=np.int64)
+    energy = np.full(out_off[G], np.inf)
+    grads = np.empty((max(16, 4 * S), 3))
+    starts = np.full(S, -1, dtype=np.int64)  # rows are written pose by pose: each row's first grad
+    counts = np.zeros(S, dtype=np.int64)
     M = 0
     for p in range(P):
+        wanted = False
+        for g in range(G):
+            if rowmap[g, p] >= 0:
+                wanted = True
+        if not wanted:
+            continue
+        stamp = p + 1
         x = poses[p, 0]
         y = poses[p, 1]
         c = math.cos(poses[p, 2])
         s = math.sin(poses[p, 2])
         _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
                  segs, reach, total_reach, live, status, col)
-        ok, _ = _component_edges(adm, open_idx, col, nb, N, free, comp, queue, edges, False)
-        if not ok:
-            offsets[p + 1] = M
-            continue
-        feasible[p] = True
-        for i in range(N):
-            v[i] = 0.0 if comp[i] else np.inf
-            lab[i] = -1
-        nused = 0
-        for j in range(N):
-            if col[j] and adm[j]:
-                e = _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap,
-                                    verts, offs, bound, r_link, iters, seg, wact, wlip, wf, bj)
-                if e >= 0:
-                    ej[j] = e
-                    a = e // 2
-                    v[j] = w[a] * abs(nodes[j, a] - bj[j])
-                    lab[j] = j
-        for ax in range(k):
-            _pass_labels(v, lab, ax, gvals, w, n, N, stride)
-        # rows: the zero gradient, then every boundary point some node settles on, by node
-        for i in range(N):
-            used[i] = -1
-        for i in range(N):
-            if lab[i] >= 0 and used[lab[i]] < 0:
-                used[lab[i]] = 0
-                nused += 1
-        if M + 1 + nused > grads.shape[0]:
-            bigger = np.empty((max(2 * grads.shape[0], M + 1 + nused), 3))
-            bigger[:M] = grads[:M]
-            grads = bigger
-        grads[M, 0] = 0.0
-        grads[M, 1] = 0.0
-        grads[M, 2] = 0.0
-        zero_row = M
-        M += 1
-        for j in range(N):
-            if used[j] < 0:
+        for g in range(G):
+            r = rowmap[g, p]
+            if r < 0:
                 continue
-            i, a, dirn = _edge_into(nb, j, ej[j])
-            _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, bj[j], x, y, c, s, circ, ell, cap, verts,
-                           offs, bound, r_link, seg, wk, gout)
-            grads[M, 0] = gout[0]
-            grads[M, 1] = gout[1]
-            grads[M, 2] = gout[2]
-            used[j] = M
+            slot = row_off[g] + r
+            ok, _ = _component_edges(adms[g], opens[g], col, nb, N, free, comp, queue, edges, False)
+            starts[slot] = M
+            if not ok:
+                continue
+            feasible[slot] = True
+            for i in range(N):
+                v[i] = 0.0 if comp[i] else np.inf
+                lab[i] = -1
+            for j in range(N):
+                if col[j] and adms[g, j]:
+                    e, b = _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
+                                           cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, bc, bstamp,
+                                           stamp)
+                    if e >= 0:
+                        ej[j] = e
+                        bj[j] = b
+                        a = e // 2
+                        v[j] = w[a] * abs(nodes[j, a] - b)
+                        lab[j] = j
+            for ax in range(k):
+                _pass_labels(v, lab, ax, gvals, w, n, N, stride)
+            # rows: the zero gradient, then every boundary point some node settles on, by node
+            nused = 0
+            for i in range(N):
+                used[i] = -1
+            for i in range(N):
+                if lab[i] >= 0 and used[lab[i]] < 0:
+                    used[lab[i]] = 0
+                    nused += 1
+            if M + 1 + nused > grads.shape[0]:
+                bigger = np.empty((max(2 * grads.shape[0], M + 1 + nused), 3))
+                bigger[:M] = grads[:M]
+                grads = bigger
+            grads[M, 0] = 0.0
+            grads[M, 1] = 0.0
+            grads[M, 2] = 0.0
+            zero_row = M
             M += 1
+            for j in range(N):
+                if used[j] < 0:
+                    continue
+                e = ej[j]
+                if gstamp[j, e] != stamp:
+                    i, a, dirn = _edge_into(nb, j, e)
+                    _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, bj[j], x, y, c, s, circ, ell, cap,
+                                   verts, offs, bound, r_link, seg, wk, gout)
+                    gc[j, e, 0] = gout[0]
+                    gc[j, e, 1] = gout[1]
+                    gc[j, e, 2] = gout[2]
+                    gstamp[j, e] = stamp
+                grads[M, 0] = gc[j, e, 0]
+                grads[M, 1] = gc[j, e, 1]
+                grads[M, 2] = gc[j, e, 2]
+                used[j] = M
+                M += 1
+            C = cmd_off[g + 1] - cmd_off[g]
+            base = out_off[g] + r * C
+            for cc in range(C):
+                node = cmd_nodes[cmd_off[g] + cc]
+                lb = lab[node]
+                node_row[base + cc] = zero_row if lb < 0 else used[lb]
+                energy[base + cc] = v[node]
+            counts[slot] = M - starts[slot]
+    # the rows in slot order (they were written in pose order)
+    out = np.empty((M, 3))
+    m = 0
+    for slot in range(S):
+        offsets[slot] = m
+        if starts[slot] < 0:
+            continue
+        shift = m - starts[slot]
+        for q in range(counts[slot]):
+            out[m + q] = grads[starts[slot] + q]
+        m += counts[slot]
+        g = 0
+        while slot >= row_off[g + 1]:
+            g += 1
+        C = cmd_off[g + 1] - cmd_off[g]
+        base = out_off[g] + (slot - row_off[g]) * C
         for cc in range(C):
-            lb = lab[cmd_nodes[cc]]
-            node_row[p, cc] = zero_row if lb < 0 else used[lb]
-        offsets[p + 1] = M
-    return feasible, offsets, grads[:M].copy(), node_row
+            if node_row[base + cc] >= 0:
+                node_row[base + cc] += shift
+    offsets[S] = m
+    return feasible, offsets, out, node_row, energy
