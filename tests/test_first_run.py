@@ -139,3 +139,19 @@ def test_sweep_sample_runs_a_seeded_sample_of_every_topology(tmp_path):
     assert df.groupby("topology")["design_id"].nunique().tolist() == [2, 2, 2]  # whole palm groups
     r = CliRunner().invoke(main, ["sweep", str(cfg), "-o", str(out), "--sample", "3", "--limit", "2"])
     assert r.exit_code == 2 and "give --sample or --limit, not both" in r.output
+
+
+def test_serial_cache_check_names_every_kernel_module():
+    """The sweep's "first run" check must look at every module of serial/kernels (a module
+    left out would compile on the workers, unannounced; a stale name would fail the sweep)."""
+    import inspect
+    from pathlib import Path
+
+    from handopt.families.serial import kernels
+    from handopt.families.serial.family import SerialFamily
+
+    src = inspect.getsource(SerialFamily.kernels_cached)
+    for f in Path(kernels.__file__).parent.glob("*.py"):
+        if f.stem != "__init__":
+            assert f'"{f.stem}"' in src, f.stem
+    SerialFamily().kernels_cached()  # every name imports

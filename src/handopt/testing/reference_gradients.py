@@ -20,7 +20,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from handopt.config import Constants, Resolution
 from handopt.families.serial.design import SerialDesign
-from handopt.testing.reference import ReferenceGeometry, _Finger, _fk, _mirror_shape, finger_pose, to_object
+from handopt.testing.reference_model import ReferenceGeometry, _Finger, _fk, _mirror_shape, finger_pose, to_object
 
 __all__ = ["AGREE", "STEP", "clearance", "finger_wrenches", "node_gradients", "pose_wrench_sets",
            "reference_finger_gradients", "reference_minkowski_radius"]

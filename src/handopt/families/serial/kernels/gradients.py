@@ -28,18 +28,11 @@ import math
 
 import numpy as np
 
-from handopt.families.serial.kernels.boundary import (
-    R_JOINT,
-    _bisect,
-    _edge_into,
-    _edge_links,
-    _edge_step,
-    _isolate,
-    _refine,
-)
+from handopt.families.serial.kernels.boundary import R_JOINT, _edge_into, _edge_links
 from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
 from handopt.families.serial.kernels.geometry import shape_segment_distance
 from handopt.families.serial.kernels.segments import pt_seg_dist
+from handopt.families.serial.kernels.sources import _best_edge_into, _pass_labels
 from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours
 from handopt.families.serial.kernels.witness import segment_witness
 from handopt.jit import kernel, nrt_free
@@ -49,32 +42,6 @@ __all__ = ["finger_gradient_sets", "H_WITNESS"]
 #: metres: the step of the end-point differences next to ellipses (truncation
 #: ~h²/r_link², rounding ~1e-15/h of the ellipse distance: ~1e-8 relative)
 H_WITNESS = 1e-7
-
-
-@nrt_free
-def _pass_labels(v, lab, b, gvals, w, n, N, stride):
-    """1-D weighted-L1 transform along axis b with labels: v ← min_s v(s) + w_b·|s − ·|,
-    and ``lab`` the label of the minimising source (lower label on equal values). The same
-    additions in the same order as :func:`handopt.families.serial.kernels.gridgraph._pass`."""
-    st = stride[b]
-    step = w[b] * (gvals[b, 1] - gvals[b, 0])
-    block = n * st
-    for outer in range(0, N, block):
-        for r in range(outer, outer + st):
-            for m in range(1, n):
-                node = r + m * st
-                prev = node - st
-                cand = v[prev] + step
-                if cand < v[node] or (cand == v[node] and lab[prev] < lab[node]):
-                    v[node] = cand
-                    lab[node] = lab[prev]
-            for m in range(n - 2, -1, -1):
-                node = r + m * st
-                prev = node + st
-                cand = v[prev] + step
-                if cand < v[node] or (cand == v[node] and lab[prev] < lab[node]):
-                    v[node] = cand
-                    lab[node] = lab[prev]
 
 
 @nrt_free
@@ -181,79 +148,6 @@ def _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, b, x, y, c, s, cir
     out[0] = f * g_x
     out[1] = f * g_y
     out[2] = f * g_t
-
-
-@nrt_free
-def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap, verts, offs,
-                    bound, r_link, iters, seg, wact, wlip, wf, bc, bstamp, stamp):
-    """The lowest boundary point on an edge into the penetrating node j from the free
-    component: returns (edge slot, its value b); slot −1 when no component node
-    neighbours j. As in :func:`handopt.families.serial.kernels.boundary._sources_at`,
-    with several edges each is first isolated and only those whose bracket can still be
-    the lowest are refined; equal values keep the lower slot. A refined edge's b is kept
-    in ``bc[j, e]`` (valid while ``bstamp[j, e] == stamp``): the palm-admissible sets of
-    one pose share it."""
-    n = gvals.shape[1]
-    K2 = nb.shape[1]
-    ne = 0
-    last = -1
-    for e in range(K2):
-        i = nb[j, e]
-        if i >= 0 and comp[i]:
-            ne += 1
-            last = e
-    if ne == 0:
-        return -1, 0.0
-    if ne == 1:
-        if bstamp[j, last] != stamp:
-            i, a, dirn = _edge_into(nb, j, last)
-            bc[j, last] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                                  bound, r_link, iters, seg, wact[0], wlip[0])
-            bstamp[j, last] = stamp
-        return last, bc[j, last]
-    up = np.inf  # the least upper bound of the edges' values (their free ends, or exact)
-    for e in range(K2):
-        i = nb[j, e]
-        if i < 0 or not comp[i]:
-            continue
-        i, a, dirn = _edge_into(nb, j, e)
-        if bstamp[j, e] == stamp:
-            u = w[a] * abs(nodes[j, a] - bc[j, e])
-        else:
-            lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
-                                                verts, offs, bound, r_link, iters, seg, wact[e], wlip[e])
-            wf[e, 0] = lo
-            wf[e, 1] = hi
-            wf[e, 2] = glo
-            wf[e, 3] = ghi
-            wf[e, 4] = ux
-            wf[e, 5] = uy
-            base, step = _edge_step(gvals, stride, n, i, a, dirn)
-            u = w[a] * abs(nodes[j, a] - (base + lo * step))
-        if u < up:
-            up = u
-    best = np.inf
-    eb = -1
-    bb = 0.0
-    for e in range(K2):
-        i = nb[j, e]
-        if i < 0 or not comp[i]:
-            continue
-        i, a, dirn = _edge_into(nb, j, e)
-        if bstamp[j, e] != stamp:
-            base, step = _edge_step(gvals, stride, n, i, a, dirn)
-            if w[a] * abs(nodes[j, a] - (base + wf[e, 1] * step)) > up + 1e-15:
-                continue  # even its bracket's far end is above another edge's value
-            bc[j, e] = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                               bound, r_link, iters, seg, wact[e], wlip[e], wf[e, 0], wf[e, 1], wf[e, 2], wf[e, 3],
-                               wf[e, 4], wf[e, 5])
-            bstamp[j, e] = stamp
-        val = w[a] * abs(nodes[j, a] - bc[j, e])
-        if val < best:
-            best = val
-            eb = e
-            bb = bc[j, e]
-    return eb, bb
 
 
 @kernel
