@@ -4,7 +4,7 @@
 # cores). Scores are not comparable with the default resolution's, rankings are close
 # (docs/performance.md, "How long a study takes": Spearman 0.962 on the whole study, the default's top
 # 10 within this one's top 75, its top 100 within the top 509). The first stage of a
-# two-stage study (8 min 20 s in all, measured):
+# two-stage study (8 min 20 s in all, measured with serial model revision 1):
 #   handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
 #   handopt rank coarse.parquet --top 80 --format csv > shortlist.csv
 #   handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
@@ -14,8 +14,9 @@ name: modelw-coarse
 seed: 1
 
 # The study's test objects but T6. The hexagon's symmetry period (60 deg) holds only two
-# 30 deg steps, where the central difference in theta vanishes: every design would score
-# 0 on it (handopt warns), so it would cost time and change no ranking.
+# 30 deg steps, where serial revision 1's central difference in theta vanished and every
+# design scored 0 on it. Revision 2's exact wrenches score it; it is still left out, so the
+# screen is the one measured (docs/performance.md).
 objects: [T1, T2, T3, T4, T5, T7, T8, T9, T10]
 
 # Discretisation of the model (docs/model.md §4-§5): 6 samples per joint instead of 12, a
