@@ -151,17 +151,19 @@ def test_inspect_outside_the_first_period_is_the_same_orientation():
     assert outs[0]["wrench"] == pytest.approx(outs[1]["wrench"], rel=1e-7, abs=1e-12)
 
 
-@pytest.mark.parametrize("oid", ["T3", "T4", "T5", "T6", "T9"])
+@pytest.mark.parametrize("oid", ["T1", "T3", "T4", "T5", "T6", "T9"])
 def test_inspect_energy_is_the_fingers_sum_at_any_orientation(oid):
     """For every symmetry order: negative angles and angles beyond the first period give the
-    hand energy of the fingers at that pose (the cage status of the same orientation)."""
-    period = 2 * math.pi / builtin(oid).symmetry_order
+    hand energy of the fingers at that pose (the cage status of the same orientation); a
+    circle (order 0) is the same at every angle."""
+    order = builtin(oid).symmetry_order
+    period = 2 * math.pi / order if order else 2 * math.pi
     for th in (-0.3, -period + 0.2, period + 0.1, 2 * period - 0.05, -7.0):
         o = _inspect(RRR, oid, 0.01, 0.07, th, "closed", TINY)
         if not o["feasible"]:
             continue
         assert o["energy"] == pytest.approx(o["fingers"]["left"]["energy"] + o["fingers"]["right"]["energy"],
                                             rel=1e-9, abs=1e-12), th
-        same = _inspect(RRR, oid, 0.01, 0.07, math.remainder(th, period), "closed", TINY)
+        same = _inspect(RRR, oid, 0.01, 0.07, math.remainder(th, period) if order else 0.0, "closed", TINY)
         for key in ("energy", "escape_barrier", "caged", "radius"):
             assert o[key] == pytest.approx(same[key], rel=1e-9, abs=1e-12), (th, key)
