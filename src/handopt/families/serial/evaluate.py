@@ -134,11 +134,9 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     if live:
         grid = pose_grid(res, shape.symmetry_order)
         cmds = [prep.commands[i] for i in live]
-        fields = list(iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res,
-                                              parts=False))
-        sets = finger_wrench_sets([fms[i] for i in live], shape, grid, cmds, [f.feasible for f in fields],
-                                constants, res)
-        for i, field, ws in zip(live, fields, sets):
+        both = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False,
+                                       with_sets=True)
+        for i, (field, ws) in zip(live, both):
             results[i] = _field_scores(field, ws, constants)
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:

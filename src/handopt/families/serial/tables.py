@@ -20,8 +20,10 @@ from handopt.families.serial.grids import PoseGrid
 from handopt.families.serial.kernels.assemble import assemble_hand_energy
 from handopt.families.serial.kernels.collide import open_clear, palm_clear
 from handopt.families.serial.kernels.freeset import finger_energy_tables
+from handopt.families.serial.kernels.gradients import finger_gradient_sets
 from handopt.families.serial.packing import pack_shape
-from handopt.objects.primitives import FIELDS
+from handopt.families.serial.sharing import _key, _mirror_angle_cached, _unique_rows, mirror_angle  # noqa: F401
+from handopt.families.serial.wrench_sets import PoseWrenches, _gather, _to_wrench, pose_indices_of_tests
 
 __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BISECT_ALL_ABOVE"]
 
@@ -32,58 +34,6 @@ __all__ = ["mirror_angle", "shared_hand_fields", "iter_shared_hand_fields", "BIS
 BISECT_ALL_ABOVE = 128
 
 
-def mirror_angle(shape, thetas: np.ndarray, period: float) -> float | None:
-    """β on the θ grid with mirror(shape) = R(β)·shape, or None.
-
-    Checked on boundary samples: every mirrored point turned by −β must lie on the
-    boundary of the shape (|sdf| < 1e-9 m).
-    """
-    pts = np.concatenate(shape.boundary())
-    mirrored = pts * [-1.0, 1.0]
-    cands = [0.0] if period == 0.0 else list(thetas - thetas[0])
-    for beta in cands:
-        c, s = math.cos(-beta), math.sin(-beta)
-        rot = mirrored @ np.array([[c, s], [-s, c]])
-        if np.abs(shape.sdf(rot)).max() < 1e-9:
-            return float(beta)
-    return None
-
-
-_MIRROR_CACHE: dict = {}
-
-
-def _mirror_angle_cached(shape, thetas: np.ndarray, period: float) -> float | None:
-    """:func:`mirror_angle`, remembered per shape and θ grid: a sweep worker meets the
-    same few objects in every task, and the test costs a few hundred distance samples."""
-    prims = tuple((f, None if getattr(shape, f) is None else (getattr(shape, f).shape, getattr(shape, f).tobytes()))
-                  for f in FIELDS)
-    key = (prims, np.asarray(thetas, float).tobytes(), float(period))
-    if key not in _MIRROR_CACHE:
-        if len(_MIRROR_CACHE) >= 256:
-            _MIRROR_CACHE.clear()
-        _MIRROR_CACHE[key] = mirror_angle(shape, thetas, period)
-    return _MIRROR_CACHE[key]
-
-
-def _key(poses: np.ndarray) -> np.ndarray:
-    # merge poses that differ only by the rounding of x + p/2 and friends
-    return np.round(poses / 1e-9).astype(np.int64)
-
-
-def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(first, inverse) of the distinct rows of ``keys`` (m, 3) int64, in lexicographic
-    order, as ``np.unique(keys, axis=0, return_index=True, return_inverse=True)`` gives
-    them; by a stable lexsort, several times faster than its sort of row records."""
-    order = np.lexsort(keys.T[::-1])
-    ks = keys[order]
-    new = np.empty(len(keys), dtype=bool)
-    new[:1] = True
-    new[1:] = np.any(ks[1:] != ks[:-1], axis=1)
-    inv = np.empty(len(keys), dtype=np.int64)
-    inv[order] = np.cumsum(new) - 1
-    return order[new], inv
-
-
 def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
                        constants: Constants, res: Resolution) -> list[HandField]:
     """Hand fields of designs with one finger geometry and different palms (a list; see
@@ -92,7 +42,7 @@ def shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
 
 
 def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
-                            constants: Constants, res: Resolution, parts: bool = True):
+                            constants: Constants, res: Resolution, parts: bool = True, with_sets: bool = False):
     """Hand fields of designs with one finger geometry and different palms, one at a time.
 
     Parameters
@@ -103,6 +53,10 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
     parts : bool
         Keep the fingers' parts ``E_left``/``E_right`` (False: they are None, which
         saves two thirds of the memory when only E is scored).
+    with_sets : bool
+        Also the fingers' wrench sets at the test poses: yield ``(field, PoseWrenches)``
+        (:mod:`handopt.families.serial.wrench_sets`). Their kernel computes every node's
+        energy at those poses, so the table kernel skips them.
 
     Yields
     ------
@@ -156,40 +110,68 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
             ok &= open_clear(types, np.array(d0.d), np.array(d0.phi), np.ascontiguousarray(nodes_v[i][fm.open_idx]),
                              *pk, float(shape.L), constants.r_link, np.ascontiguousarray(fposes[(i, r)]))
         feasible.append(ok)
-    # one kernel call per object side: every set's poses, collisions and boundary points shared
+    # one kernel call per object side: every set's poses, collisions and boundary points
+    # shared. With ``sets``, the feasible test poses are the wrench-set kernel's (which has
+    # every node's energy there), the others the table kernel's.
     set_of = {i: g for g, idx in enumerate(sets) for i in idx}
+    tidx = pose_indices_of_tests(grid)
+    tmask = np.zeros(n, bool)
+    if with_sets:
+        tmask[tidx] = True
+    adms = np.stack([fms[idx[0]].admissible for idx in sets])
+    opens = np.array([fms[idx[0]].open_idx for idx in sets], dtype=np.int64)
+    C = np.array([len(v) for v in nodes])
+    cmd_off = np.concatenate([[0], np.cumsum(C)]).astype(np.int64)
+    all_nodes = np.concatenate(nodes).astype(np.int64)
     lookup = {}
+    at_tests = {}  # (design, right) → (kernel outputs, its test poses' rows there)
     for tag, wants in sides.items():
         first, inv = _unique_rows(_key(np.concatenate([fposes[w] for w in wants])))
         allp = np.ascontiguousarray(np.concatenate([fposes[w] for w in wants])[first])
-        rowmap = np.full((len(sets), len(allp)), -1, dtype=np.int64)
+        need = np.zeros((len(sets), len(allp)), bool)
+        test = np.zeros((len(sets), len(allp)), bool)
         for b, (i, _) in enumerate(wants):
-            rowmap[set_of[i], inv[b * n:(b + 1) * n][feasible[i]]] = 0
-        for g in range(len(sets)):
-            hit = rowmap[g] >= 0
-            rowmap[g, hit] = np.arange(hit.sum())
-        R = (rowmap >= 0).sum(axis=1)
-        C = np.array([len(v) for v in nodes])
+            u = inv[b * n:(b + 1) * n]
+            need[set_of[i], u[feasible[i]]] = True
+            test[set_of[i], u[feasible[i] & tmask]] = True
+        rm_tab, R = _rows(need & ~test)
+        rm_set, Rs = _rows(test)
         out_off = np.concatenate([[0], np.cumsum(R * C)]).astype(np.int64)
-        cmd_off = np.concatenate([[0], np.cumsum(C)]).astype(np.int64)
         bisect_all = max(C) > BISECT_ALL_ABOVE
         E, feas = finger_energy_tables(
-            types, np.array(d0.d), np.array(d0.phi), gvals, fms[0].grid.weights,
-            np.stack([fms[idx[0]].admissible for idx in sets]),
-            np.array([fms[idx[0]].open_idx for idx in sets], dtype=np.int64),
-            *(packed if tag == "S" else packed_m), float(shape.L), constants.r_link, -1.0, allp, rowmap,
-            np.concatenate(nodes).astype(np.int64), cmd_off, out_off, int(res.boundary_iterations), bisect_all)
+            types, np.array(d0.d), np.array(d0.phi), gvals, fms[0].grid.weights, adms, opens,
+            *(packed if tag == "S" else packed_m), float(shape.L), constants.r_link, -1.0, allp, rm_tab,
+            all_nodes, cmd_off, out_off, int(res.boundary_iterations), bisect_all)
         feas_off = np.concatenate([[0], np.cumsum(R)])
+        gout = None
+        if Rs.any():
+            gout = finger_gradient_sets(
+                types, np.array(d0.d), np.array(d0.phi), gvals, fms[0].grid.weights, adms, opens,
+                *(packed if tag == "S" else packed_m), float(shape.L), float(constants.r_link), allp, rm_set,
+                all_nodes, cmd_off, int(res.boundary_iterations))
+        set_off = np.concatenate([[0], np.cumsum(Rs)])
+        gblk = np.concatenate([[0], np.cumsum(Rs * C)])
         for b, (i, r) in enumerate(wants):
             g = set_of[i]
-            if R[g] == 0:
+            if R[g] + Rs[g] == 0:
                 lookup[(i, r)] = (None, None, np.zeros(n, bool), nodes[g])
                 continue
-            rows = np.where(feasible[i], rowmap[g, inv[b * n:(b + 1) * n]], 0)
             Eg = E[out_off[g]:out_off[g + 1]].reshape(R[g], C[g])
-            lookup[(i, r)] = (Eg, rows, feas[feas_off[g]:feas_off[g + 1]][rows] & feasible[i], nodes[g])
+            fg = feas[feas_off[g]:feas_off[g + 1]]
+            if Rs[g]:
+                Eg = np.vstack([Eg, gout[4][gblk[g]:gblk[g + 1]].reshape(Rs[g], C[g])])
+                fg = np.concatenate([fg, gout[0][set_off[g]:set_off[g + 1]]])
+            u = inv[b * n:(b + 1) * n]
+            rows = np.where(test[g, u], R[g] + rm_set[g, u], rm_tab[g, u])
+            rows = np.where(feasible[i], rows, 0)
+            lookup[(i, r)] = (Eg, rows, fg[rows] & feasible[i], nodes[g])
+            if with_sets:
+                ut = u[tidx]
+                at_tests[(i, r)] = (gout, set_off[g] + rm_set[g, ut], rm_set[g, ut],
+                                    gout[3][gblk[g]:gblk[g + 1]].reshape(Rs[g], C[g]) if Rs[g] else None)
     shp = grid.shape
     empty = np.full((1, 1), np.inf)
+    D = 2 if shape.symmetry_order == 0 else 3
     for i, fm in enumerate(fms):
         cm = commands[i]
         fe = lookup[(i, False)][2] & lookup[(i, True)][2]
@@ -201,5 +183,30 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
             else:
                 args += [Eg, rows.astype(np.int64), np.searchsorted(nd, cm[:, side]).astype(np.int64)]
         el, er, E = assemble_hand_energy(*args, fe, parts)
-        yield HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm,
-                        el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)
+        field = HandField(grid, E.reshape((-1,) + shp), fe.reshape(shp), cm,
+                          el.reshape((-1,) + shp) if parts else None, er.reshape((-1,) + shp) if parts else None)
+        if not with_sets:
+            yield field
+            continue
+        fe_t = fe[tidx]
+        parts_ = []
+        for side, r in ((0, False), (1, True)):
+            nd = lookup[(i, r)][3]
+            col = np.searchsorted(nd, cm[:, side])
+            got = at_tests.get((i, r))
+            if got is None or got[0] is None or not fe_t.any():
+                parts_ += [np.zeros((0, D)), np.zeros(len(tidx) + 1, np.int64), np.full((len(tidx), len(cm)), -1)]
+                continue
+            gout, slots, rrows, block = got
+            gr, off, rows = _gather(gout[2], gout[1], block[rrows[fe_t]][:, col], slots[fe_t], fe_t, len(tidx))
+            parts_ += [_to_wrench(gr, r, float(shape.L), D), off, rows]
+        yield field, PoseWrenches(*parts_)
+
+
+def _rows(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row maps (G, P) int64 (each set's True columns numbered 0, 1, …; −1 elsewhere) and
+    the row counts (G,)."""
+    rm = np.full(mask.shape, -1, dtype=np.int64)
+    for g in range(mask.shape[0]):
+        rm[g, mask[g]] = np.arange(int(mask[g].sum()))
+    return rm, mask.sum(axis=1)

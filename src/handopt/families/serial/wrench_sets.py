@@ -18,7 +18,7 @@ from handopt.config import Constants, Resolution
 from handopt.families.serial.kernels.gradients import finger_gradient_sets
 from handopt.families.serial.grids import PoseGrid
 from handopt.families.serial.packing import pack_shape
-from handopt.families.serial.tables import _key, _mirror_angle_cached, _unique_rows
+from handopt.families.serial.sharing import _key, _mirror_angle_cached, _unique_rows
 
 __all__ = ["PoseWrenches", "finger_wrench_sets", "pose_indices_of_tests"]
 
