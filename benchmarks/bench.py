@@ -78,9 +78,9 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     group on every object (``len(group) · n_objects`` rows), so the benchmark writes a
     part of that many copies of the row and counts 1/rows of the time. The finger models
     and sampled commands do not depend on the object, and the sweep makes them once per
-    task, so a pair's share of them is 1/rows as well. The wrench phase is the fingers'
-    exact wrench sets at the test poses (:mod:`handopt.families.serial.wrench_sets`), also
-    computed for the whole group and split evenly."""
+    task, so a pair's share of them is 1/rows as well. The wrench phase is the wrench-set
+    kernel's share of that call (the fingers' exact wrench sets, and every node's energy,
+    at the feasible test poses), also split evenly over the group."""
     from handopt.families.base import result_row
     from handopt.families.registry import get
     from handopt.families.serial.design import design_from_params
@@ -88,8 +88,8 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     from handopt.families.serial.grids import design_commands, pose_grid
     from handopt.families.serial.kernels import scoring as fs
     from handopt.families.serial.metrics import aggregate_arrays
-    from handopt.families.serial.tables import iter_shared_hand_fields
-    from handopt.families.serial.wrench_sets import pose_indices_of_tests, finger_wrench_sets
+    from handopt.families.serial import tables
+    from handopt.families.serial.wrench_sets import pose_indices_of_tests
     from handopt.objects import builtin
     from handopt.sweep.store import ResultStore, results_schema
 
@@ -104,17 +104,28 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     if not fms[me].valid:
         return {"valid": False}
     grid = pose_grid(res, shape.symmetry_order)
-    fields = list(iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, const, res, parts=False))
-    field = fields[live.index(me)]
+    kernel = tables.finger_gradient_sets
+    in_sets = [0.0]
+
+    def timed(*a):  # the wrench-set kernel's share of the shared tables' call
+        t0 = time.perf_counter()
+        out = kernel(*a)
+        in_sets[0] += time.perf_counter() - t0
+        return out
+
+    tables.finger_gradient_sets = timed
+    try:
+        both = list(tables.iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, const, res,
+                                                   parts=False, with_sets=True))
+    finally:
+        tables.finger_gradient_sets = kernel
+    field, ws = both[live.index(me)]
     t.append(time.perf_counter())
     share = 1.0 / len(group)
     E, feas = field.E, field.feasible
     C, nx, ny, nt = E.shape
     tidx = pose_indices_of_tests(grid)
     caged = fs.caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, const.eps_cage)
-    t.append(time.perf_counter())
-    sets = finger_wrench_sets([fms[i] for i in live], shape, grid, cmds, [f.feasible for f in fields], const, res)
-    ws = sets[live.index(me)]
     t.append(time.perf_counter())
     r, rc, cg, fe, _ = fs.score_sets(feas.ravel()[tidx], ws.left, ws.off_left, ws.row_left, ws.right,
                                      ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL)
@@ -128,10 +139,10 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     store.write_part([row] * n_rows)
     t.append(time.perf_counter())
     d = np.diff(t)
-    out = {"finger_model": d[0] / n_rows, "energy_tables": d[1] * share, "caging": d[2], "wrenches": d[3] * share,
-           "hulls_scores": d[4], "io": d[5] / n_rows}
+    out = {"finger_model": d[0] / n_rows, "energy_tables": (d[1] - in_sets[0]) * share, "caging": d[2],
+           "wrenches": in_sets[0] * share, "hulls_scores": d[3], "io": d[4] / n_rows}
     out["total"] = sum(out.values())
-    out["group_tables"] = d[1]
+    out["group_tables"] = d[1] - in_sets[0]
     out["valid"] = True
     return out
 

@@ -13,14 +13,13 @@ from handopt.families.serial.fields import (
     FingerModel,
     HandField,
     finger_model,
-    hand_field,
 )
 from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
 from handopt.families.serial.metrics import METRICS
 from handopt.families.serial.scoring import field_scores
 from handopt.families.serial.tables import iter_shared_hand_fields
 from handopt.families.serial.wrench import wrench_field
-from handopt.families.serial.wrench_sets import PoseWrenches, finger_wrench_sets
+from handopt.families.serial.wrench_sets import PoseWrenches
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
            "field_for", "invalid_scores", "METRICS"]
@@ -38,8 +37,8 @@ class Evaluation:
     sets: PoseWrenches  # the fingers' wrench sets over every node, at the test poses
 
 
-def _complete(fm: FingerModel, field: HandField, shape, constants: Constants, res: Resolution) -> Evaluation:
-    sets = finger_wrench_sets([fm], shape, field.grid, [field.commands], [field.feasible], constants, res)[0]
+def _complete(fm: FingerModel, field: HandField, sets: PoseWrenches, shape, constants: Constants,
+              res: Resolution) -> Evaluation:
     W = wrench_field(fm, shape, field.grid, field.commands, field.feasible, constants, res)
     B = escape_barrier(field.E, field.feasible)
     with np.errstate(invalid="ignore"):
@@ -59,7 +58,8 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
         return None
     grid = grid if grid is not None else pose_grid(res, shape.symmetry_order)
     commands = commands if commands is not None else design_commands(fm, res, seed, design_id)
-    return _complete(fm, hand_field(fm, shape, grid, commands, constants, res), shape, constants, res)
+    field, sets = next(iter_shared_hand_fields([fm], shape, grid, [commands], constants, res, with_sets=True))
+    return _complete(fm, field, sets, shape, constants, res)
 
 
 def invalid_scores() -> dict:
@@ -92,7 +92,7 @@ def evaluate_serial(design: SerialDesign, shape, res: Resolution | None = None,
     res = res or Resolution()
     constants = constants or Constants()
     # the sweep's path with a group of one: mirror-finger sharing, tables only at
-    # feasible poses (the per-design hand_field path stays as field_for, for inspection)
+    # feasible poses (field_for, for inspection and figures, keeps the fingers' parts)
     return evaluate_serial_group([design], shape, res, constants, seed, [design_id])[0]
 
 

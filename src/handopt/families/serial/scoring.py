@@ -4,7 +4,7 @@
 for ``evaluate._complete(...)`` (without ``valid``), but
 
 - takes the fingers' wrench sets at the test poses only
-  (:func:`handopt.families.serial.wrench_sets.finger_wrench_sets`);
+  (``with_sets`` of :func:`handopt.families.serial.tables.iter_shared_hand_fields`);
 - computes escape barriers with the flood of :mod:`handopt.families.serial.kernels.caging`
   (bit-identical to the union–find) and keeps only the caged flags at the test poses;
 - computes each radius in numba: the Minkowski sum's by support queries
