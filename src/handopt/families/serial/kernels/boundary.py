@@ -117,6 +117,13 @@ def _screen(seg, a, k, x, y, c, s, circ, ell, cap, verts, offs, bound, r_link, l
 
 
 @kernel(inline="always")
+def _link_direction(seg, a):
+    """(ux, uy): link a's unit direction (along which a P joint a stretches it)."""
+    ln = math.hypot(seg[a, 2] - seg[a, 0], seg[a, 3] - seg[a, 1])
+    return (seg[a, 2] - seg[a, 0]) / ln, (seg[a, 3] - seg[a, 1]) / ln
+
+
+@kernel(inline="always")
 def _edge_setup(seg0, a, k, rot, step, lip):
     """(ux, uy, lmax) of the edge along joint a: link a's unit direction (P joints), and
     ``lip[l]``, how far a point of moving link l moves per unit of the edge parameter:
@@ -125,9 +132,7 @@ def _edge_setup(seg0, a, k, rot, step, lip):
     ux = 0.0
     uy = 0.0
     if not rot:
-        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
-        ux = (seg0[a, 2] - seg0[a, 0]) / ln
-        uy = (seg0[a, 3] - seg0[a, 1]) / ln
+        ux, uy = _link_direction(seg0, a)
     lmax = 0.0
     for lk in range(a, k):
         if rot:

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from handopt.families.serial.kernels.boundary import R_JOINT, _edge_into, _edge_links
+from handopt.families.serial.kernels.boundary import R_JOINT, _edge_into, _edge_links, _link_direction
 from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
 from handopt.families.serial.kernels.geometry import shape_segment_distance
 from handopt.families.serial.kernels.segments import pt_seg_dist
@@ -97,9 +97,7 @@ def _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, b, x, y, c, s, cir
     ux = 0.0
     uy = 0.0
     if not rot:
-        ln = math.hypot(seg0[a, 2] - seg0[a, 0], seg0[a, 3] - seg0[a, 1])
-        ux = (seg0[a, 2] - seg0[a, 0]) / ln
-        uy = (seg0[a, 3] - seg0[a, 1]) / ln
+        ux, uy = _link_direction(seg0, a)
     _edge_links(seg0, a, k, rot, ux, uy, b - gvals[a, ia], seg)
     # the touching link: the nearest of those the joint moves. At b it is within the
     # bisection's tolerance of contact, so a link whose core is farther than L + 2·r_link

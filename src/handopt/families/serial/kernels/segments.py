@@ -14,8 +14,8 @@ __all__ = ["pt_seg_dist", "seg_seg_dist"]
 
 
 @kernel(inline="always")
-def _pt_seg_dist2(px, py, ax, ay, bx, by):
-    """Squared distance from P to segment AB (minima are taken on squares, one sqrt last)."""
+def _pt_seg_proj(px, py, ax, ay, bx, by):
+    """(t, squared distance) of P's nearest point A + t(B − A) on segment AB."""
     dx = bx - ax
     dy = by - ay
     dd = dx * dx + dy * dy
@@ -28,7 +28,13 @@ def _pt_seg_dist2(px, py, ax, ay, bx, by):
             t = 1.0
     ex = ax + t * dx - px
     ey = ay + t * dy - py
-    return ex * ex + ey * ey
+    return t, ex * ex + ey * ey
+
+
+@kernel(inline="always")
+def _pt_seg_dist2(px, py, ax, ay, bx, by):
+    """Squared distance from P to segment AB (minima are taken on squares, one sqrt last)."""
+    return _pt_seg_proj(px, py, ax, ay, bx, by)[1]
 
 
 @kernel(inline="always")

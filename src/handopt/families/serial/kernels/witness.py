@@ -15,52 +15,35 @@ import math
 import numpy as np
 
 from handopt.families.serial.kernels.ellipses import _seg_ellipse_dist
+from handopt.families.serial.kernels.segments import _pt_seg_proj
 from handopt.jit import nrt_free
 
 __all__ = ["segment_witness"]
 
 
 @nrt_free
-def _proj(px, py, ax, ay, bx, by):
-    """(t, squared distance) of P's nearest point A + t(B − A) on segment AB."""
-    dx = bx - ax
-    dy = by - ay
-    dd = dx * dx + dy * dy
-    t = 0.0
-    if dd > 0.0:
-        t = ((px - ax) * dx + (py - ay) * dy) / dd
-        if t < 0.0:
-            t = 0.0
-        elif t > 1.0:
-            t = 1.0
-    ex = ax + t * dx - px
-    ey = ay + t * dy - py
-    return t, ex * ex + ey * ey
-
-
-@nrt_free
 def _seg_pair(ax, ay, bx, by, cx, cy, dx, dy, best, out):
     """Lower ``best`` (squared) to the nearest of AB's ends to CD and CD's ends to AB, with
     ``out`` = (t on AB, witness on the object x, y); returns the new best."""
-    t, v = _proj(ax, ay, cx, cy, dx, dy)
+    t, v = _pt_seg_proj(ax, ay, cx, cy, dx, dy)
     if v < best:
         best = v
         out[0] = 0.0
         out[1] = cx + t * (dx - cx)
         out[2] = cy + t * (dy - cy)
-    t, v = _proj(bx, by, cx, cy, dx, dy)
+    t, v = _pt_seg_proj(bx, by, cx, cy, dx, dy)
     if v < best:
         best = v
         out[0] = 1.0
         out[1] = cx + t * (dx - cx)
         out[2] = cy + t * (dy - cy)
-    t, v = _proj(cx, cy, ax, ay, bx, by)
+    t, v = _pt_seg_proj(cx, cy, ax, ay, bx, by)
     if v < best:
         best = v
         out[0] = t
         out[1] = cx
         out[2] = cy
-    t, v = _proj(dx, dy, ax, ay, bx, by)
+    t, v = _pt_seg_proj(dx, dy, ax, ay, bx, by)
     if v < best:
         best = v
         out[0] = t
@@ -82,7 +65,7 @@ def segment_witness(circ, ell, cap, verts, offs, ax, ay, bx, by, out):
     rad = 0.0
     w = out[7:10]
     for i in range(circ.shape[0]):
-        t, v = _proj(circ[i, 0], circ[i, 1], ax, ay, bx, by)
+        t, v = _pt_seg_proj(circ[i, 0], circ[i, 1], ax, ay, bx, by)
         dv = math.sqrt(v) - circ[i, 2]
         cur = math.sqrt(best) - rad if best < np.inf else np.inf
         if dv < cur:
