@@ -120,6 +120,7 @@ class Constants(_Frozen):
     force: float = 2.0
     transmission: float = 1.0
     eps_cage: float = 1e-3
+    eps_move: float = 1e-6
 
 
 class SerialFamily(_Frozen):
@@ -213,8 +214,12 @@ class Config(_Frozen):
 
     def model_settings(self) -> dict:
         """The model-affecting part (resolution, constants) that enters design ids."""
-        return {"resolution": _canon(self.resolution.model_dump()),
-                "constants": _canon(self.constants.model_dump())}
+        constants = _canon(self.constants.model_dump())
+        # eps_move shapes only the manipulation graph (§11): at its default it stays out,
+        # so the ids (and the command samples they seed) equal those of a config without it
+        if self.constants.eps_move == Constants.model_fields["eps_move"].default:
+            del constants["eps_move"]
+        return {"resolution": _canon(self.resolution.model_dump()), "constants": constants}
 
 
 def _canon(obj):

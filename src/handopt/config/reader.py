@@ -102,7 +102,8 @@ class _Reader(_ValueReader):
         specs = {"r_link": length, "stroke": length, "theta_min": ang, "theta_max": ang,
                  "torque": num(0, 1e4, (("Nm", 1.0),)), "force": num(0, 1e5, (("N", 1.0),)),
                  "transmission": num(0, 1e4),
-                 "eps_cage": num(0, 1e3, (("J", 1.0), ("mJ", 1e-3)), lo_open=False)}
+                 "eps_cage": num(0, 1e3, (("J", 1.0), ("mJ", 1e-3)), lo_open=False),
+                 "eps_move": num(0, 1e3, (("J", 1.0), ("mJ", 1e-3)), lo_open=False)}
         raw = self.mapping(raw, path, tuple(specs))
         out = Constants(**self.fields(raw, path, specs))
         if not out.theta_min < out.theta_max:

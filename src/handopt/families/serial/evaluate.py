@@ -15,6 +15,12 @@ from handopt.families.serial.fields import (
     finger_model,
 )
 from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
+from handopt.families.serial.manipulation import (
+    MANIPULATION_METRICS,
+    manipulation_graph,
+    manipulation_scores,
+    power_grasps,
+)
 from handopt.families.serial.metrics import METRICS
 from handopt.families.serial.scoring import field_scores
 from handopt.families.serial.tables import iter_shared_hand_fields
@@ -22,7 +28,7 @@ from handopt.families.serial.wrench import wrench_field
 from handopt.families.serial.wrench_sets import PoseWrenches
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
-           "field_for", "invalid_scores", "METRICS"]
+           "field_for", "invalid_scores", "METRICS", "MANIPULATION_METRICS"]
 
 
 @dataclass
@@ -64,15 +70,19 @@ def field_for(design: SerialDesign, shape, res: Resolution, constants: Constants
 
 def invalid_scores() -> dict:
     """The metrics of a design with no admissible configuration: every score 0."""
-    out = {m: 0.0 for m in METRICS}
+    out = {m: 0.0 for m in METRICS + MANIPULATION_METRICS}
     out["valid"] = False
     return out
 
 
-def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants) -> dict:
+def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of) -> dict:
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
-    of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), plus ``valid``."""
+    of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), the
+    manipulation graph's (``power_of``: see :func:`manipulation_graph`), and ``valid``."""
     out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage)
+    graph = manipulation_graph(field.E, field.feasible, field.grid, power_of, constants.eps_cage,
+                               constants.eps_move)
+    out.update(manipulation_scores(graph))
     out["valid"] = True
     return out
 
@@ -137,7 +147,9 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
         both = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False,
                                        with_sets=True)
         for i, (field, ws) in zip(live, both):
-            results[i] = _field_scores(field, ws, constants)
+            palm = fms[i].design.palm
+            results[i] = _field_scores(field, ws, constants,
+                                       lambda p, palm=palm: power_grasps(shape, palm, constants.r_link, grid, p))
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:
         r["eval_seconds"] = share

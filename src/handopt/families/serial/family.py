@@ -10,7 +10,7 @@ from handopt.families.base import Design, Family, design_id
 from handopt.families.sampling import allocate, space_points
 from handopt.families.serial.cost import serial_pair_cost
 from handopt.families.serial.design import design_from_params
-from handopt.families.serial.metrics import METRICS
+from handopt.families.serial.metrics import MANIPULATION_METRICS, METRICS
 
 __all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS"]
 
@@ -30,9 +30,9 @@ class SerialFamily(Family):
     """Two mirrored fingers of 1–3 R/P joints on a palm, scored by manipulability."""
 
     name = "serial"
-    revision = 2
+    revision = 3
     param_columns = PARAM_COLUMNS
-    metrics = METRICS
+    metrics = METRICS + MANIPULATION_METRICS
     default_metric = "H"
     summary_metrics = ("H",)
     topology_order = SERIAL_TOPOLOGIES
@@ -91,7 +91,7 @@ class SerialFamily(Family):
         from handopt.jit import kernels_cached
 
         names = ("assemble", "boundary", "caging", "collide", "ellipses", "freeset", "geometry", "gradients",
-                 "gridgraph", "hull", "minkowski", "palm_lanes", "scoring", "segments", "sources",
+                 "gridgraph", "hull", "minkowski", "motion", "palm_lanes", "scoring", "segments", "sources",
                  "witness")
         return kernels_cached([importlib.import_module(f"handopt.families.serial.kernels.{n}") for n in names])
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METRICS", "aggregate", "aggregate_arrays"]
+__all__ = ["METRICS", "MANIPULATION_METRICS", "aggregate", "aggregate_arrays"]
 
 METRICS = (
     "manipulability",
@@ -13,6 +13,10 @@ METRICS = (
     "feasible_fraction",
     "max_radius",
 )
+
+#: The manipulation graph's columns (docs/model.md §11,
+#: :func:`handopt.families.serial.manipulation.manipulation_scores`).
+MANIPULATION_METRICS = ("rest_states", "reorientation_range", "continuous_rotation", "power_pinch")
 
 
 def aggregate(per_pose: list[dict]) -> dict:
