@@ -30,6 +30,7 @@ from handopt.cli.common import (
     read_results,
     usable_cores,
 )
+from handopt.cli.motion import plan, simulate
 from handopt.cli.objects import objects
 from handopt.cli.plot import plot
 
@@ -368,3 +369,5 @@ def inspect(design_text, object_key, pose, command_text, config_path):
 
 main.add_command(plot)
 main.add_command(objects)
+main.add_command(simulate)
+main.add_command(plan)
