@@ -5,7 +5,7 @@ topologies and all 10 objects at the config's resolution (the default one unless
 
 - the numba compile time, measured separately in a fresh process with an empty cache;
 - mean and median seconds per pair split into phases (finger model, free sets and energy
-  tables, wrench fields, caging, hulls and scores, Parquet I/O);
+  tables, wrench fields, caging, hulls and scores, the manipulation graph, Parquet I/O);
 - the energy tables' own anatomy on the same sample: the collision tests alone, and the
   tables with 30 (the default), 5 and 1 boundary iterations, which split the table time
   into boundary refinement (regula falsi), boundary isolation (predicate bisection steps
@@ -87,6 +87,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     from handopt.families.serial.fields import finger_model
     from handopt.families.serial.grids import design_commands, pose_grid
     from handopt.families.serial.kernels import scoring as fs
+    from handopt.families.serial.manipulation import manipulation_graph, manipulation_scores, power_grasps
     from handopt.families.serial.metrics import aggregate_arrays
     from handopt.families.serial import tables
     from handopt.families.serial.wrench_sets import pose_indices_of_tests
@@ -131,6 +132,10 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
                                      ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
+    graph = manipulation_graph(E, feas, grid, lambda p: power_grasps(shape, group[me].params["palm"], const.r_link,
+                                                                     grid, p), const.eps_cage, const.eps_move)
+    metrics.update(manipulation_scores(graph))
+    t.append(time.perf_counter())
     row = result_row(design, get(design.family), key, metrics, True, "", t[-1] - t[0])
     store = ResultStore(tmpdir)
     store.path.mkdir(exist_ok=True)
@@ -140,7 +145,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     t.append(time.perf_counter())
     d = np.diff(t)
     out = {"finger_model": d[0] / n_rows, "energy_tables": (d[1] - in_sets[0]) * share, "caging": d[2],
-           "wrenches": in_sets[0] * share, "hulls_scores": d[3], "io": d[4] / n_rows}
+           "wrenches": in_sets[0] * share, "hulls_scores": d[3], "manipulation": d[4], "io": d[5] / n_rows}
     out["total"] = sum(out.values())
     out["group_tables"] = d[1] - in_sets[0]
     out["valid"] = True
@@ -269,7 +274,7 @@ def main(argv=None):
             r.update(topology=d.topology, object=k)
             rows.append(r)
     valid = [r for r in rows if r["valid"]]
-    names = ["finger_model", "energy_tables", "caging", "wrenches", "hulls_scores", "io", "total"]
+    names = ["finger_model", "energy_tables", "caging", "wrenches", "hulls_scores", "manipulation", "io", "total"]
     rz = st.resolution
     label = ("default resolution" if rz == type(rz)() else
              f"resolution joint_samples={rz.joint_samples}, pose_step={rz.pose_step * 1e3:g} mm, "
