@@ -24,10 +24,12 @@ def _setup(design_text: str, object_key: str, cfg, what: str):
 
     design = parse_design(design_text, cfg)
     cfg = cfg or default_config()
-    if design.family != "serial":
-        raise InspectError(f"--design: {what} works on serial designs (energy maps); this is a {design.family} design")
+    fam = get(design.family)
+    if not fam.energy_maps:
+        raise InspectError(f"--design: {what} works on designs with energy maps (serial designs); this is a "
+                           f"{design.family} design")
     shape = load_shape(object_key)
-    st = get("serial").settings(cfg)
+    st = fam.settings(cfg)
     return design, design_from_params(design.topology, design.params), shape, st, cfg
 
 

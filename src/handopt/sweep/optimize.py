@@ -1,0 +1,179 @@
+"""``handopt optimize``: a multi-fidelity study (successive halving over resolutions).
+
+Every design of the config is scored at the coarsest level; at each finer level a
+shortlist of the previous level's best is scored again; the last level is the config's
+own resolution, so its rows are exactly the rows a full sweep writes for those designs
+(docs/model.md §12). Each level is an ordinary results dataset (the last one is ``out``,
+the others beside it), written by :func:`handopt.sweep.runner.run_sweep`, so a level
+resumes after an interrupt and ``rank`` reads any of them.
+
+**The shortlist rule** (no constant fitted to a study): promote the previous level's
+top ``n = 4K`` designs (``K`` = the winners wanted); score them at the new level; find
+how deep in the previous level's ranking the new level's top K reach, ``depth``; while
+``depth > n / 2`` (the winners reach into the lower half of the shortlist, so more may
+lie beyond it) and designs remain, double ``n`` and score the newly promoted ones. A
+level's shortlist is therefore sized by the measured agreement between the two levels.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handopt.sweep.sampling import sample_designs
+
+__all__ = ["Level", "OptimizeSummary", "optimize", "level_resolutions", "level_path", "MARGIN"]
+
+#: The winners must lie in the top 1/MARGIN of a shortlist for it to stop growing.
+MARGIN = 2
+
+
+@dataclass
+class Level:
+    """One level of an optimisation: its resolution, output and what it scored."""
+
+    index: int
+    resolution: object
+    path: Path
+    evaluated: int = 0
+    rounds: list = field(default_factory=list)  # (shortlist size, depth of the winners)
+    seconds: float = 0.0
+
+
+@dataclass
+class OptimizeSummary:
+    levels: list
+    top: list  # the final level's top designs (design_id, topology, H)
+    interrupted: str = ""
+    errors: int = 0
+
+
+def level_resolutions(res, n_levels: int = 3) -> list:
+    """Resolutions from coarse to the config's own (last).
+
+    Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)): joint
+    samples ÷ s (at least 3), pose and angle steps × s, commands ÷ s² (at least 16). The
+    pose and test boxes stay, so every level scores the same region.
+    """
+    out = []
+    for lv in range(n_levels):
+        s = 2.0 ** ((n_levels - 1 - lv) / max(n_levels - 1, 1))
+        if lv == n_levels - 1:
+            out.append(res)
+            continue
+        out.append(res.model_copy(update=dict(
+            joint_samples=max(3, int(round(res.joint_samples / s))),
+            pose_step=res.pose_step * s, angle_step=res.angle_step * s,
+            commands=max(16, int(round(res.commands / s ** 2))))))
+    return out
+
+
+def level_path(out: Path, index: int, n_levels: int) -> Path:
+    """Where level ``index`` is written: ``out`` itself for the last, else
+    ``<out stem>.level<i><suffix>`` beside it."""
+    out = Path(out)
+    if index == n_levels - 1:
+        return out
+    return out.with_name(f"{out.stem}.level{index}{out.suffix or ''}")
+
+
+def _scores(path: Path, designs: list, metric: str) -> np.ndarray:
+    """``metric`` (a family's default, H for serial designs) of each design in
+    ``designs`` at one level (NaN if absent)."""
+    import pandas as pd
+
+    from handopt.rank import aggregate_designs
+
+    df = pd.read_parquet(path)
+    agg = aggregate_designs(df).set_index("design_id")
+    return np.array([float(agg[metric].get(d.design_id, math.nan)) for d in designs])
+
+
+def _order(scores: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """``positions`` sorted by score, best first; ties (and NaN, last) by position."""
+    s = np.where(np.isnan(scores), -np.inf, scores)
+    return positions[np.lexsort((positions, -s))]
+
+
+def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrite: bool = False,
+             progress: bool | None = None, log=None, select=None) -> OptimizeSummary:
+    """Run the multi-fidelity study of ``cfg`` into ``out`` (and its level datasets).
+
+    ``select`` restricts the config's designs as ``run_sweep``'s does (e.g. a sample).
+    Raises what :func:`~handopt.sweep.runner.run_sweep` raises; returns early (with
+    ``interrupted`` set) when a level is interrupted.
+    """
+    from handopt.sweep.runner import run_sweep
+
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    from handopt.families.registry import get
+
+    families = sorted({d.family for d in sample_designs(cfg)})
+    if len(families) != 1:
+        raise ValueError(f"optimize ranks one family's designs by its own metric: the config has {' and '.join(families)} "
+                         f"designs (optimize a config of one family)")
+    metric = get(families[0]).default_metric
+    ress = level_resolutions(cfg.resolution, n_levels)
+    cfgs = [cfg.model_copy(update={"resolution": r}) for r in ress]
+    base = sample_designs(cfgs[-1])
+    keep = np.arange(len(base))
+    if select is not None:
+        chosen = {d.design_id for d in select(base)}
+        keep = np.array([i for i, d in enumerate(base) if d.design_id in chosen], dtype=np.int64)
+    per_level = [sample_designs(c) for c in cfgs]  # the same designs, in the same order, per level
+    levels = [Level(i, r, level_path(Path(out), i, n_levels)) for i, r in enumerate(ress)]
+    summary = OptimizeSummary(levels, [])
+    candidates = keep
+    for lv in levels:
+        designs = per_level[lv.index]
+
+        def run(positions, lv=lv, designs=designs):
+            wanted = {designs[i].design_id for i in positions}
+            # --overwrite replaces another config's results once per level, not the rounds before
+            s = run_sweep(cfgs[lv.index], lv.path, jobs=jobs, overwrite=overwrite and not lv.rounds and not lv.seconds,
+                          progress=progress, log=log, select=lambda ds: [d for d in ds if d.design_id in wanted])
+            lv.seconds += s.seconds
+            summary.errors += s.errors
+            return s
+
+        if lv.index == 0:
+            log(f"handopt: level 0 of {n_levels - 1}: {len(candidates)} designs at {_describe(lv.resolution)}")
+            s = run(candidates)
+            lv.evaluated = len(candidates)
+            if s.interrupted:
+                summary.interrupted = s.interrupted
+                return summary
+            ranked = _order(_scores(lv.path, [designs[i] for i in candidates], metric), candidates)
+            continue
+        n = min(len(ranked), max(MARGIN * 2 * top, 1))
+        while True:
+            log(f"handopt: level {lv.index} of {n_levels - 1}: the previous level's top {n} of {len(ranked)} "
+                f"at {_describe(lv.resolution)}")
+            s = run(ranked[:n])
+            if s.interrupted:
+                summary.interrupted = s.interrupted
+                return summary
+            promoted = ranked[:n]
+            fine = _order(_scores(lv.path, [designs[i] for i in promoted], metric), promoted)
+            rank_prev = {int(p): k + 1 for k, p in enumerate(ranked)}
+            depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
+            lv.rounds.append((n, depth))
+            if depth <= n / MARGIN or n >= len(ranked):
+                break
+            log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's {n}: "
+                f"promoting {min(2 * n, len(ranked))}")
+            n = min(len(ranked), 2 * n)
+        lv.evaluated = n
+        ranked = fine
+    final = per_level[-1]
+    scores = _scores(levels[-1].path, [final[i] for i in ranked[:top]], metric)
+    summary.top = [(final[i].design_id, final[i].topology, float(h)) for i, h in zip(ranked[:top], scores)]
+    return summary
+
+
+def _describe(res) -> str:
+    return (f"{res.joint_samples} joint samples, {res.pose_step * 1e3:.3g} mm, "
+            f"{math.degrees(res.angle_step):.3g} deg, {res.commands} commands")
