@@ -8,6 +8,7 @@ model is :mod:`handopt.families.serial.maps` (docs/model.md §11). Bad input rai
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from handopt.families.registry import get
 from handopt.families.serial.plan import NoPlan
 from handopt.inspection import InspectError, default_config, load_shape, parse_design, parse_pose
 
-__all__ = ["simulate_design", "plan_design", "NoPlan"]
+__all__ = ["simulate_design", "plan_design", "plan_request", "PlanResult", "parse_rotation", "NoPlan"]
 
 
 def _setup(design_text: str, object_key: str, cfg, what: str):
@@ -118,29 +119,63 @@ def simulate_design(design_text: str, object_key: str, command_text: str | None,
     return out
 
 
-def plan_design(design_text: str, object_key: str, start, to=None, rotate=None, cfg=None) -> dict:
-    """The fewest command switches from ``start`` to the pose ``to`` or by a rotation of
-    ``rotate`` (rad); JSON-able. Raises :class:`NoPlan` when no plan exists."""
+def parse_rotation(text) -> float:
+    """A ``--rotate`` value in rad: a bare number is degrees, else any angle unit
+    (``'1.57 rad'``, ``'90 deg'``). Raises :class:`InspectError`."""
+    from handopt.units import UnitError, parse_angle
+
+    if not isinstance(text, str):
+        return float(text)
+    t = text.strip()
+    try:
+        angle = math.radians(float(t))
+    except ValueError:
+        try:
+            angle = parse_angle(t)
+        except (UnitError, OverflowError, ValueError) as exc:
+            raise InspectError(f"--rotate: {exc}") from None
+    if not math.isfinite(angle):
+        raise InspectError(f"--rotate: expected a finite angle, got {text!r}")
+    return angle
+
+
+@dataclass
+class PlanResult:
+    """A plan and what it was computed on: the maps, the start and goal grid poses (flat
+    indices; goal None for a turn), the steps, and the JSON-able report."""
+
+    maps: object
+    start: int
+    goal: int | None
+    steps: list
+    report: dict
+
+
+def plan_request(design_text: str, object_key: str, start, to=None, rotate=None, cfg=None) -> PlanResult:
+    """The fewest command switches from ``start`` to the pose ``to`` or by a turn of
+    ``rotate`` (rad, or text as :func:`parse_rotation`). Raises :class:`InspectError`
+    for bad input and :class:`NoPlan` when no plan exists."""
     from handopt.families.serial.motion import nearest_pose
     from handopt.families.serial.plan import plan_motion
 
     if (to is None) == (rotate is None):
-        raise InspectError("give exactly one of --to X Y THETA and --rotate DEG")
+        raise InspectError("give exactly one goal: --to X Y THETA or --rotate DEG")
     design, sd, shape, st, cfg = _setup(design_text, object_key, cfg, "plan")
     q, notes = parse_pose(start, cfg, "--from")
-    if rotate is not None and shape.symmetry_order == 0:
-        raise InspectError(f"--rotate: {shape.id} is a circle: turning it changes nothing (it has no orientation "
-                           f"to plan for); give --to X Y THETA instead")
-    if rotate is not None and not math.isfinite(rotate):
-        raise InspectError(f"--rotate: expected a finite angle, got {rotate!r}")
-    maps = _maps(design, sd, shape, st)
-    q0 = _start(maps, q, "--from", notes)
-    goal_flat = steps = None
-    grid = maps.grid
-    goal: dict
+    if rotate is not None:
+        rotate = parse_rotation(rotate)
+        if shape.symmetry_order == 0:
+            raise InspectError(f"--rotate: {shape.id} is a circle: turning it changes nothing (it has no "
+                               f"orientation to plan for); give --to X Y THETA instead")
+    qt = None
     if to is not None:
         qt, more = parse_pose(to, cfg, "--to")
         notes += more
+    maps = _maps(design, sd, shape, st)
+    q0 = _start(maps, q, "--from", notes)
+    grid = maps.grid
+    goal_flat = steps = None
+    if qt is not None:
         goal_flat, snapped = nearest_pose(grid, qt)
         if not np.allclose(snapped[:2], qt[:2], atol=1e-9) or _angle_gap(grid, snapped[2], qt[2]) > 1e-9:
             notes.append(f"--to ({_fmt(qt)}) is not a grid pose: the goal is the nearest, ({_fmt(snapped)})")
@@ -148,6 +183,9 @@ def plan_design(design_text: str, object_key: str, start, to=None, rotate=None, 
     else:
         ht = float(grid.steps[2])
         steps = int(round(rotate / ht))
+        if steps == 0:
+            raise InspectError(f"--rotate {math.degrees(rotate):g} deg: expected at least one orientation step "
+                               f"({math.degrees(ht):g} deg for {shape.id})")
         if abs(steps * ht - rotate) > 1e-9:
             notes.append(f"--rotate {math.degrees(rotate):g} deg is not a whole number of {math.degrees(ht):g} deg "
                          f"steps: planning for {math.degrees(steps * ht):g} deg")
@@ -162,6 +200,12 @@ def plan_design(design_text: str, object_key: str, start, to=None, rotate=None, 
                           "rest_pose": _pose_json(grid, s.pose, s.turn, theta0),
                           "energy": float(E_c.ravel()[s.pose]),
                           "grasp": "power" if bool(g.power[s.state]) else "pinch"})
-    return {"design_id": design.design_id, "topology": design.topology, "object": shape.id, "from": list(q),
-            "start": _pose_json(grid, q0, 0, theta0), "goal": goal, "switches": len(plan) - 1,
-            "steps": out_steps, "notes": notes}
+    report = {"design_id": design.design_id, "topology": design.topology, "object": shape.id, "from": list(q),
+              "start": _pose_json(grid, q0, 0, theta0), "goal": goal, "switches": len(plan) - 1,
+              "steps": out_steps, "notes": notes}
+    return PlanResult(maps, q0, goal_flat, plan, report)
+
+
+def plan_design(design_text: str, object_key: str, start, to=None, rotate=None, cfg=None) -> dict:
+    """:func:`plan_request`'s JSON-able report."""
+    return plan_request(design_text, object_key, start, to, rotate, cfg).report

@@ -28,7 +28,10 @@ def aggregate_designs(df: pd.DataFrame) -> pd.DataFrame:
         if name not in FAMILIES:
             continue  # rows of a family this handopt does not know: nothing to rank them by
         fam = get(name)
-        params, metrics = [c for c in fam.param_columns if c in sub.columns], fam.metrics
+        # a dataset of an older model revision lacks the columns added since: rank it by
+        # the ones it has
+        params = [c for c in fam.param_columns if c in sub.columns]
+        metrics = [m for m in fam.metrics if m in sub.columns]
         keys = ["design_id", "family", "topology"]
         g = sub.groupby(keys, sort=False)
         agg = g[list(metrics)].mean()

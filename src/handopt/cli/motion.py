@@ -89,18 +89,10 @@ def plan(design_text, object_key, start, to, rotate, config_path, fmt):
     """
     from handopt.inspection import InspectError
     from handopt.manipulation import NoPlan, plan_design
-    from handopt.units import UnitError, parse_angle
 
     cfg = load_config(config_path) if config_path else None
-    angle = None
-    if rotate is not None:
-        text = rotate.strip()
-        try:
-            angle = parse_angle(text if not _bare_number(text) else f"{text} deg")
-        except (UnitError, ValueError) as exc:
-            fail(f"--rotate: {exc}")
     try:
-        out = plan_design(design_text, object_key, start, to=to, rotate=angle, cfg=cfg)
+        out = plan_design(design_text, object_key, start, to=to, rotate=rotate, cfg=cfg)
     except InspectError as exc:
         fail(str(exc))
     except NoPlan as exc:
@@ -119,10 +111,3 @@ def plan(design_text, object_key, start, to, rotate, config_path, fmt):
     for n in out["notes"]:
         click.echo(f"note: {n}")
 
-
-def _bare_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True

@@ -51,6 +51,8 @@ class PlanStep:
 def first_states(maps: DesignMaps, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The first steps a plan can take from flat grid pose ``start``: ``(commands,
     states, turns)`` of every sampled command whose walk from ``start`` ends in a state."""
+    if not maps.field.feasible.ravel()[start]:
+        raise ValueError(f"start pose {start} is infeasible")
     g = maps.graph()
     nx, ny, nt = maps.grid.shape
     E = np.ascontiguousarray(maps.field.E[:maps.n_sampled].reshape(maps.n_sampled, -1))
