@@ -33,6 +33,7 @@ from handopt.cli.common import (
 from handopt.cli.motion import plan, simulate
 from handopt.cli.objects import objects
 from handopt.cli.optimize import optimize
+from handopt.cli.refine import refine
 from handopt.cli.score import score
 from handopt.cli.plot import plot
 
@@ -375,3 +376,4 @@ main.add_command(simulate)
 main.add_command(plan)
 main.add_command(score)
 main.add_command(optimize)
+main.add_command(refine)

@@ -127,6 +127,18 @@ class Family:
         config's resolution and constants in its id. Raises ValueError (one line)."""
         raise NotImplementedError
 
+    def refine_space(self, cfg, design: Design) -> dict:
+        """The continuous parameters ``handopt refine`` may move for ``design``, each
+        with its bounds ``(lo, hi)`` (SI) from the config's sample space; parameters
+        that fix the design's structure (a topology, a depth) are left out. Default:
+        none."""
+        return {}
+
+    def with_params(self, cfg, design: Design, params: dict) -> Design:
+        """``design`` with ``params`` (some of its parameters, SI) changed: a new design
+        with its own id under ``cfg``'s model settings."""
+        raise NotImplementedError
+
     # -- evaluation --------------------------------------------------------------------
     def settings(self, cfg):
         """What a worker needs besides the designs and the objects (small, picklable)."""

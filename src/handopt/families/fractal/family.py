@@ -103,6 +103,19 @@ class FractalFamily(Family):
         topo = f"n{int(params['n'])}"
         return Design(design_id(self.name, topo, params, self.model_settings(cfg, block)), self.name, topo, params)
 
+    def refine_space(self, cfg, design: Design) -> dict:
+        """Every parameter but the depth ``n``, over its sample space's [lo, hi]."""
+        block = self.config_of(cfg)
+        if block is None:
+            return {}
+        return {c: (getattr(block, c).lo, getattr(block, c).hi) for c in PARAM_COLUMNS
+                if c != "n" and getattr(block, c).lo < getattr(block, c).hi}
+
+    def with_params(self, cfg, design: Design, params: dict) -> Design:
+        new = {**design.params, **{k: float(v) for k, v in params.items() if k != "n"}}
+        model = self.model_settings(cfg, self.defaults(cfg))
+        return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
+
     def settings(self, cfg) -> FractalSettings:
         r, block = cfg.resolution, self.defaults(cfg)
         return FractalSettings(tuple(r.fractal_offsets), float(r.fractal_angle_step), float(block.opening_max),

@@ -70,6 +70,26 @@ class SerialFamily(Family):
 
         return parse_serial_design(raw, cfg)
 
+    def refine_space(self, cfg, design: Design) -> dict:
+        """palm, d_j and φ_j of the design's joints, each over its sample space's
+        [lo, hi] (a discrete space's smallest and largest value)."""
+        block = self.config_of(cfg)
+        if block is None:
+            return {}
+        out = {"palm": (block.palm.lo, block.palm.hi)}
+        for j in range(len(design.topology)):
+            d, phi = block.space_for(j)
+            out[f"d_{j + 1}"] = (d.lo, d.hi)
+            out[f"phi_{j + 1}"] = (phi.lo, phi.hi)
+        return {k: v for k, v in out.items() if v[0] < v[1]}
+
+    def with_params(self, cfg, design: Design, params: dict) -> Design:
+        new = {**design.params, **{k: float(v) for k, v in params.items()}}
+        design_from_params(design.topology, new)  # validates
+        model = cfg.model_settings()
+        model["family"] = self.name
+        return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
+
     def settings(self, cfg) -> SerialSettings:
         return SerialSettings(cfg.resolution, cfg.constants, int(cfg.seed))
 

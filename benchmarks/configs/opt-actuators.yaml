@@ -1,0 +1,18 @@
+# optimize's recall check (benchmarks/optimize_recall.py): other actuator constants (half
+# the torque, twice the force, a 30 mm stroke), three-joint fingers, 80 Sobol geometries
+# x 2 palms = 160 designs on two objects, smoke resolution.
+name: opt-actuators
+seed: 5
+objects: [T3, T5]
+resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 32}
+constants: {torque: 0.05, force: 4.0, stroke: 30 mm}
+families:
+  serial:
+    topologies: [RRR, RRP, RPR, PRR]
+    sampler: sobol
+    count: 80
+    allocation: equal
+    palm: {values: [60 mm, 100 mm]}
+    d: {range: [20 mm, 60 mm]}
+    phi_1: {range: [-45 deg, 45 deg]}
+    phi: {range: [-90 deg, 90 deg]}
