@@ -113,8 +113,8 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
 
     families = sorted({d.family for d in sample_designs(cfg)})
     if len(families) != 1:
-        raise ValueError(f"optimize ranks one family's designs by its own metric: the config has {' and '.join(families)} "
-                         f"designs (optimize a config of one family)")
+        raise ValueError(f"optimize ranks one family's designs by its own metric: the config has "
+                         f"{' and '.join(families)} designs (optimize a config of one family)")
     metric = get(families[0]).default_metric
     ress = level_resolutions(cfg.resolution, n_levels)
     cfgs = [cfg.model_copy(update={"resolution": r}) for r in ress]
