@@ -7,12 +7,14 @@ own resolution, so its rows are exactly the rows a full sweep writes for those d
 the others beside it), written by :func:`handopt.sweep.runner.run_sweep`, so a level
 resumes after an interrupt and ``rank`` reads any of them.
 
-**The shortlist rule** (no constant fitted to a study): promote the previous level's
-top ``n = 4K`` designs (``K`` = the winners wanted); score them at the new level; find
-how deep in the previous level's ranking the new level's top K reach, ``depth``; while
+**The shortlist rule** (no constant fitted to a study): level ℓ of L (ℓ ≥ 1) first
+takes the previous level's top ``n = 4K · 2^(L−1−ℓ)`` designs (``K`` = the winners
+wanted: 4K at the last level, twice that at the one before, ...), scores them, and finds
+how deep in the previous level's ranking its own top K reach, ``depth``; while
 ``depth > n / 2`` (the winners reach into the lower half of the shortlist, so more may
-lie beyond it) and designs remain, double ``n`` and score the newly promoted ones. A
-level's shortlist is therefore sized by the measured agreement between the two levels.
+lie beyond it) and designs remain, it doubles ``n`` and scores the newly promoted ones.
+A shortlist is therefore sized by the measured agreement between two levels, and halves
+from level to level only where they agree.
 """
 from __future__ import annotations
 
@@ -148,7 +150,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
                 return summary
             ranked = _order(_scores(lv.path, [designs[i] for i in candidates], metric), candidates)
             continue
-        n = min(len(ranked), max(MARGIN * 2 * top, 1))
+        n = min(len(ranked), 2 * MARGIN * top * 2 ** (n_levels - 1 - lv.index))
         while True:
             log(f"handopt: level {lv.index} of {n_levels - 1}: the previous level's top {n} of {len(ranked)} "
                 f"at {_describe(lv.resolution)}")

@@ -1,0 +1,120 @@
+"""``handopt optimize`` and ``handopt refine`` on small configs (docs/model.md §12)."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from handopt.config import load_config_text
+from handopt.rank import aggregate_designs
+from handopt.sweep.optimize import level_path, level_resolutions, optimize
+from handopt.sweep.refine import refine
+from handopt.sweep.runner import run_sweep
+
+SMALL = """
+name: small
+seed: 2
+objects: [T3, T9]
+resolution: {joint_samples: 4, pose_step: 20 mm, angle_step: 30 deg, commands: 12, boundary_iterations: 16}
+families:
+  serial:
+    topologies: [RR, RP, RRR]
+    sampler: sobol
+    count: 15
+    allocation: equal
+    palm: {values: [60 mm, 100 mm]}
+    d: {range: [30 mm, 60 mm]}
+    phi_1: {range: [-20 deg, 20 deg]}
+    phi: {range: [-60 deg, 60 deg]}
+"""
+QUIET = lambda msg: None  # noqa: E731
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "handopt", *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("opt")
+    cfg = load_config_text(SMALL, "small.yaml")
+    run_sweep(cfg, tmp / "full.parquet", jobs=2, progress=False, log=QUIET)
+    (tmp / "small.yaml").write_text(SMALL)
+    return cfg, tmp
+
+
+def _top(path, k):
+    agg = aggregate_designs(pd.read_parquet(path))
+    return agg.sort_values(["H", "design_id"], ascending=[False, True])["design_id"].head(k).tolist()
+
+
+def test_levels_coarsen_to_the_config_resolution():
+    cfg = load_config_text(SMALL, "small.yaml")
+    levels = level_resolutions(cfg.resolution, 3)
+    assert levels[-1] == cfg.resolution
+    assert levels[0].pose_step == pytest.approx(2 * cfg.resolution.pose_step)
+    assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
+    assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
+
+
+def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):
+    cfg, tmp = small
+    s = optimize(cfg, tmp / "opt.parquet", jobs=2, top=3, n_levels=3, progress=False, log=QUIET)
+    assert [d for d, _, _ in s.top] == _top(tmp / "full.parquet", 3)
+    full, opt = pd.read_parquet(tmp / "full.parquet"), pd.read_parquet(tmp / "opt.parquet")
+    n_designs = full["design_id"].nunique()
+    assert s.levels[0].evaluated == n_designs
+    assert opt["design_id"].nunique() < n_designs  # the last level scored a shortlist only
+    m = opt.merge(full, on=["design_id", "object"], suffixes=("", "_full"))
+    assert len(m) == len(opt)
+    for c in ("manipulability", "cageable_fraction", "rest_states", "reorientation_range"):
+        assert np.array_equal(m[c], m[c + "_full"]), c
+    for lv in s.levels[1:]:
+        n, depth = lv.rounds[-1]
+        assert depth <= n / 2 or n == s.levels[lv.index - 1].evaluated  # the stopping rule held
+    # a re-run resumes every level: nothing new is scored, the same winners
+    again = optimize(cfg, tmp / "opt.parquet", jobs=1, top=3, n_levels=3, progress=False, log=QUIET)
+    assert [d for d, _, _ in again.top] == [d for d, _, _ in s.top]
+    assert all(lv.seconds < 5 for lv in again.levels)
+
+
+def test_refine_improves_records_and_resumes(small):
+    cfg, tmp = small
+    rows = pd.read_parquet(tmp / "full.parquet")
+    out = tmp / "refined.parquet"
+    s = refine(cfg, rows, out, top=2, budget=6, jobs=2, log=QUIET)
+    assert s.evaluated > 0 and len(s.searches) == 2
+    scored = aggregate_designs(pd.read_parquet(out)).set_index("design_id")["H"]
+    for se in s.searches:
+        assert se.best_score >= se.start_score
+        assert 1 <= se.evaluations <= 6
+        for did, v in se.history:  # every scored design is a row of the output (or of the results)
+            assert did in scored.index or did == se.start.design_id
+            if did in scored.index:
+                assert scored[did] == v
+        if se.best is not se.start:  # reproducible by `score` from the design's parameters
+            from handopt.score import design_summary, score_design
+
+            spec = json.dumps({"family": "serial", "topology": se.best.topology, **se.best.params})
+            assert design_summary(score_design(spec, cfg))["H"] == se.best_score
+    again = refine(cfg, rows, out, top=2, budget=6, jobs=1, log=QUIET)
+    assert again.evaluated == 0
+    assert [a.best_score for a in again.searches] == [b.best_score for b in s.searches]
+
+
+def test_cli_bad_input(small):
+    cfg, tmp = small
+    conf = str(tmp / "small.yaml")
+    full = str(tmp / "full.parquet")
+    cases = [
+        (("optimize", conf, "--top", "999", "-o", str(tmp / "x.parquet")), "only 30 designs"),
+        (("refine", full, "--config", conf, "--budget", "0"), "--budget"),
+        (("refine", full, "--config", conf, "--top", "999"), "holds only 30 designs"),
+        (("refine", full, "--config", conf, "--optimizer", "simplex"), "--optimizer"),
+        (("refine", full, "--config", "configs/smoke.yaml"), "another config"),
+    ]
+    for args, words in cases:
+        r = _cli(*args)
+        assert r.returncode == 2 and words in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
