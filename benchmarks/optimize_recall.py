@@ -47,7 +47,8 @@ def check(config: Path, jobs: int, top: int, n_levels: int, tmp: Path) -> dict:
     want, got = _top(tmp / "full.parquet", top), [d for d, _, _ in s.top]
     cols = [c for c in opt.columns if c != "eval_seconds"]
     m = opt[cols].merge(full[cols], on=["design_id", "object"], suffixes=("", "_full"))
-    same = len(m) == len(opt) and all(np.array_equal(m[c].to_numpy(), m[c + "_full"].to_numpy())
+    same = len(m) == len(opt) and all(np.array_equal(m[c].to_numpy(), m[c + "_full"].to_numpy(),
+                                                     equal_nan=m[c].dtype.kind == "f")
                                       for c in cols if c not in ("design_id", "object")
                                       and m[c].dtype.kind in "fb")
     return {"config": config.stem, "designs": full["design_id"].nunique(), "recall": len(set(want) & set(got)),

@@ -73,7 +73,7 @@ def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):
         assert np.array_equal(m[c], m[c + "_full"]), c
     for lv in s.levels[1:]:
         n, depth = lv.rounds[-1]
-        assert depth <= n / 2 or n == s.levels[lv.index - 1].evaluated  # the stopping rule held
+        assert depth <= n / 2 or n == n_designs  # the stopping rule held
     # a re-run resumes every level: nothing new is scored, the same winners
     again = optimize(cfg, tmp / "opt.parquet", jobs=1, top=3, n_levels=3, progress=False, log=QUIET)
     assert [d for d, _, _ in again.top] == [d for d, _, _ in s.top]

@@ -1,10 +1,10 @@
 # optimize's recall check (benchmarks/optimize_recall.py): other actuator constants (half
 # the torque, twice the force, a 30 mm stroke), three-joint fingers, 80 Sobol geometries
-# x 2 palms = 160 designs on two objects, smoke resolution.
+# x 2 palms = 160 designs on two objects, default resolution.
 name: opt-actuators
 seed: 5
 objects: [T3, T5]
-resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 32}
+# the default resolution (12 joint samples, 10 mm, 15 deg, 256 commands)
 constants: {torque: 0.05, force: 4.0, stroke: 30 mm}
 families:
   serial:

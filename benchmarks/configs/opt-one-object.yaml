@@ -1,9 +1,9 @@
 # optimize's recall check (benchmarks/optimize_recall.py): every topology on one object
-# (the square), 150 Sobol geometries x 2 palms = 300 designs, smoke resolution.
+# (the square), 150 Sobol geometries x 2 palms = 300 designs, default resolution.
 name: opt-one-object
 seed: 4
 objects: [T3]
-resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 32}
+# the default resolution (12 joint samples, 10 mm, 15 deg, 256 commands)
 families:
   serial:
     topologies: all

@@ -1,10 +1,10 @@
 # optimize's recall check (benchmarks/optimize_recall.py): two-joint fingers only,
-# 100 Sobol geometries x 3 palms = 300 designs, at the smoke resolution so that the
-# exhaustive sweep it is compared with takes a few minutes.
+# 100 Sobol geometries x 3 palms = 300 designs, at the default resolution; the
+# exhaustive sweep it is compared with takes a few minutes with -j 2.
 name: opt-two-joint
 seed: 3
 objects: [T1, T3, T9]
-resolution: {joint_samples: 6, pose_step: 20 mm, angle_step: 30 deg, commands: 32}
+# the default resolution (12 joint samples, 10 mm, 15 deg, 256 commands)
 families:
   serial:
     topologies: [RR, RP, PR, PP]

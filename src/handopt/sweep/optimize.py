@@ -12,9 +12,10 @@ takes the previous level's top ``n = 4K · 2^(L−1−ℓ)`` designs (``K`` = th
 wanted: 4K at the last level, twice that at the one before, ...), scores them, and finds
 how deep in the previous level's ranking its own top K reach, ``depth``; while
 ``depth > n / 2`` (the winners reach into the lower half of the shortlist, so more may
-lie beyond it) and designs remain, it doubles ``n`` and scores the newly promoted ones.
-A shortlist is therefore sized by the measured agreement between two levels, and halves
-from level to level only where they agree.
+lie beyond it) and designs remain, it doubles ``n`` and scores the newly promoted ones;
+when the previous level has scored fewer than ``n`` designs, it first grows that level's
+shortlist (and so on back to level 0). A shortlist is therefore sized by the measured
+agreement between two levels, and halves from level to level only where they agree.
 """
 from __future__ import annotations
 
@@ -128,51 +129,68 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
     per_level = [sample_designs(c) for c in cfgs]  # the same designs, in the same order, per level
     levels = [Level(i, r, level_path(Path(out), i, n_levels)) for i, r in enumerate(ress)]
     summary = OptimizeSummary(levels, [])
-    candidates = keep
-    for lv in levels:
+    scored = [np.zeros(0, np.int64) for _ in levels]  # positions each level has scored
+
+    class _Stop(Exception):
+        pass
+
+    def run(lv: Level, positions) -> None:
+        new = np.setdiff1d(positions, scored[lv.index])
+        if not len(new):
+            return
         designs = per_level[lv.index]
+        wanted = {designs[i].design_id for i in new}
+        # --overwrite replaces another config's results once per level, not the rounds before
+        s = run_sweep(cfgs[lv.index], lv.path, jobs=jobs, overwrite=overwrite and not len(scored[lv.index]),
+                      progress=progress, log=log, select=lambda ds: [d for d in ds if d.design_id in wanted])
+        lv.seconds += s.seconds
+        summary.errors += s.errors
+        if s.interrupted:
+            summary.interrupted = s.interrupted
+            raise _Stop
+        scored[lv.index] = np.union1d(scored[lv.index], new)
+        lv.evaluated = len(scored[lv.index])
 
-        def run(positions, lv=lv, designs=designs):
-            wanted = {designs[i].design_id for i in positions}
-            # --overwrite replaces another config's results once per level, not the rounds before
-            s = run_sweep(cfgs[lv.index], lv.path, jobs=jobs, overwrite=overwrite and not lv.rounds and not lv.seconds,
-                          progress=progress, log=log, select=lambda ds: [d for d in ds if d.design_id in wanted])
-            lv.seconds += s.seconds
-            summary.errors += s.errors
-            return s
+    def ranking(index: int) -> np.ndarray:
+        pos = scored[index]
+        return _order(_scores(levels[index].path, [per_level[index][i] for i in pos], metric), pos)
 
-        if lv.index == 0:
-            log(f"handopt: level 0 of {n_levels - 1}: {len(candidates)} designs at {_describe(lv.resolution)}")
-            s = run(candidates)
-            lv.evaluated = len(candidates)
-            if s.interrupted:
-                summary.interrupted = s.interrupted
-                return summary
-            ranked = _order(_scores(lv.path, [designs[i] for i in candidates], metric), candidates)
-            continue
-        n = min(len(ranked), 2 * MARGIN * top * 2 ** (n_levels - 1 - lv.index))
-        while True:
-            log(f"handopt: level {lv.index} of {n_levels - 1}: the previous level's top {n} of {len(ranked)} "
-                f"at {_describe(lv.resolution)}")
-            s = run(ranked[:n])
-            if s.interrupted:
-                summary.interrupted = s.interrupted
-                return summary
-            promoted = ranked[:n]
-            fine = _order(_scores(lv.path, [designs[i] for i in promoted], metric), promoted)
-            rank_prev = {int(p): k + 1 for k, p in enumerate(ranked)}
-            depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
-            lv.rounds.append((n, depth))
-            if depth <= n / MARGIN or n >= len(ranked):
-                break
-            log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's {n}: "
-                f"promoting {min(2 * n, len(ranked))}")
-            n = min(len(ranked), 2 * n)
-        lv.evaluated = n
-        ranked = fine
-    final = per_level[-1]
-    scores = _scores(levels[-1].path, [final[i] for i in ranked[:top]], metric)
-    summary.top = [(final[i].design_id, final[i].topology, float(h)) for i, h in zip(ranked[:top], scores)]
+    def ensure(index: int, n: int) -> np.ndarray:
+        """Level ``index`` scores the previous level's top ``n``, the previous level first
+        growing to ``n`` designs where it has fewer (so a shortlist that proves too short
+        reaches back). Returns the previous level's ranking."""
+        prev = ranking(index - 1)
+        if n > len(prev) and index - 1 >= 1 and len(prev) < len(keep):
+            log(f"handopt: level {index - 1}: growing its shortlist to {min(n, len(keep))} for level {index}")
+            ensure(index - 1, n)
+            prev = ranking(index - 1)
+        log(f"handopt: level {index} of {n_levels - 1}: the previous level's top {min(n, len(prev))} of "
+            f"{len(prev)} at {_describe(levels[index].resolution)}")
+        run(levels[index], prev[:n])
+        return prev
+
+    try:
+        log(f"handopt: level 0 of {n_levels - 1}: {len(keep)} designs at {_describe(levels[0].resolution)}")
+        run(levels[0], keep)
+        for lv in levels[1:]:
+            n = min(len(keep), 2 * MARGIN * top * 2 ** (n_levels - 1 - lv.index))
+            while True:
+                prev = ensure(lv.index, n)
+                promoted = prev[:n]
+                fine = _order(_scores(lv.path, [per_level[lv.index][i] for i in promoted], metric), promoted)
+                rank_prev = {int(p): k + 1 for k, p in enumerate(prev)}
+                depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
+                lv.rounds.append((len(promoted), depth))
+                if depth <= len(promoted) / MARGIN or len(promoted) >= len(keep):
+                    break
+                log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's "
+                    f"{len(promoted)}: promoting {min(2 * len(promoted), len(keep))}")
+                n = min(len(keep), 2 * len(promoted))
+    except _Stop:
+        return summary
+    final = ranking(n_levels - 1)
+    scores = _scores(levels[-1].path, [per_level[-1][i] for i in final[:top]], metric)
+    summary.top = [(per_level[-1][i].design_id, per_level[-1][i].topology, float(h)) for i, h in zip(final[:top], scores)]
     return summary
 
 
