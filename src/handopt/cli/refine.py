@@ -21,14 +21,15 @@ __all__ = ["refine"]
               help="Results directory of every design the searches score [default: RESULTS's name + .refined].")
 @click.option("--top", type=click.IntRange(min=1, max=MAX_ROWS), default=5, show_default=True,
               help="Refine the N best designs of RESULTS.")
-@click.option("--budget", type=click.IntRange(min=1, max=100000), default=40, show_default=True, metavar="EVALS",
+@click.option("--budget", type=click.IntRange(min=1, max=100000), default=20, show_default=True, metavar="EVALS",
               help="Designs each search may score.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1, max=MAX_JOBS), default=None,
               help=f"Worker processes [default: the usable cores, {usable_cores()} here].")
 @click.option("--seed", type=click.IntRange(min=0, max=MAX_SEED), default=0, show_default=True,
               help="Recorded with the run (the optimisers are deterministic).")
-@click.option("--optimizer", type=click.Choice(["powell", "nelder-mead"]), default="powell", show_default=True,
-              help="scipy.optimize's bounded Powell or Nelder-Mead (docs/model.md §12).")
+@click.option("--optimizer", type=click.Choice(["nelder-mead", "powell"]), default="nelder-mead",
+              show_default=True,
+              help="scipy.optimize's bounded Nelder-Mead or Powell (docs/model.md §12).")
 def refine(results, config_path, output, top, budget, jobs, seed, optimizer):
     """Optimise the continuous parameters of RESULTS's best designs.
 

@@ -5,7 +5,10 @@ From the N best designs of a results dataset, each design's continuous parameter
 the constants of a fractal one, depth fixed) are optimised within the config's sample
 space at the config's resolution, maximising the family's default metric (H). The
 search runs in the unit cube of those bounds (so metres and radians weigh alike) with
-scipy.optimize's bounded Powell (default) or Nelder–Mead, from the design itself.
+scipy.optimize's bounded Nelder–Mead (default) or Powell, from the design itself.
+Nelder–Mead was chosen by measurement: at 12 designs per search from the three best of a
+510-design sample of the study it raised H ×1.14, ×1.13 and ×1.24, Powell ×1.00, ×1.06 and
+×1.00 (Powell spends a small budget on its first line search).
 
 The N searches run side by side: each asks for one design at a time, and every round the
 pending designs are scored together by :func:`~handopt.sweep.runner.run_sweep` (one task
@@ -28,7 +31,7 @@ import numpy as np
 __all__ = ["OPTIMIZERS", "RefineSummary", "refine", "Search"]
 
 #: The derivative-free optimisers ``--optimizer`` takes (scipy.optimize.minimize methods).
-OPTIMIZERS = {"powell": "Powell", "nelder-mead": "Nelder-Mead"}
+OPTIMIZERS = {"nelder-mead": "Nelder-Mead", "powell": "Powell"}
 
 
 @dataclass
@@ -109,8 +112,8 @@ def _initial_simplex(u0: np.ndarray, step: float = 0.1) -> np.ndarray:
     return np.array(pts)
 
 
-def refine(cfg, results_rows, out, top: int = 5, budget: int = 40, jobs: int = 1, seed: int = 0,
-           optimizer: str = "powell", progress: bool | None = False, log=None) -> RefineSummary:
+def refine(cfg, results_rows, out, top: int = 5, budget: int = 20, jobs: int = 1, seed: int = 0,
+           optimizer: str = "nelder-mead", progress: bool | None = False, log=None) -> RefineSummary:
     """Refine the ``top`` best designs of ``results_rows`` (a results DataFrame of
     ``cfg``) with ``budget`` evaluations each, into the results dataset ``out``."""
     import pandas as pd
