@@ -26,7 +26,8 @@ __all__ = ["refine"]
 @click.option("-j", "--jobs", type=click.IntRange(min=1, max=MAX_JOBS), default=None,
               help=f"Worker processes [default: the usable cores, {usable_cores()} here].")
 @click.option("--seed", type=click.IntRange(min=0, max=MAX_SEED), default=0, show_default=True,
-              help="Recorded with the run (the optimisers are deterministic).")
+              help="Accepted for scripts; it changes nothing, as neither optimiser draws random numbers "
+                   "(the searches are deterministic).")
 @click.option("--optimizer", type=click.Choice(["nelder-mead", "powell"]), default="nelder-mead",
               show_default=True,
               help="scipy.optimize's bounded Nelder-Mead or Powell (docs/model.md §12).")

@@ -15,8 +15,8 @@ pending designs are scored together by :func:`~handopt.sweep.runner.run_sweep` (
 per design, ``jobs`` workers) into the output dataset, so every evaluated design is a
 result row (nothing is lost) and a re-run replays the searches from the rows already
 there (resume). A search depends only on its own evaluations, which do not depend on
-the batching, so the results are deterministic (the seed orders nothing but is kept in
-the output for the record).
+the batching, so the results are deterministic (neither optimiser draws random numbers:
+``seed`` changes nothing).
 """
 from __future__ import annotations
 
