@@ -54,7 +54,11 @@ def test_levels_coarsen_to_the_config_resolution():
     cfg = load_config_text(SMALL, "small.yaml")
     levels = level_resolutions(cfg.resolution, 3)
     assert levels[-1] == cfg.resolution
-    assert levels[0].pose_step == pytest.approx(2 * cfg.resolution.pose_step)
+    # twice the step where the test box's 20 mm margin allows it, else the margin
+    assert levels[0].pose_step == pytest.approx(0.02) and levels[0].angle_step == pytest.approx(
+        2 * cfg.resolution.angle_step)
+    wide = level_resolutions(cfg.resolution.model_copy(update={"pose_step": 0.008}), 3)
+    assert wide[0].pose_step == pytest.approx(0.016)
     assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
     assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
 

@@ -59,8 +59,12 @@ def level_resolutions(res, n_levels: int = 3) -> list:
 
     Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)): joint
     samples ÷ s (at least 3), pose and angle steps × s, commands ÷ s² (at least 16). The
-    pose and test boxes stay, so every level scores the same region.
+    pose and test boxes stay, so every level scores the same region; the pose step stays
+    within the test box's margin inside the pose box (as a config's must), so no test
+    pose lies on the escape border.
     """
+    margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
+                                                            (res.pose_box.y, res.test_box.y)))
     out = []
     for lv in range(n_levels):
         s = 2.0 ** ((n_levels - 1 - lv) / max(n_levels - 1, 1))
@@ -69,7 +73,7 @@ def level_resolutions(res, n_levels: int = 3) -> list:
             continue
         out.append(res.model_copy(update=dict(
             joint_samples=max(3, int(round(res.joint_samples / s))),
-            pose_step=res.pose_step * s, angle_step=res.angle_step * s,
+            pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
             commands=max(16, int(round(res.commands / s ** 2))))))
     return out
 
