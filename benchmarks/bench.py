@@ -87,6 +87,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     from handopt.families.serial.fields import finger_model
     from handopt.families.serial.grids import design_commands, pose_grid
     from handopt.families.serial.kernels import scoring as fs
+    from handopt.families.serial.kernels.motion import caged_and_rest_states
     from handopt.families.serial.manipulation import manipulation_graph, manipulation_scores, power_grasps
     from handopt.families.serial.metrics import aggregate_arrays
     from handopt.families.serial import tables
@@ -126,14 +127,18 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     E, feas = field.E, field.feasible
     C, nx, ny, nt = E.shape
     tidx = pose_indices_of_tests(grid)
-    caged = fs.caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, const.eps_cage)
+    # the sweep's one flood per command: the caged flags and the manipulation graph's states
+    caged, st_cmd, st_pose = caged_and_rest_states(np.ascontiguousarray(E.reshape(C, -1)),
+                                                   np.ascontiguousarray(feas.ravel()), nx, ny, nt, tidx,
+                                                   const.eps_cage, const.eps_move)
     t.append(time.perf_counter())
     r, rc, cg, fe, _ = fs.score_sets(feas.ravel()[tidx], ws.left, ws.off_left, ws.row_left, ws.right,
                                      ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
     graph = manipulation_graph(E, feas, grid, lambda p: power_grasps(shape, group[me].params["palm"], const.r_link,
-                                                                     grid, p), const.eps_cage, const.eps_move)
+                                                                     grid, p), const.eps_cage, const.eps_move,
+                               (st_cmd, st_pose))
     metrics.update(manipulation_scores(graph))
     t.append(time.perf_counter())
     row = result_row(design, get(design.family), key, metrics, True, "", t[-1] - t[0])

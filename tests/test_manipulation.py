@@ -199,3 +199,19 @@ def test_cli_plan_and_simulate_outputs_and_bad_input():
         r = _cli(*args)
         assert r.returncode == code, (args, r.stderr)
         assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
+
+
+@pytest.mark.parametrize("eps_cage", [0.004, 0.0])
+def test_one_flood_gives_the_caged_flags_and_the_states(eps_cage):
+    from handopt.families.serial.kernels.motion import caged_and_rest_states, rest_states
+    from handopt.families.serial.kernels.scoring import caged_at
+
+    rng = np.random.default_rng(8)
+    shape = (7, 6, 3)
+    E, feas = _random_maps(rng, 6, shape)
+    flat, fe = np.ascontiguousarray(E.reshape(6, -1)), np.ascontiguousarray(feas.ravel())
+    tidx = np.flatnonzero(rng.random(flat.shape[1]) < 0.5).astype(np.int64)
+    caged, cmd, pose = caged_and_rest_states(flat, fe, *shape, tidx, eps_cage, EPS_MOVE)
+    assert np.array_equal(caged, caged_at(flat, fe, *shape, tidx, eps_cage))
+    c2, p2 = rest_states(flat, fe, *shape, eps_cage, EPS_MOVE)
+    assert np.array_equal(cmd, c2) and np.array_equal(pose, p2) and len(cmd) > 0

@@ -25,7 +25,8 @@ from handopt.families.serial.metrics import METRICS
 from handopt.families.serial.scoring import field_scores
 from handopt.families.serial.tables import iter_shared_hand_fields
 from handopt.families.serial.wrench import wrench_field
-from handopt.families.serial.wrench_sets import PoseWrenches
+from handopt.families.serial.kernels.motion import caged_and_rest_states
+from handopt.families.serial.wrench_sets import PoseWrenches, pose_indices_of_tests
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
            "field_for", "invalid_scores", "METRICS", "MANIPULATION_METRICS"]
@@ -79,9 +80,15 @@ def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, po
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
     of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), the
     manipulation graph's (``power_of``: see :func:`manipulation_graph`), and ``valid``."""
-    out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage)
-    graph = manipulation_graph(field.E, field.feasible, field.grid, power_of, constants.eps_cage,
-                               constants.eps_move)
+    E = np.ascontiguousarray(field.E, dtype=np.float64)
+    C, nx, ny, nt = E.shape
+    # one escape-barrier flood per command serves the caging and the rest states
+    caged, cmd, pose = caged_and_rest_states(E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()),
+                                             nx, ny, nt, pose_indices_of_tests(field.grid),
+                                             float(constants.eps_cage), float(constants.eps_move))
+    out = field_scores(E, field.feasible, field.grid, sets, constants.eps_cage, caged)
+    graph = manipulation_graph(E, field.feasible, field.grid, power_of, constants.eps_cage, constants.eps_move,
+                               (cmd, pose))
     out.update(manipulation_scores(graph))
     out["valid"] = True
     return out

@@ -102,7 +102,7 @@ def _lookup(keys: np.ndarray, want: np.ndarray, valid: np.ndarray) -> np.ndarray
 
 
 def manipulation_graph(E: np.ndarray, feasible: np.ndarray, grid: PoseGrid, power_of, eps_cage: float,
-                       eps_move: float) -> ManipulationGraph:
+                       eps_move: float, states=None) -> ManipulationGraph:
     """The manipulation graph of the sampled commands' energy maps.
 
     Parameters
@@ -116,13 +116,19 @@ def manipulation_graph(E: np.ndarray, feasible: np.ndarray, grid: PoseGrid, powe
         (:func:`power_grasps` with the design's palm).
     eps_cage, eps_move : float
         Caging threshold and least energy drop of a step (J).
+    states : ((S,), (S,)) int64, optional
+        The states' commands and poses, when already found (by
+        :func:`~handopt.families.serial.kernels.motion.caged_and_rest_states`, which
+        shares the caging flood).
     """
     C = E.shape[0]
     nx, ny, nt = grid.shape
     P = nx * ny * nt
     flat = np.ascontiguousarray(E.reshape(C, P), dtype=np.float64)
-    cmd, pose = rest_states(flat, np.ascontiguousarray(feasible.ravel(), dtype=np.bool_), nx, ny, nt,
-                            float(eps_cage), float(eps_move))
+    if states is None:
+        states = rest_states(flat, np.ascontiguousarray(feasible.ravel(), dtype=np.bool_), nx, ny, nt,
+                             float(eps_cage), float(eps_move))
+    cmd, pose = states
     rests, rest_of = np.unique(pose, return_inverse=True)
     end, wind = walk_ends(flat, nx, ny, nt, rests.astype(np.int64), float(eps_move))
     to = _lookup(cmd * P + pose, np.arange(C)[None, :] * P + end, end >= 0)  # (R, C)

@@ -28,7 +28,7 @@ from handopt.families.serial.wrench_sets import PoseWrenches, pose_indices_of_te
 __all__ = ["field_scores", "pose_arrays", "radius_fast"]
 
 
-def field_scores(E, feasible, grid, sets: PoseWrenches, eps_cage) -> dict:
+def field_scores(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None) -> dict:
     """The six METRICS of one (design, object), equal to ``slow_scores(_complete(...))``.
 
     Parameters
@@ -41,16 +41,19 @@ def field_scores(E, feasible, grid, sets: PoseWrenches, eps_cage) -> dict:
         The fingers' wrench sets at the grid's test poses.
     eps_cage : float
         Caging threshold ε_cage (J).
+    caged : (C, T) bool, optional
+        The caged flags at the test poses, when already computed (by
+        :func:`~handopt.families.serial.kernels.motion.caged_and_rest_states`).
 
     Returns
     -------
     dict
         :data:`handopt.families.serial.metrics.METRICS` → float (N for the radius metrics).
     """
-    return aggregate_arrays(*pose_arrays(E, feasible, grid, sets, eps_cage)[:4])
+    return aggregate_arrays(*pose_arrays(E, feasible, grid, sets, eps_cage, caged)[:4])
 
 
-def pose_arrays(E, feasible, grid, sets: PoseWrenches, eps_cage):
+def pose_arrays(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None):
     """Per test pose (C order over (x, y, θ), as ``E[:, mask]``), same arguments as
     :func:`field_scores`.
 
@@ -65,7 +68,8 @@ def pose_arrays(E, feasible, grid, sets: PoseWrenches, eps_cage):
     feas = np.ascontiguousarray(feasible, dtype=np.bool_)
     C, nx, ny, nt = E.shape
     tidx = pose_indices_of_tests(grid)
-    caged = caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, float(eps_cage))
+    if caged is None:
+        caged = caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, float(eps_cage))
     D = sets.left.shape[1]
     r, rc, cg, fe, fb = score_sets(feas.ravel()[tidx], sets.left, sets.off_left, sets.row_left, sets.right,
                                    sets.off_right, sets.row_right, caged, D, REL_TOL)

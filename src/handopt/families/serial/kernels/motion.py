@@ -235,3 +235,55 @@ def scc_windings(n_states, indptr, dst, wind, label, n_labels):
                     winds[lab] = True
         span[lab] = hi - lo
     return span, winds
+
+
+@kernel
+def caged_and_rest_states(E, feas, nx, ny, nt, tidx, eps_cage, eps_move):
+    """:func:`handopt.families.serial.kernels.scoring.caged_at` and :func:`rest_states`
+    from one flood per command: ``(caged (C, T) bool at the poses tidx, command (S,),
+    pose (S,))``, each equal to what the two kernels return apart."""
+    C, P = E.shape
+    nbr = _neighbours(feas, nx, ny, nt)
+    border = _border(feas, nx, ny, nt)
+    B = np.empty(P)
+    seen = np.empty(P, np.uint8)
+    queue = np.empty(P, np.int32)
+    hk = np.empty(6 * P + 1)
+    hv = np.empty(6 * P + 1, np.int32)
+    slot = np.full(P, -1, np.int64)
+    for k in range(tidx.shape[0]):
+        slot[tidx[k]] = k
+    caged = np.zeros((C, tidx.shape[0]), np.bool_)
+    cmd = []
+    pose = []
+    cand = np.empty(P, np.int64)
+    for c in range(C):
+        e = E[c]
+        nrest = _flood(e, nbr, border, B, seen, queue, hk, hv)
+        m = 0
+        if eps_cage > 0.0:  # B = E at the poses the flood's first phase settled
+            for k in range(nrest):
+                cand[m] = queue[k]
+                m += 1
+        else:
+            for q in range(P):
+                cand[m] = q
+                m += 1
+        got = np.sort(cand[:m])
+        for k in range(m):
+            q = got[k]
+            ok = feas[q] and B[q] - e[q] >= eps_cage
+            if slot[q] >= 0:
+                caged[c, slot[q]] = ok
+            if not ok or not np.isfinite(e[q]) or _on_border(q, nx, ny, nt):
+                continue
+            nq, _ = _step(e, nx, ny, nt, q, eps_move)
+            if nq == q:
+                cmd.append(c)
+                pose.append(q)
+    out_c = np.empty(len(cmd), np.int64)
+    out_p = np.empty(len(cmd), np.int64)
+    for k in range(len(cmd)):
+        out_c[k] = cmd[k]
+        out_p[k] = pose[k]
+    return caged, out_c, out_p
