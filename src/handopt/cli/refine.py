@@ -71,8 +71,12 @@ def refine(results, config_path, output, top, budget, jobs, seed, optimizer):
                    f"(x{gain:.3f}) as {se.best.design_id}, {se.evaluations} designs scored")
         spec = {"family": se.best.family, "topology": se.best.topology, **se.best.params}
         click.echo(f"   --design '{json.dumps(spec)}'")
+        if se.error:
+            click.echo(f"handopt: search {k + 1} stopped early: {se.error}", err=True)
     click.echo(f"{s.evaluated} designs newly scored -> {out}; next: handopt rank {out}", err=True)
     if s.interrupted:
         click.echo("handopt: interrupted; the scored designs are kept. Resume by running the same command again.",
                    err=True)
         sys.exit(EXIT_SIGINT)
+    if any(se.error for se in s.searches):
+        sys.exit(1)

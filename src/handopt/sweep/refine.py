@@ -47,6 +47,7 @@ class Search:
     best_score: float = -math.inf
     evaluations: int = 0
     history: list = field(default_factory=list)  # (design_id, score) in order
+    error: str = ""  # why the search stopped early, if it did
 
 
 @dataclass
@@ -204,6 +205,8 @@ def refine(cfg, results_rows, out, top: int = 5, budget: int = 20, jobs: int = 1
             opts["initial_simplex"] = _initial_simplex(u0)
         try:
             minimize(objective, u0, method=OPTIMIZERS[optimizer], bounds=[(0.0, 1.0)] * len(u0), options=opts)
+        except Exception as exc:  # noqa: BLE001  (kept on the search and reported; the others go on)
+            s.error = f"{type(exc).__name__}: {exc}"
         finally:
             batcher.done()
 
