@@ -89,46 +89,8 @@ def rest_states(E, feas, nx, ny, nt, eps_cage, eps_move):
     (docs/model.md §5). With ``eps_cage`` > 0 only the poses the border flood left to its
     minimax phase can be caged (B = E at the others), so only those are tested.
     """
-    C, P = E.shape
-    nbr = _neighbours(feas, nx, ny, nt)
-    border = _border(feas, nx, ny, nt)
-    B = np.empty(P)
-    seen = np.empty(P, np.uint8)
-    queue = np.empty(P, np.int32)
-    hk = np.empty(6 * P + 1)
-    hv = np.empty(6 * P + 1, np.int32)
-    cmd = []
-    pose = []
-    cand = np.empty(P, np.int64)
-    for c in range(C):
-        e = E[c]
-        nrest = _flood(e, nbr, border, B, seen, queue, hk, hv)
-        m = 0
-        if eps_cage > 0.0:
-            for k in range(nrest):
-                cand[m] = queue[k]
-                m += 1
-        else:
-            for q in range(P):
-                cand[m] = q
-                m += 1
-        got = np.sort(cand[:m])
-        for k in range(m):
-            q = got[k]
-            if not feas[q] or not np.isfinite(e[q]) or not B[q] - e[q] >= eps_cage:
-                continue
-            if _on_border(q, nx, ny, nt):
-                continue
-            nq, _ = _step(e, nx, ny, nt, q, eps_move)
-            if nq == q:
-                cmd.append(c)
-                pose.append(q)
-    out_c = np.empty(len(cmd), np.int64)
-    out_p = np.empty(len(cmd), np.int64)
-    for k in range(len(cmd)):
-        out_c[k] = cmd[k]
-        out_p[k] = pose[k]
-    return out_c, out_p
+    _, cmd, pose = caged_and_rest_states(E, feas, nx, ny, nt, np.empty(0, np.int64), eps_cage, eps_move)
+    return cmd, pose
 
 
 @kernel
