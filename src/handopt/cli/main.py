@@ -139,13 +139,10 @@ def sweep(ctx, config, output, jobs, limit, sample, designs_file, seed, overwrit
     Re-running into the same OUTPUT resumes: finished pairs are skipped. Ctrl-C or
     SIGTERM stop the sweep, keeping every finished pair.
 
-    A two-stage study: sweep a coarse config, rank it, then sweep the study's config on
-    the coarse winners; its rows are the full study's rows for those designs:
-
-    \b
-      handopt sweep configs/modelw-coarse.yaml -j 2 -o coarse.parquet
-      handopt rank coarse.parquet --top 80 --format csv > shortlist.csv
-      handopt sweep configs/modelw.yaml -j 2 --designs shortlist.csv -o modelw.parquet
+    To find a study's winners without scoring every design at full resolution, use
+    `handopt optimize CONFIG` (a coarse screen, then shortlists at finer resolutions:
+    its last level's rows are these rows for those designs); --designs sweeps a
+    shortlist of your own.
     """
     import shlex
 

@@ -26,10 +26,10 @@ from handopt.config.models import (
                                     Resolution,
                                     SerialFamily,
 )
-from handopt.config.reader import load_config, load_config_text, read_fractal_design
+from handopt.config.reader import load_config, load_config_text, read_fractal_design, read_serial_params
 
 __all__ = [
     "ConfigError", "Config", "ParamSpec", "ObjectRef", "Box", "Resolution", "Constants",
     "SerialFamily", "FractalFamily", "Families", "SERIAL_TOPOLOGIES",
-    "load_config", "load_config_text", "read_fractal_design",
+    "load_config", "load_config_text", "read_fractal_design", "read_serial_params",
 ]

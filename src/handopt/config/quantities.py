@@ -55,6 +55,11 @@ _POS = _Q("length", -1.0, 1.0)              # coordinates may be negative
 _ANG = _Q("angle", -math.pi, math.pi)
 
 
+#: The serial family's parameters and their bounds (a config's sample space, or one
+#: inline design's values): lengths in (0, 1] m, angles in [-180, 180] deg.
+_SERIAL_PARAMS = {"palm": _LEN, "d": _LEN, "phi": _ANG,
+                  **{f"d_{j}": _LEN for j in (1, 2, 3)}, **{f"phi_{j}": _ANG for j in (1, 2, 3)}}
+
 #: The fractal family's parameters and their bounds (a config's sample space, or one
 #: inline design's values).
 _FRACTAL_PARAMS = {"n": _Q("integer", 1, 6), "d_w": _LEN, "d_p": _LEN,

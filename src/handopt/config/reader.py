@@ -30,7 +30,7 @@ from handopt.config.models import (
     SerialFamily,
     _canon,
 )
-from handopt.config.quantities import _ANG, _FRACTAL_PARAMS, _LEN, _POS, _Q
+from handopt.config.quantities import _ANG, _FRACTAL_PARAMS, _LEN, _POS, _Q, _SERIAL_PARAMS
 from handopt.config.value_reader import (
     _MAX_LIST,
     _MISSING,
@@ -38,11 +38,12 @@ from handopt.config.value_reader import (
     _short,
     _ValueReader,
     read_fractal_design,
+    read_serial_params,
 )
 from handopt.yamlio import DEFAULT_MAX_BYTES, Located, YamlError, load_yaml
 from handopt.yamlio import dotted as _dotted
 
-__all__ = ["load_config", "load_config_text", "read_fractal_design"]
+__all__ = ["load_config", "load_config_text", "read_fractal_design", "read_serial_params"]
 
 _MAX_NODES = 200_000        # YAML alias expansion budget (a "billion laughs" guard)
 
@@ -165,10 +166,7 @@ class _Reader(_ValueReader):
         raw = self.mapping(raw, path, ("serial", "fractal"))
         kw = {}
         if "serial" in raw:  # "serial:" with nothing under it: the defaults
-            length = _Q("length", 0, 1, True)
-            params = {"palm": length, "d": length, "phi": _ANG}
-            params.update({f"d_{j}": length for j in (1, 2, 3)})
-            params.update({f"phi_{j}": _ANG for j in (1, 2, 3)})
+            params = dict(_SERIAL_PARAMS)
             extra = {"topologies": self.topologies,
                      "allocation": lambda v, p: self.choice(v, p, ("proportional", "equal"))}
             kw["serial"] = self.family(raw["serial"], path + ("serial",), SerialFamily,

@@ -2,8 +2,9 @@
 parameter specs (``values``, ``linspace``, ``range``), each failing with one line.
 
 :class:`_ValueReader` is the base of the config file's block reader in
-:mod:`handopt.config.reader`; :func:`read_fractal_design` uses it for a design given
-inline (a command-line JSON object), which has no file and so no lines.
+:mod:`handopt.config.reader`; :func:`read_fractal_design` and :func:`read_serial_params`
+use it for a design given inline (a command-line JSON object), which has no file and so
+no lines.
 """
 from __future__ import annotations
 
@@ -11,12 +12,12 @@ import difflib
 from typing import NoReturn
 
 from handopt.config.models import ConfigError, ParamSpec, _rng, _vals
-from handopt.config.quantities import _FRACTAL_PARAMS, _Q
+from handopt.config.quantities import _FRACTAL_PARAMS, _Q, _SERIAL_PARAMS
 from handopt.units import UnitError
 from handopt.yamlio import Located
 from handopt.yamlio import dotted as _dotted
 
-__all__ = ["read_fractal_design"]
+__all__ = ["read_fractal_design", "read_serial_params"]
 
 _MAX_LIST = 10_000          # no parameter needs more discrete values than this
 _MISSING = object()
@@ -160,3 +161,15 @@ def read_fractal_design(raw: dict, what: str = "--design") -> dict:
     if "family" in raw:
         r.choice(raw["family"], ("family",), ("fractal",))
     return {k: r.scalar(v, (k,), _FRACTAL_PARAMS[k]) for k, v in raw.items() if k != "family"}
+
+
+def read_serial_params(params: dict, what: str = "--design") -> dict:
+    """A serial design's flat parameters (``palm``, ``d_1``, ``phi_1``, ...: SI numbers or
+    unit strings) as SI values, checked against the bounds a config's serial family has
+    (lengths in (0, 1] m, angles in [-180, 180] deg).
+
+    Bad values raise :class:`ConfigError` ``"<what>: <key>: expected …"``; keys are the
+    caller's to check (their set depends on the topology).
+    """
+    r = _InlineReader(what)
+    return {k: r.scalar(v, (k,), _SERIAL_PARAMS[k]) for k, v in params.items()}

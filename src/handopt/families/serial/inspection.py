@@ -56,14 +56,10 @@ def parse_serial_design(raw: dict, cfg) -> Design:
 def _bounded(params: dict) -> dict:
     """SI values of a serial design's parameters, within the bounds a config's serial
     family has (lengths in (0, 1] m, angles in [-180, 180] deg); InputError names the key."""
-    from handopt.config import ConfigError
-    from handopt.config.quantities import _ANG, _Q
-    from handopt.config.value_reader import _InlineReader
+    from handopt.config import ConfigError, read_serial_params
 
-    length = _Q("length", 0, 1, True)
-    reader = _InlineReader("--design")
     try:
-        return {key: reader.scalar(v, (key,), _ANG if key.startswith("phi") else length) for key, v in params.items()}
+        return read_serial_params(params, "--design")
     except ConfigError as exc:
         raise InputError(str(exc)) from None
 

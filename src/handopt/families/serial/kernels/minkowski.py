@@ -27,7 +27,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.hull import EPS, _dist, _edge, _offset_error, _plane
+from handopt.families.serial.kernels.polytope import (
+    EPS,
+    add_cone,
+    closed_surface_lo,
+    edge,
+    horizon_is_cycle,
+    plane,
+    retire_and_link,
+    ring_lo,
+    start_tetrahedron,
+    visible_chain,
+    visible_horizon,
+)
 from handopt.jit import kernel, nrt_free
 
 # the values of handopt.families.serial.kernels.scoring (which imports this module)
@@ -101,8 +113,7 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
     V, VP, seen, cnt = work[0], work[2], work[3], work[4]
     fv, nb, fn, fd, fe, alive, mark, vstamp, stk = (work[5], work[6], work[7], work[8], work[9], work[10],
                                                     work[11], work[12], work[13])
-    vis, hf, he, sf, se, sc, free, newf = stk[0], stk[1], stk[2], stk[3], stk[4], stk[5], stk[6], stk[7]
-    FM, VM = fv.shape[0], V.shape[0]
+    VM = V.shape[0]
     if mL < 1 or mR < 1 or mL > seen.shape[0] or mR > seen.shape[1]:
         return False, 0.0, 0.0, np.inf
     cnt[0] += 1  # this call's stamp in `seen`: no clearing between calls
@@ -141,7 +152,7 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
             best, i2 = da * da + db * db, s
     if not best > (100.0 * tol) ** 2:
         return False, 0.0, 0.0, hmin  # collinear, to the tolerance
-    if not _plane(V, i0, i1, i2, fn, fd, fe, 0):
+    if not plane(V, i0, i1, i2, fn, fd, fe, 0):
         return False, 0.0, 0.0, hmin
     hp = _query(XL, mL, XR, mR, fn[0, 0], fn[0, 1], fn[0, 2], V, VP, 10)
     hm = _query(XL, mL, XR, mR, -fn[0, 0], -fn[0, 1], -fn[0, 2], V, VP, 11)
@@ -149,18 +160,8 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
     i3 = 10 if hp - fd[0] >= hm + fd[0] else 11
     if not max(hp - fd[0], hm + fd[0]) > 100.0 * tol:
         return False, 0.0, 0.0, hmin  # flat, to the tolerance (hmin ≤ its half-thickness)
-    if _dist(V, fn, fd, 0, i3) > 0.0:
-        i1, i2 = i2, i1  # put i3 below the base (i0, i1, i2)
-    tet = ((i0, i1, i2), (i0, i3, i1), (i1, i3, i2), (i2, i3, i0))
-    tnb = ((1, 2, 3), (3, 2, 0), (1, 3, 0), (2, 1, 0))
-    for f in range(4):
-        for q in range(3):
-            fv[f, q] = tet[f][q]
-            nb[f, q] = tnb[f][q]
-        if not _plane(V, fv[f, 0], fv[f, 1], fv[f, 2], fn, fd, fe, f):
-            return False, 0.0, 0.0, hmin
-        alive[f] = True
-        mark[f] = 0
+    if not start_tetrahedron(V, i0, i1, i2, i3, fv, nb, fn, fd, fe, alive, mark):
+        return False, 0.0, 0.0, hmin
     for v in (i0, i1, i2, i3):
         vstamp[v] = 0
         seen[VP[v, 0], VP[v, 1]] = stamp
@@ -184,87 +185,20 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
         if seen[VP[eye, 0], VP[eye, 1]] == stamp:  # a vertex of K above a facet of K
             return False, 0.0, 0.0, hmin
         vstamp[eye] = 0
-        # depth-first search of the facets visible from eye (as hull._radius3)
-        nvis = nh = 0
-        mark[f0] = rnd
-        vis[nvis] = f0
-        nvis += 1
-        sf[0], se[0], sc[0] = f0, 0, 0
-        depth = 1
-        while depth > 0:
-            g = sf[depth - 1]
-            if sc[depth - 1] == 3:
-                depth -= 1
-                continue
-            e = (se[depth - 1] + sc[depth - 1]) % 3
-            sc[depth - 1] += 1
-            h = nb[g, e]
-            if mark[h] == rnd:
-                continue
-            if _dist(V, fn, fd, h, eye) > tol:
-                mark[h] = rnd
-                vis[nvis] = h
-                nvis += 1
-                b = fv[g, (e + 1) % 3]
-                tw = 0 if fv[h, 0] == b else (1 if fv[h, 1] == b else 2)  # edge b→a in h
-                sf[depth], se[depth], sc[depth] = h, (tw + 1) % 3, 0
-                depth += 1
-            else:
-                hf[nh], he[nh] = g, e
-                nh += 1
-        if nh < 3:  # the horizon must be one simple cycle
+        nvis, nh = visible_horizon(V, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol)
+        if not horizon_is_cycle(fv, stk, nh, vstamp, rnd):
             return False, 0.0, 0.0, hmin
-        for k in range(nh):
-            a = fv[hf[k], he[k]]
-            if vstamp[a] == rnd or fv[hf[k], (he[k] + 1) % 3] != fv[hf[(k + 1) % nh], he[(k + 1) % nh]]:
-                return False, 0.0, 0.0, hmin
-            vstamp[a] = rnd
-        for k in range(nh):  # a new facet (a, b, eye) on every horizon edge a→b
-            g = hf[k]
-            a, b = fv[g, he[k]], fv[g, (he[k] + 1) % 3]
-            h = nb[g, he[k]]
-            if nfree > 0:  # slots freed in earlier steps only: this step's are still read
-                nfree -= 1
-                s = free[nfree]
-            elif top < FM:
-                s = top
-                mark[s] = 0
-                top += 1
-            else:
-                return False, 0.0, 0.0, hmin
-            newf[k] = s
-            fv[s, 0], fv[s, 1], fv[s, 2] = a, b, eye
-            nb[s, 0] = h
-            tw = 0 if fv[h, 0] == b else (1 if fv[h, 1] == b else 2)
-            if fv[h, (tw + 1) % 3] != a:
-                return False, 0.0, 0.0, hmin
-            nb[h, tw] = s
-            if not _plane(V, a, b, eye, fn, fd, fe, s):
-                return False, 0.0, 0.0, hmin
+        ok, nfree, top = add_cone(V, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top)
+        if not ok:
+            return False, 0.0, 0.0, hmin
         seen[VP[eye, 0], VP[eye, 1]] = stamp
         nv += 1
-        for k in range(nvis):  # retire the visible facets (slots reused next step)
-            alive[vis[k]] = False
-            free[nfree] = vis[k]
-            nfree += 1
-        for k in range(nh):
-            s = newf[k]
-            nb[s, 1] = newf[(k + 1) % nh]
-            nb[s, 2] = newf[(k - 1) % nh]
-            alive[s] = True
+        nfree = retire_and_link(nb, alive, stk, nvis, nh, nfree)
     else:
         return False, 0.0, 0.0, hmin
-    lo = np.inf
-    for f in range(top):  # the surface is closed and consistently oriented
-        if not alive[f]:
-            continue
-        for e in range(3):
-            h = nb[f, e]
-            b = fv[f, (e + 1) % 3]
-            tw = 0 if fv[h, 0] == b else (1 if fv[h, 1] == b else 2)
-            if not alive[h] or nb[h, tw] != f or fv[h, (tw + 1) % 3] != fv[f, e]:
-                return False, 0.0, 0.0, hmin
-        lo = min(lo, fd[f] - _offset_error(V, fv, fe, f))
+    ok, lo = closed_surface_lo(V, fv, nb, fd, fe, alive, top)
+    if not ok:
+        return False, 0.0, 0.0, hmin
     return True, r, lo, hmin
 
 
@@ -306,7 +240,7 @@ def minkowski_radius2(XL, mL, XR, mR, tol, work):
         nxt[v] = w
         prv[w] = v
         seen[VP[v, 0], VP[v, 1]] = stamp
-        if not _edge(V, v, w, ux, uy, ed, ee):
+        if not edge(V, v, w, ux, uy, ed, ee):
             return False, 0.0, 0.0, hmin
     nr = 3  # vertices on the ring
     nv = 6  # vertex slots in use (0..5 hold the initial queries)
@@ -329,15 +263,7 @@ def minkowski_radius2(XL, mL, XR, mR, tol, work):
             break
         if seen[VP[eye, 0], VP[eye, 1]] == stamp:  # a vertex above an edge: not convex
             return False, 0.0, 0.0, hmin
-        a = v0  # the chain of edges visible from eye: from vertex a to vertex b
-        gone = 0
-        while ux[prv[a]] * V[eye, 0] + uy[prv[a]] * V[eye, 1] - ed[prv[a]] > tol and gone < nr:
-            a = prv[a]
-            gone += 1
-        b = nxt[v0]
-        while ux[b] * V[eye, 0] + uy[b] * V[eye, 1] - ed[b] > tol and gone < nr:
-            b = nxt[b]
-            gone += 1
+        a, b, gone = visible_chain(V, eye, v0, nxt, prv, ux, uy, ed, nr, tol)
         if a == b or gone >= nr - 1:
             return False, 0.0, 0.0, hmin
         nxt[a], prv[eye], nxt[eye], prv[b] = eye, a, b, eye
@@ -345,16 +271,12 @@ def minkowski_radius2(XL, mL, XR, mR, tol, work):
         nv += 1
         nr -= gone - 1
         start = a
-        if not (_edge(V, a, eye, ux, uy, ed, ee) and _edge(V, eye, b, ux, uy, ed, ee)):
+        if not (edge(V, a, eye, ux, uy, ed, ee) and edge(V, eye, b, ux, uy, ed, ee)):
             return False, 0.0, 0.0, hmin
     else:
         return False, 0.0, 0.0, hmin
-    lo = np.inf
-    v = start
-    for _k in range(nr):
-        lo = min(lo, ed[v] - ee[v])
-        v = nxt[v]
-    if v != start:
+    ok, lo = ring_lo(nxt, ed, ee, start, nr)
+    if not ok:
         return False, 0.0, 0.0, hmin
     return True, r, lo, hmin
 
