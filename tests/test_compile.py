@@ -73,7 +73,7 @@ def test_kernels_compile_once_and_the_hot_ones_without_refcounts(tmp_path):
     assert got["literal"] == {}
     # the clearance, bisection, transform and hull kernels (where the counts cost most)
     hot = {"shape_segment_distance", "seg_polygon_dist", "_moving", "_screen", "_sources_at", "_bisect",
-           "_lane_rows", "_collide", "_pass", "_transform", "_component_edges", "_radius3", "_plane", "_edge_gradient",
+           "_lane_rows", "_collide", "_pass", "_transform", "_component_edges", "_radius3", "plane", "_edge_gradient",
            "segment_witness", "_pass_labels", "_best_edge_into",
            "_seg_ellipse_dist", "point_ellipse_dist", "seg_box_dist"}
     assert hot <= set(got["nrt_off"])

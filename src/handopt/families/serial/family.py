@@ -111,8 +111,8 @@ class SerialFamily(Family):
         from handopt.jit import kernels_cached
 
         names = ("assemble", "boundary", "caging", "collide", "ellipses", "freeset", "geometry", "gradients",
-                 "gridgraph", "hull", "minkowski", "motion", "palm_lanes", "scoring", "segments", "sources",
-                 "witness")
+                 "gridgraph", "hull", "minkowski", "motion", "palm_lanes", "polytope", "scoring", "segments",
+                 "sources", "witness")
         return kernels_cached([importlib.import_module(f"handopt.families.serial.kernels.{n}") for n in names])
 
     def warm_up(self, cfg, objects: dict) -> None:

@@ -24,9 +24,11 @@ from handopt.jit import kernel, nrt_free
 
 EPS = 2.220446049250313e-16
 
+# Explicit signatures: index arguments are often loop variables that start at a literal 0,
+# and numba would otherwise compile each kernel again for Literal[int](0).
+_F1, _F2, _I1, _I2, _B1 = "float64[::1]", "float64[:, ::1]", "int64[::1]", "int64[:, ::1]", "boolean[::1]"
 
-# Explicit signatures: their index arguments are often loop variables that start at a
-# literal 0, and numba would otherwise compile them again for Literal[int](0).
+
 @nrt_free("boolean(float64[:, ::1], int64, int64, float64[::1], float64[::1], float64[::1], float64[::1])")
 def edge(X, v, w, ux, uy, ed, ee):
     """Outward unit normal, offset and offset error bound of the CCW edge v → w (D = 2):
@@ -92,7 +94,7 @@ def dist(X, fn, fd, f, i):
     return fn[f, 0] * X[i, 0] + fn[f, 1] * X[i, 1] + fn[f, 2] * X[i, 2] - fd[f]
 
 
-@nrt_free
+@nrt_free(f"boolean({_F2}, int64, int64, int64, int64, {_I2}, {_I2}, {_F2}, {_F1}, {_F1}, {_B1}, {_I1})")
 def start_tetrahedron(X, i0, i1, i2, i3, fv, nb, fn, fd, fe, alive, mark):
     """Facets 0..3 of the tetrahedron on X[i0], X[i1], X[i2] (the base, whose plane is
     facet 0's already) and X[i3] off it, oriented outward → ok."""
@@ -111,7 +113,8 @@ def start_tetrahedron(X, i0, i1, i2, i3, fv, nb, fn, fd, fe, alive, mark):
     return True
 
 
-@nrt_free
+@nrt_free(f"UniTuple(int64, 2)({_F2}, {_I2}, {_I2}, {_F2}, {_F1}, "
+          f"{_I1}, {_I2}, int64, int64, int64, float64)")
 def visible_horizon(X, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol):
     """Depth-first search of the facets visible from X[eye] (more than ``tol`` above their
     plane), from the visible facet f0 → (nvis, nh): the visible facets in stk[0][:nvis]
@@ -148,7 +151,7 @@ def visible_horizon(X, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol):
     return nvis, nh
 
 
-@nrt_free
+@nrt_free("boolean(int64[:, ::1], int64[:, ::1], int64, int64[::1], int64)")
 def horizon_is_cycle(fv, stk, nh, vstamp, rnd):
     """Whether the horizon of :func:`visible_horizon` is one simple cycle (else the
     visible set was not a disc); stamps its vertices ``rnd`` in ``vstamp``."""
@@ -163,7 +166,8 @@ def horizon_is_cycle(fv, stk, nh, vstamp, rnd):
     return True
 
 
-@nrt_free
+@nrt_free(f"Tuple((boolean, int64, int64))({_F2}, {_I2}, {_I2}, {_F2}, {_F1}, {_F1}, "
+          f"{_I1}, {_I2}, int64, int64, int64, int64)")
 def add_cone(X, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top):
     """A new facet (a, b, eye) on every horizon edge a → b, in slots freed by earlier
     steps or new ones (listed in stk[7][:nh]) → (ok, nfree, top). Their links across the
@@ -195,7 +199,7 @@ def add_cone(X, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top):
     return True, nfree, top
 
 
-@nrt_free
+@nrt_free("int64(int64[:, ::1], boolean[::1], int64[:, ::1], int64, int64, int64)")
 def retire_and_link(nb, alive, stk, nvis, nh, nfree):
     """Retire the visible facets (their slots reusable from the next step) and close the
     ring of new facets round the eye → nfree."""
@@ -212,7 +216,7 @@ def retire_and_link(nb, alive, stk, nvis, nh, nfree):
     return nfree
 
 
-@nrt_free
+@nrt_free(f"Tuple((boolean, float64))({_F2}, {_I2}, {_I2}, {_F1}, {_F1}, {_B1}, int64)")
 def closed_surface_lo(X, fv, nb, fd, fe, alive, top):
     """Whether the live facets form a closed, consistently oriented surface, and then the
     least offset minus its error bound over them (the certificate's lo) → (ok, lo)."""
@@ -230,7 +234,7 @@ def closed_surface_lo(X, fv, nb, fd, fe, alive, top):
     return True, lo
 
 
-@nrt_free
+@nrt_free(f"UniTuple(int64, 3)({_F2}, int64, int64, {_I1}, {_I1}, {_F1}, {_F1}, {_F1}, int64, float64)")
 def visible_chain(X, eye, v0, nxt, prv, ux, uy, ed, nv, tol):
     """The chain of ring edges visible from X[eye] round the visible edge v0 → (a, b, gone):
     it runs from vertex a to vertex b, and ``gone`` vertices lie strictly inside it. The
@@ -247,7 +251,7 @@ def visible_chain(X, eye, v0, nxt, prv, ux, uy, ed, nv, tol):
     return a, b, gone
 
 
-@nrt_free
+@nrt_free(f"Tuple((boolean, float64))({_I1}, {_F1}, {_F1}, int64, int64)")
 def ring_lo(nxt, ed, ee, start, nv):
     """Whether the ring from ``start`` closes after nv edges, and then the least edge offset
     minus its error bound (the certificate's lo) → (ok, lo)."""
