@@ -31,6 +31,8 @@ from handopt.families.serial.kernels.polytope import (
     dist,
     edge,
     horizon_is_cycle,
+    nearest_edge,
+    nearest_facet,
     plane,
     retire_and_link,
     ring_lo,
@@ -92,13 +94,7 @@ def _radius2(X, m, tol):
     nv = 3
     start = i0
     for _ in range(m + 1):
-        v0 = start  # nearest edge
-        r = ed[start]
-        v = nxt[start]
-        for _k in range(nv - 1):
-            if ed[v] < r:
-                r, v0 = ed[v], v
-            v = nxt[v]
+        v0, r = nearest_edge(nxt, ed, start, nv)
         eye = 0  # support point of X in its normal direction
         hi = -np.inf
         for i in range(m):
@@ -206,11 +202,7 @@ def _radius3(X, m, tol, work):
     top = 4  # slots in use: [0, top); dead ones are recycled via the stack `free`
     nfree = 0
     for rnd in range(1, m + 2):
-        f0 = -1  # nearest facet of K
-        r = np.inf
-        for f in range(top):
-            if alive[f] and fd[f] < r:
-                r, f0 = fd[f], f
+        f0, r = nearest_facet(alive, fd, top)
         eye = 0  # support point of X in its normal direction
         hi = -np.inf
         for i in range(m):

@@ -33,6 +33,8 @@ from handopt.families.serial.kernels.polytope import (
     closed_surface_lo,
     edge,
     horizon_is_cycle,
+    nearest_edge,
+    nearest_facet,
     plane,
     retire_and_link,
     ring_lo,
@@ -170,11 +172,7 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
     nfree = 0
     r = hi = np.inf
     for rnd in range(1, VM + 1):
-        f0 = -1  # nearest facet of K
-        r = np.inf
-        for f in range(top):
-            if alive[f] and fd[f] < r:
-                r, f0 = fd[f], f
+        f0, r = nearest_facet(alive, fd, top)
         if nv >= VM:
             return False, 0.0, 0.0, hmin
         eye = nv  # support point of W in its normal direction
@@ -247,13 +245,7 @@ def minkowski_radius2(XL, mL, XR, mR, tol, work):
     start = i0
     r = hi = np.inf
     for _ in range(VM + 1):
-        v0 = start  # nearest edge
-        r = ed[start]
-        v = nxt[start]
-        for _k in range(nr - 1):
-            if ed[v] < r:
-                r, v0 = ed[v], v
-            v = nxt[v]
+        v0, r = nearest_edge(nxt, ed, start, nr)
         if nv >= VM:
             return False, 0.0, 0.0, hmin
         eye = nv  # support point of W in its normal direction

@@ -113,6 +113,17 @@ def start_tetrahedron(X, i0, i1, i2, i3, fv, nb, fn, fd, fe, alive, mark):
     return True
 
 
+@nrt_free(f"Tuple((int64, float64))({_B1}, {_F1}, int64)")
+def nearest_facet(alive, fd, top):
+    """The live facet of least offset (nearest the origin's side) → (f0, its offset)."""
+    f0 = -1
+    r = np.inf
+    for f in range(top):
+        if alive[f] and fd[f] < r:
+            r, f0 = fd[f], f
+    return f0, r
+
+
 @nrt_free(f"UniTuple(int64, 2)({_F2}, {_I2}, {_I2}, {_F2}, {_F1}, "
           f"{_I1}, {_I2}, int64, int64, int64, float64)")
 def visible_horizon(X, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol):
@@ -232,6 +243,19 @@ def closed_surface_lo(X, fv, nb, fd, fe, alive, top):
                 return False, 0.0
         lo = min(lo, fd[f] - offset_error(X, fv, fe, f))
     return True, lo
+
+
+@nrt_free(f"Tuple((int64, float64))({_I1}, {_F1}, int64, int64)")
+def nearest_edge(nxt, ed, start, nv):
+    """The ring edge of least offset, going round from ``start`` → (v0, its offset)."""
+    v0 = start
+    r = ed[start]
+    v = nxt[start]
+    for _k in range(nv - 1):
+        if ed[v] < r:
+            r, v0 = ed[v], v
+        v = nxt[v]
+    return v0, r
 
 
 @nrt_free(f"UniTuple(int64, 3)({_F2}, int64, int64, {_I1}, {_I1}, {_F1}, {_F1}, {_F1}, int64, float64)")
