@@ -2,6 +2,8 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -82,6 +84,47 @@ def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):
     again = optimize(cfg, tmp / "opt.parquet", jobs=1, top=3, n_levels=3, progress=False, log=QUIET)
     assert [d for d, _, _ in again.top] == [d for d, _, _ in s.top]
     assert all(lv.seconds < 5 for lv in again.levels)
+
+
+def test_shortlists_grow_where_the_final_winner_lies_deep_in_an_earlier_level(monkeypatch, tmp_path):
+    """Two adjacent levels may agree while the final winner sits deep in level 0's list:
+    the level-1 shortlist must then grow (and so find a better design it had left out).
+    Synthetic scores per level stand in for the sweeps."""
+    import handopt.sweep.optimize as opt_mod
+    import handopt.sweep.runner as runner
+    from handopt.sweep.sampling import sample_designs
+
+    cfg = load_config_text(SMALL, "small.yaml")
+    base = sample_designs(cfg)
+    n = len(base)
+    assert n >= 16
+    key = lambda d: (d.topology, tuple(sorted(d.params.items())))  # noqa: E731  (the same at every level)
+    index = {key(d): i for i, d in enumerate(base)}
+    B, A, C = 0, 6, 11  # level-0 ranks 1, 7 and 12 (level 0 ranks design i at i + 1)
+    s0 = {i: float(n - i) for i in range(n)}
+    s1 = {**s0, B: 100.0, A: 90.0, C: 200.0}
+    s2 = {**s0, B: 50.0, A: 100.0, C: 300.0}
+    scored = []
+
+    def fake_scores(path, designs, metric):
+        name = Path(path).name
+        table = s0 if "level0" in name else (s1 if "level1" in name else s2)
+        return np.array([table[index[key(d)]] for d in designs])
+
+    def fake_sweep(cfg_, path, select=None, **kw):
+        chosen = select(sample_designs(cfg_))
+        scored.append((Path(path).name, {index[key(d)] for d in chosen}))
+        return SimpleNamespace(seconds=0.0, errors=0, interrupted="")
+
+    monkeypatch.setattr(opt_mod, "_scores", fake_scores)
+    monkeypatch.setattr(runner, "run_sweep", fake_sweep)
+    s = optimize(cfg, tmp_path / "o.parquet", top=1, n_levels=3, progress=False, log=QUIET)
+    # adjacent levels alone stop at A (level 1's shortlist of 8 agrees with levels 0 and 2);
+    # A's level-0 rank 7 is below the top half of that shortlist, so level 1 grows, finds C
+    assert s.top[0][0] == base[C].design_id
+    level1 = set().union(*(ids for name, ids in scored if "level1" in name))
+    assert C in level1 and len(level1) == n  # C's own level-0 rank 12 > 16 / 2: grown again
+    assert (8, 7) in s.levels[1].rounds and (16, 12) in s.levels[1].rounds
 
 
 def test_refine_improves_records_and_resumes(small):

@@ -14,8 +14,12 @@ how deep in the previous level's ranking its own top K reach, ``depth``; while
 ``depth > n / 2`` (the winners reach into the lower half of the shortlist, so more may
 lie beyond it) and designs remain, it doubles ``n`` and scores the newly promoted ones;
 when the previous level has scored fewer than ``n`` designs, it first grows that level's
-shortlist (and so on back to level 0). A shortlist is therefore sized by the measured
-agreement between two levels, and halves from level to level only where they agree.
+shortlist (and so on back to level 0). Once the last level has settled, the final top K
+are checked against every earlier level: where they reach below the top 1/MARGIN of
+level ℓ's shortlist in level ℓ − 1's ranking (two adjacent levels can agree while the
+winners lie deep in an earlier list), level ℓ's shortlist doubles and the levels after
+it settle again. A shortlist is therefore sized by the measured agreement between
+levels, and halves from level to level only where they agree.
 """
 from __future__ import annotations
 
@@ -173,28 +177,58 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
         run(levels[index], prev[:n])
         return prev
 
+    def settle(lv: Level) -> None:
+        """Grow level ``lv``'s shortlist until its top K sit in the top 1/MARGIN of it."""
+        n = min(len(keep), 2 * MARGIN * top * 2 ** (n_levels - 1 - lv.index))
+        while True:
+            prev = ensure(lv.index, n)
+            promoted = prev[:n]
+            fine = _order(_scores(lv.path, [per_level[lv.index][i] for i in promoted], metric), promoted)
+            rank_prev = {int(p): k + 1 for k, p in enumerate(prev)}
+            depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
+            lv.rounds.append((len(promoted), depth))
+            if depth <= len(promoted) / MARGIN or len(promoted) >= len(keep):
+                return
+            log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's "
+                f"{len(promoted)}: promoting {min(2 * len(promoted), len(keep))}")
+            n = min(len(keep), 2 * len(promoted))
+
+    def shallow_level() -> tuple[int, int, int]:
+        """The first level ℓ ≥ 1 whose shortlist the final top K do not clear (they reach
+        below its top 1/MARGIN in level ℓ − 1's ranking), its shortlist size and that
+        depth; (0, 0, 0) when every level agrees."""
+        final = ranking(n_levels - 1)[:top]
+        for index in range(1, n_levels - 1):
+            rank_prev = {int(p): k + 1 for k, p in enumerate(ranking(index - 1))}
+            depth = max(rank_prev[int(p)] for p in final)
+            n = len(scored[index])
+            if depth > n / MARGIN and n < len(keep):
+                log(f"handopt: the final top {top} reach rank {depth} of level {index - 1}'s list, below the "
+                    f"top half of level {index}'s shortlist of {n}: promoting {min(2 * n, len(keep))}")
+                return index, n, depth
+        return 0, 0, 0
+
     try:
         log(f"handopt: level 0 of {n_levels - 1}: {len(keep)} designs at {_describe(levels[0].resolution)}")
         run(levels[0], keep)
         for lv in levels[1:]:
-            n = min(len(keep), 2 * MARGIN * top * 2 ** (n_levels - 1 - lv.index))
-            while True:
-                prev = ensure(lv.index, n)
-                promoted = prev[:n]
-                fine = _order(_scores(lv.path, [per_level[lv.index][i] for i in promoted], metric), promoted)
-                rank_prev = {int(p): k + 1 for k, p in enumerate(prev)}
-                depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
-                lv.rounds.append((len(promoted), depth))
-                if depth <= len(promoted) / MARGIN or len(promoted) >= len(keep):
-                    break
-                log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's "
-                    f"{len(promoted)}: promoting {min(2 * len(promoted), len(keep))}")
-                n = min(len(keep), 2 * len(promoted))
+            settle(lv)
+        # two adjacent levels may agree while the final winners still lie deep in an
+        # earlier level's list: grow that level's shortlist and settle the levels after it
+        while True:
+            index, n, depth = shallow_level()
+            if not index:
+                break
+            levels[index].rounds.append((n, depth))
+            ensure(index, min(len(keep), 2 * n))
+            for later in levels[index + 1:]:
+                settle(later)
     except _Stop:
         return summary
     final = ranking(n_levels - 1)
     scores = _scores(levels[-1].path, [per_level[-1][i] for i in final[:top]], metric)
-    summary.top = [(per_level[-1][i].design_id, per_level[-1][i].topology, float(h)) for i, h in zip(final[:top], scores)]
+    summary.top = [(per_level[-1][i].design_id, per_level[-1][i].topology, float(h))
+                   for i, h in zip(final[:top], scores)]
     return summary
 
 
