@@ -54,6 +54,8 @@ def check(config: Path, jobs: int, top: int, n_levels: int, tmp: Path) -> dict:
     return {"config": config.stem, "designs": full["design_id"].nunique(), "recall": len(set(want) & set(got)),
             "rows_equal": same, "rounds": "; ".join(f"L{lv.index}: " + (", ".join(f"{n}→{d}" for n, d in lv.rounds)
                                                                           or f"all {lv.evaluated}")
+                                                     + "".join(f", grown for the final winners {n}→{d}"
+                                                               for n, d in lv.checks)
                                                      for lv in s.levels),
             "exhaustive_s": t_full, "optimize_s": t_opt}
 

@@ -124,7 +124,7 @@ def test_shortlists_grow_where_the_final_winner_lies_deep_in_an_earlier_level(mo
     assert s.top[0][0] == base[C].design_id
     level1 = set().union(*(ids for name, ids in scored if "level1" in name))
     assert C in level1 and len(level1) == n  # C's own level-0 rank 12 > 16 / 2: grown again
-    assert (8, 7) in s.levels[1].rounds and (16, 12) in s.levels[1].rounds
+    assert s.levels[1].checks == [(8, 7), (16, 12)]
 
 
 def test_refine_improves_records_and_resumes(small):

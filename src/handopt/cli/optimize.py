@@ -68,8 +68,10 @@ def optimize(config, output, jobs, top, n_levels, sample, overwrite, progress):
         sys.exit(EXIT_SIGINT)
     for lv in s.levels:
         rounds = ", ".join(f"top {n} (winners to rank {d})" for n, d in lv.rounds)
+        checks = ", ".join(f"top {n} (final winners to rank {d})" for n, d in lv.checks)
         click.echo(f"level {lv.index}: {lv.evaluated} designs in {lv.seconds:.1f} s"
-                   + (f"; shortlists {rounds}" if rounds else "") + f" -> {lv.path}", err=True)
+                   + (f"; shortlists {rounds}" if rounds else "")
+                   + (f"; grown for the final winners: {checks}" if checks else "") + f" -> {lv.path}", err=True)
     if s.interrupted:
         click.echo(f"handopt: interrupted ({s.interrupted}); finished results are kept. Resume by running the "
                    f"same command again.", err=True)

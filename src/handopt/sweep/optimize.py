@@ -47,6 +47,9 @@ class Level:
     path: Path
     evaluated: int = 0
     rounds: list = field(default_factory=list)  # (shortlist size, depth of the winners)
+    # (shortlist size, depth in the level before's list of the final winners): the
+    # final-winner checks that grew this level's shortlist
+    checks: list = field(default_factory=list)
     seconds: float = 0.0
 
 
@@ -219,7 +222,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             index, n, depth = shallow_level()
             if not index:
                 break
-            levels[index].rounds.append((n, depth))
+            levels[index].checks.append((n, depth))
             ensure(index, min(len(keep), 2 * n))
             for later in levels[index + 1:]:
                 settle(later)
