@@ -178,11 +178,12 @@ def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
     tasks, _ = plan_tasks(serial + fractal, keys, set(), 2, counts)
     assert [t for t in tasks if t[0][0].family == "serial"] == plan_tasks(serial, keys, set(), 2, counts)[0]
     assert [t for t in tasks if t[0][0].family == "fractal"] == plan_tasks(fractal, keys, set(), 2, counts)[0]
-    # a three-joint group (~12 s) outweighs every pair, a depth-4 pair on the L or the T
-    # (24 orientations, ~3 s) a one- or two-joint group (~2 s), which outweigh the rest
+    # a three-joint group (~50 s) outweighs everything, a two-joint group (~6 s) a depth-4
+    # pair on the L or the T (24 orientations, ~3 s), which outweighs a one-joint group
+    # (~2.6 s); those outweigh the rest
     kind = lambda t: f"{len(t[0][0].topology)}j" if t[0][0].family == "serial" else \
         f"{t[0][0].topology}:{t[1][0]}"  # noqa: E731
-    assert [k for k, _ in groupby(tasks, kind)][:5] == ["3j", "n4:T9", "n4:T10", "2j", "1j"]
+    assert [k for k, _ in groupby(tasks, kind)][:5] == ["3j", "2j", "n4:T9", "n4:T10", "1j"]
     assert all(t[0][0].family == "fractal" for t in tasks[len(serial) // 5 + 2:])
 
 
@@ -454,9 +455,9 @@ def test_progress_counts_work_and_pairs(tmp_path, capsys):
     assert pair_cost("serial", "R", 1, group_size=5) == pytest.approx(1.0)
     # a fractal pair costs by depth, per orientation (0.006, 0.008, 0.038, 0.119 s for
     # depths 1-4, then three times per level), in the serial unit (one orientation of an
-    # R pair, 0.034 s over T1-T10's mean 10.4 orientations)
+    # R pair, 0.053 s over T1-T10's mean 10.4 orientations)
     assert pair_cost("fractal", "n1", 1, depth=1) * UNIT_SECONDS == pytest.approx(0.006)
-    assert UNIT_SECONDS == pytest.approx(0.034 / np.mean(
+    assert UNIT_SECONDS == pytest.approx(0.053 / np.mean(
         [orientations(builtin(f"T{i}").symmetry_order, math.radians(15)) for i in range(1, 11)]))
     assert pair_cost("fractal", "n4", 24, depth=4) == pytest.approx(24 * pair_cost("fractal", "n4", 1, depth=4))
     by_depth = [pair_cost("fractal", f"n{n}", 24, depth=n) for n in range(1, 7)]
@@ -491,11 +492,11 @@ def test_log_lines_pace_and_estimate(monkeypatch):
     assert lines == []  # too early
     now[0] = 240.0
     disp.advance(row(rs[0]))
-    # alone in their tasks, an RRR pair weighs 0.74 + 6.56 * 5 = 33.54 and an R pair
-    # 0.74 + 0.26 * 5 = 2.04: (33.54 + 2.04) / (33.54 + 3 * 2.04) = 89.7 % of the work
+    # alone in their tasks, an RRR pair weighs 0.74 + 30.76 * 5 = 154.54 and an R pair
+    # 0.74 + 0.26 * 5 = 2.04: (154.54 + 2.04) / (154.54 + 3 * 2.04) = 97.5 % of the work
     # after half the pairs; since the last half of the time (from t = 119 s) the rate was
     # one R in 121 s, and two Rs are left: 242 s
-    assert lines == ["handopt: 2/4 pairs, 89 % of the work, in 4 min; about 4 min left"]
+    assert lines == ["handopt: 2/4 pairs, 97 % of the work, in 4 min; about 4 min left"]
     now[0] = 290.0
     disp.advance(row(rs[1]))
     assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
