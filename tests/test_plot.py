@@ -223,11 +223,13 @@ def _python(code):
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
 
 
-def test_missing_matplotlib_exits_2_with_one_line(tmp_path):
+@pytest.mark.parametrize("kind, args", [("design", ["--pose", "0", "0.06", "0"]),
+                                        ("trajectories", ["--command", "closed"])])
+def test_missing_matplotlib_exits_2_with_one_line(tmp_path, kind, args):
     code = ("import sys; sys.modules['matplotlib'] = None\n"
             "from handopt.cli.main import main\n"
-            f"sys.argv = ['handopt', 'plot', 'design', '--design', {RRR!r}, '--config', {SMOKE!r},"
-            f" '--object', 'T3', '--pose', '0', '0.06', '0', '-o', {str(tmp_path / 'x.png')!r}]\n"
+            f"sys.argv = ['handopt', 'plot', {kind!r}, '--design', {RRR!r}, '--config', {SMOKE!r},"
+            f" '--object', 'T3', *{args!r}, '-o', {str(tmp_path / 'x.png')!r}]\n"
             "main()")
     r = _python(code)
     assert r.returncode == 2, r.stderr

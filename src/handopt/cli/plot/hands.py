@@ -15,7 +15,6 @@ from handopt.cli.plot.options import (
     note,
     orientation,
     output_options,
-    plot_module,
     pose_arg,
     save,
     serial_case,
@@ -36,8 +35,7 @@ def design(design_text, object_key, pose, command_text, config_path, output, siz
     Serial: palm and link capsules, R/P joints, the open configuration dotted. Fractal:
     both tree fingers after the grasp, the contacts and their forces on the object.
     """
-    P = plot_module()
-    check_output(output, size, dpi)
+    P = check_output(output, size, dpi)
     cfg, d, shape, st = model(design_text, object_key, config_path)
     q = pose_arg(pose, cfg)
     try:
@@ -61,8 +59,7 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     Grey cells are infeasible poses, arrows the wrench (fx, fy), red outlines the caged
     poses; the hand is drawn open.
     """
-    P = plot_module()
-    check_output(output, size, dpi)
+    P = check_output(output, size, dpi)
     _, d, shape, st = model(design_text, object_key, config_path)
     th = orientation(theta)
     case = serial_case(P, d, shape, st, "energy")
@@ -85,8 +82,7 @@ def wrench(design_text, object_key, pose, config_path, output, size, dpi):
     3-D (fx, fy, tau/L), or 2-D (fx, fy) for circles; caged commands highlighted. The
     ball radius r(W) (the pose's manipulability, as ``inspect`` reports it) is printed.
     """
-    P = plot_module()
-    check_output(output, size, dpi)
+    P = check_output(output, size, dpi)
     cfg, d, shape, st = model(design_text, object_key, config_path)
     q = pose_arg(pose, cfg)
     case = serial_case(P, d, shape, st, "wrench")

@@ -39,8 +39,8 @@ def trajectories(design_text, object_key, command_text, theta, config_path, outp
 
     import numpy as np
 
-    check_output(output, size, dpi)
-    _, P, case = motion_case(design_text, object_key, config_path, "trajectories")
+    P = check_output(output, size, dpi)
+    _, case = motion_case(P, design_text, object_key, config_path, "trajectories")
     th = orientation(theta)
     try:
         _, _, nodes = P.parse_command(command_text, case.fm, note)
@@ -70,8 +70,8 @@ def endpoints(design_text, object_key, config_path, output, size, dpi):
     comes to rest (serial designs; docs/model.md §11). Prints the counts and the share
     of endpoints below 10 % of the energy range.
     """
-    check_output(output, size, dpi)
-    _, P, case = motion_case(design_text, object_key, config_path, "endpoints")
+    P = check_output(output, size, dpi)
+    _, case = motion_case(P, design_text, object_key, config_path, "endpoints")
     from handopt.plot.motion import endpoint_report, endpoints_figure
 
     fig, ep = endpoints_figure(case, maps_of(P, case), size=size)
@@ -97,8 +97,8 @@ def plan_(design_text, object_key, start, goal, rotate, config_path, output, siz
     §11) from the start to a goal pose (--to) or a rotation (--rotate). Prints the steps;
     exit 1 with the reason when there is no plan.
     """
-    check_output(output, size, dpi)
-    cfg, P, case = motion_case(design_text, object_key, config_path, "plan")
+    P = check_output(output, size, dpi)
+    cfg, case = motion_case(P, design_text, object_key, config_path, "plan")
     from handopt.inspection import InspectError
     from handopt.manipulation import NoPlan, plan_request
     from handopt.plot.motion import plan_figure, plan_report

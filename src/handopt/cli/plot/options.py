@@ -37,9 +37,12 @@ def output_options(f):
 
 
 def check_output(path: str, size=None, dpi=None):
-    """The output's name and directory, and the raster's pixels (``size`` in inches
-    times ``dpi``), before any work; one line and exit 2 if unusable."""
+    """:mod:`handopt.plot` (as :func:`plot_module`), once the output's name and directory
+    and the raster's pixels (``size`` in inches times ``dpi``) are checked, before any
+    work; one line and exit 2 if unusable."""
     import os
+
+    P = plot_module()  # first: the checks below read matplotlib's figure defaults
 
     from handopt.plot.figure import DEFAULT_DPI, DEFAULT_SIZE
 
@@ -55,6 +58,7 @@ def check_output(path: str, size=None, dpi=None):
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         fail(f"-o {path}: directory {parent} does not exist")
+    return P
 
 
 def save(P, fig, path, dpi):
@@ -139,11 +143,10 @@ POSE = click.option("--pose", nargs=3, required=True, metavar="X Y THETA",
                          "pose box (default: x -0.12 to 0.12, y -0.02 to 0.22 m).")
 
 
-def motion_case(design_text, object_key, config_path, kind):
-    """(cfg, plot module, SerialCase) of a serial design, or one line and exit 2."""
-    P = plot_module()
+def motion_case(P, design_text, object_key, config_path, kind):
+    """(cfg, SerialCase) of a serial design, or one line and exit 2."""
     cfg, d, shape, st = model(design_text, object_key, config_path)
-    return cfg, P, serial_case(P, d, shape, st, kind)
+    return cfg, serial_case(P, d, shape, st, kind)
 
 
 def maps_of(P, case, extra=None):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import click
 
 from handopt.cli.common import MAX_ROWS, fail
-from handopt.cli.plot.options import check_output, design_table, output_options, plot_module, save
+from handopt.cli.plot.options import check_output, design_table, output_options, save
 
 
 @click.command()
@@ -16,8 +16,7 @@ from handopt.cli.plot.options import check_output, design_table, output_options,
 def ranking(results, metric, top, output, size, dpi):
     """Serial designs' metric by topology (box + strip, colour = joint count), top designs
     starred; fractal designs' stability metrics by depth n."""
-    P = plot_module()
-    check_output(output, size, dpi)
+    P = check_output(output, size, dpi)
     designs = design_table(results)
     try:
         fig = P.ranking_figure(designs, metric, top, size=size)
@@ -34,8 +33,7 @@ def ranking(results, metric, top, output, size, dpi):
 @output_options
 def pareto(results, x_metric, y_metric, family, output, size, dpi):
     """Per-design aggregates of two metrics with their Pareto front; prints the front."""
-    P = plot_module()
-    check_output(output, size, dpi)
+    P = check_output(output, size, dpi)
     from handopt.families.registry import FAMILIES
 
     if family and family not in FAMILIES:
