@@ -285,15 +285,19 @@ def _pop(hk, hv, n):
 
 
 @kernel
+def flood_work(feas, nx, ny, nt):
+    """What :func:`_flood` needs for every command of one pose grid: (nbr, border, seen,
+    queue, hk, hv), the grid's neighbours and escape border and the work arrays."""
+    P = feas.shape[0]
+    return (_neighbours(feas, nx, ny, nt), _border(feas, nx, ny, nt), np.empty(P, np.uint8),
+            np.empty(P, np.int32), np.empty(6 * P + 1), np.empty(6 * P + 1, np.int32))
+
+
+@kernel
 def flood_all(E, feas, nx, ny, nt):
     C, P = E.shape
-    nbr = _neighbours(feas, nx, ny, nt)
-    border = _border(feas, nx, ny, nt)
+    nbr, border, seen, queue, hk, hv = flood_work(feas, nx, ny, nt)
     out = np.empty((C, P))
-    seen = np.empty(P, np.uint8)
-    queue = np.empty(P, np.int32)
-    hk = np.empty(6 * P + 1)
-    hv = np.empty(6 * P + 1, np.int32)
     for c in range(C):
         _flood(E[c], nbr, border, out[c], seen, queue, hk, hv)
     return out

@@ -26,19 +26,16 @@ import numpy as np
 
 from handopt.families.serial.kernels.polytope import (
     EPS,
-    add_cone,
+    add_vertex,
     closed_surface_lo,
     dist,
     edge,
-    horizon_is_cycle,
     nearest_edge,
     nearest_facet,
     plane,
-    retire_and_link,
     ring_lo,
     start_tetrahedron,
     visible_chain,
-    visible_horizon,
 )
 from handopt.jit import kernel, nrt_free
 
@@ -213,14 +210,10 @@ def _radius3(X, m, tol, work):
             break  # f0 supports X
         if isv[eye]:  # a vertex of K above a facet of K: K is not convex
             return False, 0.0, 0.0, 0.0
-        nvis, nh = visible_horizon(X, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol)
-        if not horizon_is_cycle(fv, stk, nh, vstamp, rnd):
-            return False, 0.0, 0.0, 0.0
-        ok, nfree, top = add_cone(X, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top)
+        ok, nfree, top = add_vertex(X, fv, nb, fn, fd, fe, alive, mark, vstamp, stk, f0, eye, rnd, tol, nfree, top)
         if not ok:
             return False, 0.0, 0.0, 0.0
         isv[eye] = True
-        nfree = retire_and_link(nb, alive, stk, nvis, nh, nfree)
     else:
         return False, 0.0, 0.0, 0.0
     ok, lo = closed_surface_lo(X, fv, nb, fd, fe, alive, top)

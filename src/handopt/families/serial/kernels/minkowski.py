@@ -29,18 +29,15 @@ import numpy as np
 
 from handopt.families.serial.kernels.polytope import (
     EPS,
-    add_cone,
+    add_vertex,
     closed_surface_lo,
     edge,
-    horizon_is_cycle,
     nearest_edge,
     nearest_facet,
     plane,
-    retire_and_link,
     ring_lo,
     start_tetrahedron,
     visible_chain,
-    visible_horizon,
 )
 from handopt.jit import kernel, nrt_free
 
@@ -183,15 +180,11 @@ def minkowski_radius3(XL, mL, XR, mR, tol, work):
         if seen[VP[eye, 0], VP[eye, 1]] == stamp:  # a vertex of K above a facet of K
             return False, 0.0, 0.0, hmin
         vstamp[eye] = 0
-        nvis, nh = visible_horizon(V, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol)
-        if not horizon_is_cycle(fv, stk, nh, vstamp, rnd):
-            return False, 0.0, 0.0, hmin
-        ok, nfree, top = add_cone(V, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top)
+        ok, nfree, top = add_vertex(V, fv, nb, fn, fd, fe, alive, mark, vstamp, stk, f0, eye, rnd, tol, nfree, top)
         if not ok:
             return False, 0.0, 0.0, hmin
         seen[VP[eye, 0], VP[eye, 1]] = stamp
         nv += 1
-        nfree = retire_and_link(nb, alive, stk, nvis, nh, nfree)
     else:
         return False, 0.0, 0.0, hmin
     ok, lo = closed_surface_lo(V, fv, nb, fd, fe, alive, top)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.caging import _border, _flood, _neighbours
+from handopt.families.serial.kernels.caging import _flood, flood_work
 from handopt.jit import kernel
 
 __all__: list[str] = []  # kernels only; the wrappers are public
@@ -205,13 +205,8 @@ def caged_and_rest_states(E, feas, nx, ny, nt, tidx, eps_cage, eps_move):
     from one flood per command: ``(caged (C, T) bool at the poses tidx, command (S,),
     pose (S,))``, each equal to what the two kernels return apart."""
     C, P = E.shape
-    nbr = _neighbours(feas, nx, ny, nt)
-    border = _border(feas, nx, ny, nt)
+    nbr, border, seen, queue, hk, hv = flood_work(feas, nx, ny, nt)
     B = np.empty(P)
-    seen = np.empty(P, np.uint8)
-    queue = np.empty(P, np.int32)
-    hk = np.empty(6 * P + 1)
-    hv = np.empty(6 * P + 1, np.int32)
     slot = np.full(P, -1, np.int64)
     for k in range(tidx.shape[0]):
         slot[tidx[k]] = k

@@ -7,8 +7,8 @@ across its edge e = fv[f, e] → fv[f, (e + 1) % 3], unit outward normal ``fn[f]
 are recycled through the stack ``free``. ``X`` holds the vertices' coordinates (the
 point set for hull.py, the materialised sums for minkowski.py), so each kernel only
 differs in where the next vertex (the "eye") comes from. One growth step is
-:func:`visible_horizon`, :func:`horizon_is_cycle`, :func:`add_cone` and
-:func:`retire_and_link`, quickhull's horizon step; every failure is reported (False), never
+:func:`add_vertex` (:func:`visible_horizon`, :func:`horizon_is_cycle`, :func:`add_cone`,
+:func:`retire_and_link`), quickhull's horizon step; every failure is reported (False), never
 repaired, so the callers' certificates hold (hull.py's module docstring).
 
 In 2-D the polytope is a counter-clockwise ring: vertex v's successor ``nxt[v]`` and
@@ -225,6 +225,21 @@ def retire_and_link(nb, alive, stk, nvis, nh, nfree):
         nb[s, 2] = newf[(k - 1) % nh]
         alive[s] = True
     return nfree
+
+
+@nrt_free(f"Tuple((boolean, int64, int64))({_F2}, {_I2}, {_I2}, {_F2}, {_F1}, {_F1}, {_B1}, {_I1}, "
+          f"{_I1}, {_I2}, int64, int64, int64, float64, int64, int64)")
+def add_vertex(X, fv, nb, fn, fd, fe, alive, mark, vstamp, stk, f0, eye, rnd, tol, nfree, top):
+    """Add X[eye], above facet f0, to the polytope: the facets it sees give way to a cone
+    of new facets on their horizon (step ``rnd`` of the caller's growth) → (ok, nfree,
+    top); False when the visible set is not a disc or the slots run out."""
+    nvis, nh = visible_horizon(X, fv, nb, fn, fd, mark, stk, f0, eye, rnd, tol)
+    if not horizon_is_cycle(fv, stk, nh, vstamp, rnd):
+        return False, nfree, top
+    ok, nfree, top = add_cone(X, fv, nb, fn, fd, fe, mark, stk, nh, eye, nfree, top)
+    if not ok:
+        return False, nfree, top
+    return True, retire_and_link(nb, alive, stk, nvis, nh, nfree), top
 
 
 @nrt_free(f"Tuple((boolean, float64))({_F2}, {_I2}, {_I2}, {_F1}, {_F1}, {_B1}, int64)")

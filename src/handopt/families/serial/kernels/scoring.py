@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handopt.families.serial.kernels.caging import _border, _flood, _neighbours
+from handopt.families.serial.kernels.caging import _flood, flood_work
 from handopt.families.serial.kernels.hull import EPS, _radius2, _radius3, hull_work
 from handopt.families.serial.kernels.minkowski import minkowski_work, pose_minkowski_radius
 from handopt.jit import kernel, nrt_free
@@ -164,13 +164,8 @@ def pose_radius(X, m, D, rel_tol, Y, work):
 def caged_at(E, feas, nx, ny, nt, tidx, eps):
     """Caged flags (C, P) at the flat pose indices ``tidx``: feasible and B − E ≥ eps."""
     C, Pall = E.shape
-    nbr = _neighbours(feas, nx, ny, nt)
-    border = _border(feas, nx, ny, nt)
+    nbr, border, seen, queue, hk, hv = flood_work(feas, nx, ny, nt)
     B = np.empty(Pall)
-    seen = np.empty(Pall, np.uint8)
-    queue = np.empty(Pall, np.int32)
-    hk = np.empty(6 * Pall + 1)
-    hv = np.empty(6 * Pall + 1, np.int32)
     slot = np.full(Pall, -1, np.int64)  # pose → its index in tidx
     for k in range(tidx.shape[0]):
         slot[tidx[k]] = k
