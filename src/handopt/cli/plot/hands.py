@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import click
 
-from handopt.cli.common import fail
 from handopt.cli.plot.options import (
     CONFIG,
     DESIGN,
@@ -11,6 +10,7 @@ from handopt.cli.plot.options import (
     POSE,
     SERIAL_DESIGN,
     check_output,
+    drawn,
     model,
     note,
     orientation,
@@ -38,10 +38,7 @@ def design(design_text, object_key, pose, command_text, config_path, output, siz
     P = check_output(output, size, dpi)
     cfg, d, shape, st = model(design_text, object_key, config_path)
     q = pose_arg(pose, cfg)
-    try:
-        fig = P.any_design_figure(d, shape, st, q, command_text, size=size, note=note)
-    except P.PlotError as exc:
-        fail(str(exc))
+    fig = drawn(P, P.any_design_figure, d, shape, st, q, command_text, size=size, note=note)
     save(P, fig, output, dpi)
 
 
@@ -63,10 +60,7 @@ def energy(design_text, object_key, command_text, theta, config_path, output, si
     _, d, shape, st = model(design_text, object_key, config_path)
     th = orientation(theta)
     case = serial_case(P, d, shape, st, "energy")
-    try:
-        fig, _ = P.energy_figure(case, command_text, th, size=size, note=note)
-    except P.PlotError as exc:
-        fail(str(exc))
+    fig, _ = drawn(P, P.energy_figure, case, command_text, th, size=size, note=note)
     save(P, fig, output, dpi)
 
 

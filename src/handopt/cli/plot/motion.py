@@ -10,6 +10,7 @@ from handopt.cli.plot.options import (
     OBJECT,
     SERIAL_DESIGN,
     check_output,
+    drawn,
     maps_of,
     motion_case,
     note,
@@ -42,10 +43,7 @@ def trajectories(design_text, object_key, command_text, theta, config_path, outp
     P = check_output(output, size, dpi)
     _, case = motion_case(P, design_text, object_key, config_path, "trajectories")
     th = orientation(theta)
-    try:
-        _, _, nodes = P.parse_command(command_text, case.fm, note)
-    except P.PlotError as exc:
-        fail(str(exc))
+    _, _, nodes = drawn(P, P.parse_command, command_text, case.fm, note)
     maps = maps_of(P, case, np.array([nodes], np.int64))  # the command is the row after the sampled ones
     g = maps.grid
     t = g.theta_index(th)

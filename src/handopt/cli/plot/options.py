@@ -61,6 +61,14 @@ def check_output(path: str, size=None, dpi=None):
     return P
 
 
+def drawn(P, make, *args, **kwargs):
+    """``make(*args, **kwargs)``, a :class:`handopt.plot.PlotError` as one line and exit 2."""
+    try:
+        return make(*args, **kwargs)
+    except P.PlotError as exc:
+        fail(str(exc))
+
+
 def save(P, fig, path, dpi):
     """Write ``fig`` to ``path`` and say so on stderr; one line and exit 2 if it cannot."""
     try:
@@ -116,10 +124,7 @@ def serial_case(P, design, shape, st, kind):
         have = " or ".join(f.name for f in FAMILIES.values() if f.energy_maps)
         fail(f"plot {kind} needs a design with energy maps ({have}); {design.family} hands have none "
              "(use plot design for them)")
-    try:
-        return P.serial_case(design, shape, st)
-    except P.PlotError as exc:
-        fail(str(exc))
+    return drawn(P, P.serial_case, design, shape, st)
 
 
 def design_table(path):
@@ -153,10 +158,7 @@ def maps_of(P, case, extra=None):
     """The design maps of ``case`` (plus the ``extra`` command rows), or one line and exit 2."""
     from handopt.plot.motion import case_maps
 
-    try:
-        return case_maps(case, extra)
-    except P.PlotError as exc:
-        fail(str(exc))
+    return drawn(P, case_maps, case, extra)
 
 
 def orientation(theta: str) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import click
 
 from handopt.cli.common import MAX_ROWS, fail
-from handopt.cli.plot.options import check_output, design_table, output_options, save
+from handopt.cli.plot.options import check_output, design_table, drawn, output_options, save
 
 
 @click.command()
@@ -18,10 +18,7 @@ def ranking(results, metric, top, output, size, dpi):
     starred; fractal designs' stability metrics by depth n."""
     P = check_output(output, size, dpi)
     designs = design_table(results)
-    try:
-        fig = P.ranking_figure(designs, metric, top, size=size)
-    except P.PlotError as exc:
-        fail(str(exc))
+    fig = drawn(P, P.ranking_figure, designs, metric, top, size=size)
     save(P, fig, output, dpi)
 
 
@@ -41,10 +38,7 @@ def pareto(results, x_metric, y_metric, family, output, size, dpi):
     designs = design_table(results)
     if family:
         designs = designs[designs["family"] == family]
-    try:
-        fig, front = P.pareto_figure(designs, x_metric, y_metric, size=size)
-    except P.PlotError as exc:
-        fail(str(exc))
+    fig, front = drawn(P, P.pareto_figure, designs, x_metric, y_metric, size=size)
     save(P, fig, output, dpi)
     click.echo(front[["design_id", "family", "topology", x_metric, y_metric]].to_string(
         index=False, float_format=lambda v: f"{v:.4g}"))
