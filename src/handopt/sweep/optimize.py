@@ -112,6 +112,12 @@ def _order(scores: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return positions[np.lexsort((positions, -s))]
 
 
+def _depth(ranked: np.ndarray, winners: np.ndarray) -> int:
+    """The deepest (1-based) rank in ``ranked`` of any of ``winners`` (0 if none)."""
+    rank = {int(p): k + 1 for k, p in enumerate(ranked)}
+    return max((rank[int(p)] for p in winners), default=0)
+
+
 def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrite: bool = False,
              progress: bool | None = None, log=None, select=None) -> OptimizeSummary:
     """Run the multi-fidelity study of ``cfg`` into ``out`` (and its level datasets).
@@ -187,8 +193,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             prev = ensure(lv.index, n)
             promoted = prev[:n]
             fine = _order(_scores(lv.path, [per_level[lv.index][i] for i in promoted], metric), promoted)
-            rank_prev = {int(p): k + 1 for k, p in enumerate(prev)}
-            depth = max(rank_prev[int(p)] for p in fine[:top]) if len(fine) else 0
+            depth = _depth(prev, fine[:top])
             lv.rounds.append((len(promoted), depth))
             if depth <= len(promoted) / MARGIN or len(promoted) >= len(keep):
                 return
@@ -202,8 +207,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
         depth; (0, 0, 0) when every level agrees."""
         final = ranking(n_levels - 1)[:top]
         for index in range(1, n_levels - 1):
-            rank_prev = {int(p): k + 1 for k, p in enumerate(ranking(index - 1))}
-            depth = max(rank_prev[int(p)] for p in final)
+            depth = _depth(ranking(index - 1), final)
             n = len(scored[index])
             if depth > n / MARGIN and n < len(keep):
                 log(f"handopt: the final top {top} reach rank {depth} of level {index - 1}'s list, below the "
