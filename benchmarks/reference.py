@@ -16,7 +16,10 @@ disagrees, or when a revision or the config hash differs (a model change: write 
 again).
 
     python benchmarks/reference.py write RESULTS --name modelw-r3 --commit SHA [--date D]
-    python benchmarks/reference.py check RESULTS [--reference benchmarks/data/modelw-r3.csv] [--top 10]
+    python benchmarks/reference.py check RESULTS [--reference benchmarks/data/modelw-r3.csv] [--top 10] [--new-ok]
+
+With ``--new-ok`` designs absent from the table (a ``refine`` output's, off the config's
+grid) are not an error: the best of them is compared with the table's best.
 """
 from __future__ import annotations
 
@@ -100,7 +103,7 @@ def compare(designs: pd.DataFrame, ref: pd.DataFrame, top: int | None) -> dict:
     return out
 
 
-def check(results: Path, reference: Path, top: int | None) -> int:
+def check(results: Path, reference: Path, top: int | None, new_ok: bool = False) -> int:
     ref = pd.read_csv(reference, dtype={"design_id": str})
     meta = json.loads(reference.with_suffix(".json").read_text())
     man = _manifest(results)
@@ -117,8 +120,15 @@ def check(results: Path, reference: Path, top: int | None) -> int:
     print(f"{got['designs']} designs of {results}; {got['compared']} in the reference "
           f"({meta['name']}, commit {meta['commit'][:10]}, {meta['date']}); "
           f"largest relative |dH| {got['max_rel']:.3g}")
-    if got["absent"]:
-        print(f"not in the reference: {len(got['absent'])} (e.g. {', '.join(got['absent'][:3])})")
+    if got["absent"] and new_ok:
+        d = _designs(results)
+        new = d[d["design_id"].isin(got["absent"])].iloc[0]
+        print(f"not in the reference (off its grid): {len(got['absent'])}; the best of them, {new['topology']} "
+              f"{new['design_id']}, H {new['H']:.6g}, is {new['H'] / ref['H'].iloc[0]:.4g}x the reference's best "
+              f"({ref['topology'].iloc[0]} {ref['design_id'].iloc[0]}, H {ref['H'].iloc[0]:.6g})")
+    elif got["absent"]:
+        print(f"not in the reference: {len(got['absent'])} (e.g. {', '.join(got['absent'][:3])}; "
+              "--new-ok for designs off its grid, as refine's)")
         status = 1
     if got["disagree"]:
         print(f"H differs by more than {REL_TOL:g} relative: {len(got['disagree'])} designs "
@@ -142,11 +152,13 @@ def main(argv=None) -> int:
     c.add_argument("results", type=Path)
     c.add_argument("--reference", type=Path, default=DATA / "modelw-r3.csv")
     c.add_argument("--top", type=int, default=10, help="recall of the reference's top K [default: 10; 0: none]")
+    c.add_argument("--new-ok", action="store_true",
+                   help="designs absent from the table (refine's, off its grid) are reported, not an error")
     a = ap.parse_args(argv)
     if a.cmd == "write":
         write(a.results, a.name, a.commit, a.date)
         return 0
-    return check(a.results, a.reference, a.top or None)
+    return check(a.results, a.reference, a.top or None, a.new_ok)
 
 
 if __name__ == "__main__":
