@@ -39,7 +39,10 @@ KEYS = ["design_id", "topology", "palm", "d_1", "d_2", "d_3", "phi_1", "phi_2", 
 
 
 def _manifest(results: Path) -> dict:
-    return json.loads((Path(results) / "_manifest.json").read_text())
+    path = Path(results) / "_manifest.json"
+    if not path.is_file():
+        sys.exit(f"{results}: not a results dataset (no _manifest.json)")
+    return json.loads(path.read_text())
 
 
 def _designs(results: Path) -> pd.DataFrame:
