@@ -119,13 +119,13 @@ def check(results: Path, reference: Path, top: int | None, new_ok: bool = False)
     if revs != meta["model_revision"]:
         print(f"model revisions {revs} are not the reference's {meta['model_revision']}: write the table again")
         status = 1
-    got = compare(_designs(results), ref, top)
+    designs = _designs(results)
+    got = compare(designs, ref, top)
     print(f"{got['designs']} designs of {results}; {got['compared']} in the reference "
           f"({meta['name']}, commit {meta['commit'][:10]}, {meta['date']}); "
           f"largest relative |dH| {got['max_rel']:.3g}")
     if got["absent"] and new_ok:
-        d = _designs(results)
-        new = d[d["design_id"].isin(got["absent"])].iloc[0]
+        new = designs[designs["design_id"].isin(got["absent"])].iloc[0]
         print(f"not in the reference (off its grid): {len(got['absent'])}; the best of them, {new['topology']} "
               f"{new['design_id']}, H {new['H']:.6g}, is {new['H'] / ref['H'].iloc[0]:.4g}x the reference's best "
               f"({ref['topology'].iloc[0]} {ref['design_id'].iloc[0]}, H {ref['H'].iloc[0]:.6g})")

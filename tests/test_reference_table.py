@@ -35,14 +35,14 @@ def _tool():
 
 @pytest.fixture(scope="module")
 def table():
+    """(the table, its JSON, configs/modelw.yaml)."""
     ref = pd.read_csv(TABLE, dtype={"design_id": str})
     meta = json.loads(TABLE.with_suffix(".json").read_text())
-    return ref, meta
+    return ref, meta, load_config(ROOT / "configs" / "modelw.yaml")
 
 
 def test_table_is_the_study_of_todays_config_and_model(table):
-    ref, meta = table
-    cfg = load_config(ROOT / "configs" / "modelw.yaml")
+    ref, meta, cfg = table
     assert meta["config_hash"] == cfg.hash(), "configs/modelw.yaml changed: run the study and write the table again"
     assert meta["model_revision"] == revisions(cfg), "the model revision changed: write the table again"
     ids = {d.design_id for d in sample_designs(cfg)}
@@ -56,10 +56,9 @@ def test_table_is_the_study_of_todays_config_and_model(table):
 def test_todays_evaluation_gives_the_tables_H(table):
     """Two of the cheapest designs (an R and a P, from the middle of the ranking) and the
     study's best, scored now at the study's resolution."""
-    ref, _ = table
-    cfg = load_config(ROOT / "configs" / "modelw.yaml")
-    rows = [ref[ref["topology"] == t].iloc[len(ref[ref["topology"] == t]) // 2] for t in ("R", "P")]
-    for row in rows + [ref.iloc[0]]:
+    ref, _, cfg = table
+    middle = [ref[ref["topology"] == t] for t in ("R", "P")]
+    for row in [m.iloc[len(m) // 2] for m in middle] + [ref.iloc[0]]:
         got = score_design(row["design_id"], cfg, jobs=2)
         assert len(got) == 10 and (got["error"].fillna("") == "").all()
         h = aggregate_designs(got)["H"].iloc[0]
