@@ -83,6 +83,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     at the feasible test poses), also split evenly over the group."""
     from handopt.families.base import result_row
     from handopt.families.registry import get
+    from handopt.families.serial import tables
     from handopt.families.serial.design import design_from_params
     from handopt.families.serial.fields import finger_model
     from handopt.families.serial.grids import design_commands, pose_grid
@@ -90,7 +91,6 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
     from handopt.families.serial.kernels.motion import caged_and_rest_states
     from handopt.families.serial.manipulation import manipulation_graph, manipulation_scores, power_grasps
     from handopt.families.serial.metrics import aggregate_arrays
-    from handopt.families.serial import tables
     from handopt.families.serial.wrench_sets import pose_indices_of_tests
     from handopt.objects import builtin
     from handopt.sweep.store import ResultStore, results_schema
@@ -133,7 +133,7 @@ def phases(design, key, st, group, tmpdir, n_objects) -> dict:
                                                    const.eps_cage, const.eps_move)
     t.append(time.perf_counter())
     r, rc, cg, fe, _ = fs.score_sets(feas.ravel()[tidx], ws.left, ws.off_left, ws.row_left, ws.right,
-                                     ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL)
+                                     ws.off_right, ws.row_right, caged, ws.left.shape[1], fs.REL_TOL, True)
     metrics = aggregate_arrays(r, rc, cg, fe)
     t.append(time.perf_counter())
     graph = manipulation_graph(E, feas, grid, lambda p: power_grasps(shape, group[me].params["palm"], const.r_link,

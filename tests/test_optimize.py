@@ -63,6 +63,7 @@ def test_levels_coarsen_to_the_config_resolution():
     assert wide[0].pose_step == pytest.approx(0.016)
     assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
     assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
+    assert [r.wrench_sets for r in levels] == ["cageable", "all", "all"]
 
 
 def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):
@@ -75,8 +76,14 @@ def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):
     assert opt["design_id"].nunique() < n_designs  # the last level scored a shortlist only
     m = opt.merge(full, on=["design_id", "object"], suffixes=("", "_full"))
     assert len(m) == len(opt)
-    for c in ("manipulability", "cageable_fraction", "rest_states", "reorientation_range"):
+    for c in ("manipulability", "manipulability_free", "cageable_fraction", "rest_states", "reorientation_range"):
         assert np.array_equal(m[c], m[c + "_full"]), c
+    # level 0 computes wrench sets at cageable test poses only, level 1 everywhere
+    coarse = [pd.read_parquet(level_path(tmp / "opt.parquet", i, 3)) for i in range(2)]
+    valid = coarse[0]["valid"]
+    assert valid.any() and coarse[0].loc[valid, "manipulability_free"].isna().all()
+    assert coarse[0]["manipulability"].notna().all()
+    assert coarse[1]["manipulability_free"].notna().all()
     for lv in s.levels[1:]:
         n, depth = lv.rounds[-1]
         assert depth <= n / 2 or n == n_designs  # the stopping rule held

@@ -109,6 +109,7 @@ class Resolution(_Frozen):
     boundary_iterations: int = 30
     fractal_angle_step: float = 15 * DEG
     fractal_offsets: tuple[float, ...] = (-0.01, 0.0, 0.01)
+    wrench_sets: Literal["all", "cageable"] = "all"
 
 
 class Constants(_Frozen):
@@ -206,7 +207,11 @@ class Config(_Frozen):
     def canonical(self) -> dict:
         """Plain JSON-able dict of the normalised config (absolute object paths left out,
         so moving a project directory keeps the hash; file contents are in)."""
-        return _canon(self.model_dump(exclude={"objects": {"__all__": {"path"}}}))
+        out = _canon(self.model_dump(exclude={"objects": {"__all__": {"path"}}}))
+        # at its default, wrench_sets stays out: the hash of a config without it is kept
+        if self.resolution.wrench_sets == Resolution.model_fields["wrench_sets"].default:
+            del out["resolution"]["wrench_sets"]
+        return out
 
     def hash(self) -> str:
         """SHA-256 hex of the canonical JSON."""
@@ -219,7 +224,11 @@ class Config(_Frozen):
         # so the ids (and the command samples they seed) equal those of a config without it
         if self.constants.eps_move == Constants.model_fields["eps_move"].default:
             del constants["eps_move"]
-        return {"resolution": _canon(self.resolution.model_dump()), "constants": constants}
+        resolution = _canon(self.resolution.model_dump())
+        # wrench_sets chooses which metrics are computed, not the model: the ids (and the
+        # command samples they seed) are the same either way
+        del resolution["wrench_sets"]
+        return {"resolution": resolution, "constants": constants}
 
 
 def _canon(obj):

@@ -66,6 +66,7 @@ class _Reader(_ValueReader):
             "fractal_angle_step": lambda v, p: self.scalar(
                 v, p, _Q("angle", 0, 2 * math.pi, True)),
             "fractal_offsets": self.offsets,
+            "wrench_sets": lambda v, p: self.choice(v, p, ("all", "cageable")),
         }
         raw = self.mapping(raw, path, tuple(specs))
         res = Resolution(**self.fields(raw, path, specs))

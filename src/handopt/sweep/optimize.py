@@ -68,7 +68,10 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     samples ÷ s (at least 3), pose and angle steps × s, commands ÷ s² (at least 16). The
     pose and test boxes stay, so every level scores the same region; the pose step stays
     within the test box's margin inside the pose box (as a config's must), so no test
-    pose lies on the escape border.
+    pose lies on the escape border. Level 0 computes the serial wrench sets only where
+    they count for H (``wrench_sets: cageable``; its ``manipulability_free`` is NaN): most
+    of its designs are cageable at few test poses. The later levels' shortlists, the best
+    designs, are cageable at many, where that mode costs more than it saves.
     """
     margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
                                                             (res.pose_box.y, res.test_box.y)))
@@ -81,7 +84,8 @@ def level_resolutions(res, n_levels: int = 3) -> list:
         out.append(res.model_copy(update=dict(
             joint_samples=max(3, int(round(res.joint_samples / s))),
             pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
-            commands=max(16, int(round(res.commands / s ** 2))))))
+            commands=max(16, int(round(res.commands / s ** 2))),
+            wrench_sets="cageable" if lv == 0 else res.wrench_sets)))
     return out
 
 

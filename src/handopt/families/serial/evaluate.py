@@ -15,6 +15,7 @@ from handopt.families.serial.fields import (
     finger_model,
 )
 from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
+from handopt.families.serial.kernels.motion import caged_and_rest_states
 from handopt.families.serial.manipulation import (
     MANIPULATION_METRICS,
     manipulation_graph,
@@ -22,10 +23,9 @@ from handopt.families.serial.manipulation import (
     power_grasps,
 )
 from handopt.families.serial.metrics import METRICS
-from handopt.families.serial.scoring import field_scores
-from handopt.families.serial.tables import iter_shared_hand_fields
+from handopt.families.serial.scoring import cageable_scores, field_scores
+from handopt.families.serial.tables import group_setup, iter_shared_hand_fields, shared_wrench_sets
 from handopt.families.serial.wrench import wrench_field
-from handopt.families.serial.kernels.motion import caged_and_rest_states
 from handopt.families.serial.wrench_sets import PoseWrenches, pose_indices_of_tests
 
 __all__ = ["Evaluation", "SerialGroup", "evaluate_serial", "evaluate_serial_group", "prepare_serial_group",
@@ -76,21 +76,51 @@ def invalid_scores() -> dict:
     return out
 
 
+def _cage_and_graph(field: HandField, constants: Constants, power_of):
+    """The caged flags (C, T) at the test poses and the manipulation graph's metrics of
+    one field (``power_of``: see :func:`manipulation_graph`): one escape-barrier flood per
+    command serves the caging and the rest states."""
+    E = np.ascontiguousarray(field.E, dtype=np.float64)
+    C, nx, ny, nt = E.shape
+    caged, cmd, pose = caged_and_rest_states(E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()),
+                                             nx, ny, nt, pose_indices_of_tests(field.grid),
+                                             float(constants.eps_cage), float(constants.eps_move))
+    graph = manipulation_graph(E, field.feasible, field.grid, power_of, constants.eps_cage, constants.eps_move,
+                               (cmd, pose))
+    return caged, manipulation_scores(graph)
+
+
 def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of) -> dict:
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
     of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), the
     manipulation graph's (``power_of``: see :func:`manipulation_graph`), and ``valid``."""
-    E = np.ascontiguousarray(field.E, dtype=np.float64)
-    C, nx, ny, nt = E.shape
-    # one escape-barrier flood per command serves the caging and the rest states
-    caged, cmd, pose = caged_and_rest_states(E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()),
-                                             nx, ny, nt, pose_indices_of_tests(field.grid),
-                                             float(constants.eps_cage), float(constants.eps_move))
-    out = field_scores(E, field.feasible, field.grid, sets, constants.eps_cage, caged)
-    graph = manipulation_graph(E, field.feasible, field.grid, power_of, constants.eps_cage, constants.eps_move,
-                               (cmd, pose))
-    out.update(manipulation_scores(graph))
+    caged, graph = _cage_and_graph(field, constants, power_of)
+    out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage, caged)
+    out.update(graph)
     out["valid"] = True
+    return out
+
+
+def _cageable_group(fms, live, shape, grid, cmds, constants, res, power_of) -> list[dict]:
+    """The metrics of the valid designs ``live`` with wrench sets only at their cageable
+    test poses (``wrench_sets: cageable``): the fields first, then one wrench-set kernel
+    call where some sampled command cages the object."""
+    group = [fms[i] for i in live]
+    setup = group_setup(group, shape, grid, cmds, constants)
+    fields = iter_shared_hand_fields(group, shape, grid, cmds, constants, res, parts=False, setup=setup)
+    tidx = pose_indices_of_tests(grid)
+    kept = []
+    for i, field in zip(live, fields):
+        caged, graph = _cage_and_graph(field, constants, power_of(fms[i].design.palm))
+        kept.append((caged, field.feasible.ravel()[tidx], graph))
+    sets = shared_wrench_sets(group, shape, grid, cmds, constants, res, [caged.any(axis=0) for caged, _, _ in kept],
+                              setup)
+    out = []
+    for (caged, feas_t, graph), ws in zip(kept, sets):
+        row = cageable_scores(feas_t, ws, caged)
+        row.update(graph)
+        row["valid"] = True
+        out.append(row)
     return out
 
 
@@ -151,12 +181,15 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
     if live:
         grid = pose_grid(res, shape.symmetry_order)
         cmds = [prep.commands[i] for i in live]
-        both = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False,
-                                       with_sets=True)
-        for i, (field, ws) in zip(live, both):
-            palm = fms[i].design.palm
-            results[i] = _field_scores(field, ws, constants,
-                                       lambda p, palm=palm: power_grasps(shape, palm, constants.r_link, grid, p))
+        power_of = lambda palm: lambda p: power_grasps(shape, palm, constants.r_link, grid, p)  # noqa: E731
+        if res.wrench_sets == "cageable":
+            for i, row in zip(live, _cageable_group(fms, live, shape, grid, cmds, constants, res, power_of)):
+                results[i] = row
+        else:
+            both = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False,
+                                           with_sets=True)
+            for i, (field, ws) in zip(live, both):
+                results[i] = _field_scores(field, ws, constants, power_of(fms[i].design.palm))
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:
         r["eval_seconds"] = share

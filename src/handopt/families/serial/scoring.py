@@ -25,7 +25,7 @@ from handopt.families.serial.metrics import aggregate_arrays
 from handopt.families.serial.minkowski import explicit_minkowski_radius
 from handopt.families.serial.wrench_sets import PoseWrenches, pose_indices_of_tests
 
-__all__ = ["field_scores", "pose_arrays", "radius_fast"]
+__all__ = ["field_scores", "cageable_scores", "pose_arrays", "radius_fast"]
 
 
 def field_scores(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None) -> dict:
@@ -53,6 +53,32 @@ def field_scores(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None) ->
     return aggregate_arrays(*pose_arrays(E, feasible, grid, sets, eps_cage, caged)[:4])
 
 
+def cageable_scores(feasible_t: np.ndarray, sets: PoseWrenches, caged: np.ndarray) -> dict:
+    """The METRICS from wrench sets known only at the cageable test poses (resolution
+    ``wrench_sets: cageable``): all as :func:`field_scores` gives them but
+    ``manipulability_free``, which needs the radius at every feasible pose: NaN.
+
+    ``feasible_t`` (T,) bool the test poses' feasibility, ``caged`` (C, T) bool."""
+    r, rc, cg, fe, _ = _score(feasible_t, sets, caged, False)
+    out = aggregate_arrays(r, rc, cg, fe)
+    out["manipulability_free"] = float("nan")
+    return out
+
+
+def _score(feas_t, sets: PoseWrenches, caged, free: bool):
+    D = sets.left.shape[1]
+    r, rc, cg, fe, fb = score_sets(np.ascontiguousarray(feas_t, dtype=np.bool_), sets.left, sets.off_left,
+                                   sets.row_left, sets.right, sets.off_right, sets.row_right, caged, D, REL_TOL, free)
+    for p in np.flatnonzero(fb):  # decisions too close to call: the explicit path decides
+        if fb[p] & 1:
+            r[p] = explicit_minkowski_radius(sets.left[sets.off_left[p]:sets.off_left[p + 1]],
+                                             sets.right[sets.off_right[p]:sets.off_right[p + 1]])
+        if fb[p] & 2:
+            use = caged[:, p] & (sets.row_left[p] >= 0)
+            rc[p] = ball_radius(sets.left[sets.row_left[p, use]] + sets.right[sets.row_right[p, use]])
+    return r, rc, cg, fe, fb
+
+
 def pose_arrays(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None):
     """Per test pose (C order over (x, y, θ), as ``E[:, mask]``), same arguments as
     :func:`field_scores`.
@@ -70,17 +96,7 @@ def pose_arrays(E, feasible, grid, sets: PoseWrenches, eps_cage, caged=None):
     tidx = pose_indices_of_tests(grid)
     if caged is None:
         caged = caged_at(E.reshape(C, -1), feas.ravel(), nx, ny, nt, tidx, float(eps_cage))
-    D = sets.left.shape[1]
-    r, rc, cg, fe, fb = score_sets(feas.ravel()[tidx], sets.left, sets.off_left, sets.row_left, sets.right,
-                                   sets.off_right, sets.row_right, caged, D, REL_TOL)
-    for p in np.flatnonzero(fb):  # decisions too close to call: the explicit path decides
-        if fb[p] & 1:
-            r[p] = explicit_minkowski_radius(sets.left[sets.off_left[p]:sets.off_left[p + 1]],
-                                             sets.right[sets.off_right[p]:sets.off_right[p + 1]])
-        if fb[p] & 2:
-            use = caged[:, p] & (sets.row_left[p] >= 0)
-            rc[p] = ball_radius(sets.left[sets.row_left[p, use]] + sets.right[sets.row_right[p, use]])
-    return r, rc, cg, fe, fb
+    return _score(feas.ravel()[tidx], sets, caged, True)
 
 
 def radius_fast(points: np.ndarray) -> float:

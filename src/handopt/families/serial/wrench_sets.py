@@ -63,8 +63,8 @@ def _gather(g, off, rows, slots, feas, T):
     counts = np.zeros(T, np.int64)
     counts[feas] = off[slots + 1] - off[slots]
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    src = np.concatenate([np.arange(off[a], off[a + 1]) for a in slots]) if len(slots) else np.empty(0, np.int64)
-    R = np.full((T, rows.shape[1]), -1, dtype=np.int64)
     shift = offsets[:-1][feas] - off[slots]  # new row = old row + shift, per pose
+    src = np.arange(offsets[-1], dtype=np.int64) - np.repeat(shift, counts[feas])
+    R = np.full((T, rows.shape[1]), -1, dtype=np.int64)
     R[feas] = np.where(rows >= 0, rows + shift[:, None], -1)
     return g[src], offsets, R

@@ -188,12 +188,13 @@ def caged_at(E, feas, nx, ny, nt, tidx, eps):
 
 
 @kernel
-def score_sets(feas, XL, offL, rowL, XR, offR, rowR, caged, D, rel_tol):
+def score_sets(feas, XL, offL, rowL, XR, offR, rowR, caged, D, rel_tol, free):
     """Per test pose: the radius of W_L ⊕ W_R, the caged radius (N), cageable, feasible
     and fallback bits (1: radius, 2: caged radius must come from the explicit path).
 
     ``feas`` (T,) bool; ``XL``/``XR`` (M, D) the fingers' distinct wrenches with offsets
-    (T + 1,) and sampled-command rows (T, C); ``caged`` (C, T) bool."""
+    (T + 1,) and sampled-command rows (T, C); ``caged`` (C, T) bool. Without ``free``
+    the radius is computed only at cageable poses (0 elsewhere)."""
     T = feas.shape[0]
     C = caged.shape[0]
     r = np.zeros(T)
@@ -214,15 +215,16 @@ def score_sets(feas, XL, offL, rowL, XR, offR, rowR, caged, D, rel_tol):
         if not feas[p]:
             continue
         fe[p] = True
-        back, v = pose_minkowski_radius(XL[offL[p]:offL[p + 1]], offL[p + 1] - offL[p],
-                                        XR[offR[p]:offR[p + 1]], offR[p + 1] - offR[p], D, rel_tol, mwork)
-        r[p] = v
-        if back:
-            fb[p] |= 1
         for c in range(C):
             if caged[c, p]:
                 cg[p] = True
                 break
+        if free or cg[p]:
+            back, v = pose_minkowski_radius(XL[offL[p]:offL[p + 1]], offL[p + 1] - offL[p],
+                                            XR[offR[p]:offR[p + 1]], offR[p + 1] - offR[p], D, rel_tol, mwork)
+            r[p] = v
+            if back:
+                fb[p] |= 1
         if not cg[p]:
             continue
         m = _gather_caged(XL, rowL, XR, rowR, caged, p, D, X)

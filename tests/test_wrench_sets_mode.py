@@ -1,0 +1,61 @@
+"""``resolution.wrench_sets: cageable``: the wrench sets only at the cageable test poses
+(docs/model.md §6). Every metric but ``manipulability_free`` is the full path's."""
+import math
+
+import pytest
+
+from handopt.config import ConfigError, Constants, Resolution, load_config_text
+from handopt.families.serial.design import SerialDesign
+from handopt.families.serial.evaluate import evaluate_serial_group
+from handopt.families.serial.metrics import MANIPULATION_METRICS, METRICS
+from handopt.objects import builtin
+from handopt.sweep.sampling import sample_designs
+
+C = Constants()
+RES = Resolution(joint_samples=6, pose_step=0.02, angle_step=math.radians(30), commands=32)
+# a finger geometry at two palms (one shared table) and two other topologies
+GROUPS = [[SerialDesign("RRR", p, (0.05, 0.04, 0.03), (0.0, 0.3, 0.3)) for p in (0.06, 0.08)],
+          [SerialDesign("RPR", 0.08, (0.05, 0.03, 0.03), (0.1, 0.0, 0.4))],
+          [SerialDesign("RR", 0.06, (0.06, 0.05), (0.2, 0.5))]]
+
+
+@pytest.mark.parametrize("oid", ["T1", "T3", "T7", "T9"])
+@pytest.mark.parametrize("gi", range(len(GROUPS)))
+def test_cageable_mode_keeps_every_metric_but_the_free_one(gi, oid):
+    shape, designs = builtin(oid), GROUPS[gi]
+    ids = [f"mode{gi}-{k}" for k in range(len(designs))]
+    full = evaluate_serial_group(designs, shape, RES, C, 0, ids)
+    cage = evaluate_serial_group(designs, shape, RES.model_copy(update={"wrench_sets": "cageable"}), C, 0, ids)
+    assert any(r["cageable_fraction"] > 0 for r in full)  # the case tests something
+    for a, b in zip(full, cage):
+        assert math.isnan(b["manipulability_free"]) and not math.isnan(a["manipulability_free"])
+        for m in METRICS + MANIPULATION_METRICS:
+            if m != "manipulability_free":
+                assert b[m] == pytest.approx(a[m], rel=1e-12, abs=1e-15), m
+        assert b["valid"] == a["valid"]
+
+
+CFG = """
+name: modes
+objects: [T3]
+resolution: {joint_samples: 4, commands: 8%s}
+families:
+  serial: {topologies: [RR], sampler: grid, palm: {values: [80 mm]}, d: {values: [50 mm]},
+           phi: {values: [0 deg]}}
+"""
+
+
+def test_the_mode_leaves_ids_and_the_default_hash_alone():
+    plain = load_config_text(CFG % "", "modes.yaml")
+    same = load_config_text(CFG % ", wrench_sets: all", "modes.yaml")
+    cage = load_config_text(CFG % ", wrench_sets: cageable", "modes.yaml")
+    assert plain.resolution.wrench_sets == "all" and cage.resolution.wrench_sets == "cageable"
+    assert plain.hash() == same.hash() != cage.hash()  # a dataset of one mode is not resumed in the other
+    assert [d.design_id for d in sample_designs(plain)] == [d.design_id for d in sample_designs(cage)]
+
+
+def test_a_bad_mode_is_refused_with_its_line():
+    with pytest.raises(ConfigError) as e:
+        load_config_text(CFG % ", wrench_sets: some", "modes.yaml")
+    msg = str(e.value)
+    assert "modes.yaml:4" in msg and "wrench_sets" in msg and "all, cageable" in msg
