@@ -1,6 +1,8 @@
 """``resolution.wrench_sets: cageable``: the wrench sets only at the cageable test poses
 (docs/model.md §6). Every metric but ``manipulability_free`` is the full path's."""
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -59,3 +61,18 @@ def test_a_bad_mode_is_refused_with_its_line():
         load_config_text(CFG % ", wrench_sets: some", "modes.yaml")
     msg = str(e.value)
     assert "modes.yaml:4" in msg and "wrench_sets" in msg and "all, cageable" in msg
+
+
+def test_rank_refuses_the_metric_a_cageable_sweep_did_not_compute(tmp_path):
+    from handopt.sweep.runner import run_sweep
+
+    cfg = load_config_text(CFG % ", wrench_sets: cageable", "modes.yaml")
+    out = tmp_path / "cg.parquet"
+    run_sweep(cfg, out, jobs=1, progress=False, log=lambda msg: None)
+    bad = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), "--metric", "manipulability_free"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "manipulability_free is not computed" in bad.stderr
+    assert "wrench_sets: cageable" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    ok = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out)], capture_output=True, text=True,
+                        timeout=300)
+    assert ok.returncode == 0 and "ranked by H" in ok.stdout

@@ -296,6 +296,11 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():
         m = metric or rk.default_metric(fam)
+        valid = sub["valid"].astype(bool) if "valid" in sub.columns else pd.Series(True, index=sub.index)
+        for c in [m] + (cols or []):
+            if c in sub.columns and valid.any() and sub.loc[valid, c].isna().all():
+                why = " (its sweep had resolution.wrench_sets: cageable)" if c == "manipulability_free" else ""
+                fail(f"{results}: {c} is not computed for any {fam} design{why}; rank by another metric")
         notes, short = rk.coverage(sub, fam, expected)
         for note in notes:
             click.echo(f"handopt: {note}", err=True)
