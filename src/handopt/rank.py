@@ -7,7 +7,7 @@ import pandas as pd
 from handopt.families.registry import FAMILIES, get
 
 __all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "families_with", "coverage",
-           "expected_objects", "expected_designs", "missing_designs", "default_metric"]
+           "expected_objects", "expected_designs", "missing_designs", "default_metric", "not_computed"]
 
 
 def default_metric(family: str) -> str:
@@ -57,6 +57,10 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
             for fam in sorted(designs["family"].unique())}
     missing = {fam: [c for c in wanted if c not in sub.columns] for fam, sub in subs.items()}
+    for fam, gone in missing.items():
+        blank = [c for c in gone if c in get(fam).design_columns()]  # a metric of its own, NaN throughout
+        if blank:
+            raise KeyError(not_computed(blank[0], fam))
     keep = {fam: sub for fam, sub in subs.items() if not missing[fam]}
     if not keep:
         def metrics_of(fam, sub):
@@ -71,6 +75,12 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
             raise KeyError(f"--pareto: unknown metric(s) {', '.join(nowhere)} (have {have})")
         raise KeyError(f"no family has all of {', '.join(wanted)} (have {have})")
     return keep, {fam: m for fam, m in missing.items() if m}
+
+
+def not_computed(metric: str, family: str) -> str:
+    """The one-line reason a ``family`` metric has no value in a results dataset."""
+    why = " (their sweep had resolution.wrench_sets: cageable)" if metric == "manipulability_free" else ""
+    return f"metric {metric!r} is not computed for any {family} design in these results{why}; rank by another metric"
 
 
 def coverage(designs: pd.DataFrame, family: str, expected: int | None = None) -> tuple[list[str], pd.Series]:
@@ -153,7 +163,8 @@ def rank(designs: pd.DataFrame, metric: str, top: int | None = None, family: str
         raise KeyError(metric)
     d = d[d[metric].notna()]
     d = d.sort_values([metric, "design_id"], ascending=[False, True], kind="stable")
-    lead = ["design_id", "family", "topology", metric] + (["H_norm"] if "H_norm" in d.columns and metric != "H_norm" else [])
+    norm = ["H_norm"] if "H_norm" in d.columns and metric != "H_norm" else []
+    lead = ["design_id", "family", "topology", metric] + norm
     d = d[lead + [c for c in d.columns if c not in lead]]
     return d.head(top) if top else d
 

@@ -299,8 +299,7 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
         valid = sub["valid"].astype(bool) if "valid" in sub.columns else pd.Series(True, index=sub.index)
         for c in [m] + (cols or []):
             if c in sub.columns and valid.any() and sub.loc[valid, c].isna().all():
-                why = " (its sweep had resolution.wrench_sets: cageable)" if c == "manipulability_free" else ""
-                fail(f"{results}: {c} is not computed for any {fam} design{why}; rank by another metric")
+                fail(f"{results}: {rk.not_computed(c, fam)}")
         notes, short = rk.coverage(sub, fam, expected)
         for note in notes:
             click.echo(f"handopt: {note}", err=True)
