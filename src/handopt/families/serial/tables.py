@@ -7,6 +7,11 @@ is an x-shift of the pose grid. The right finger sees the mirrored object; when 
 mirrored object is the object turned by an angle β on the θ grid, it shares the table too
 (all of T1–T10 do). Every value equals the per-design computation up to rounding of the
 pose coordinates (~1e-16 m).
+
+:func:`iter_shared_hand_fields` gives the designs' fields (and, with ``with_sets``, their
+wrench sets at every feasible test pose); :func:`shared_wrench_sets` gives the wrench
+sets alone at chosen test poses (``wrench_sets: cageable``: the cageable ones, known once
+the fields are caged). :func:`group_setup` is the bookkeeping both share.
 """
 from __future__ import annotations
 
