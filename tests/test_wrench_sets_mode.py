@@ -71,7 +71,7 @@ def test_rank_refuses_the_metric_a_cageable_sweep_did_not_compute(tmp_path):
     run_sweep(cfg, out, jobs=1, progress=False, log=lambda msg: None)
     bad = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), "--metric", "manipulability_free"],
                          capture_output=True, text=True, timeout=300)
-    assert bad.returncode == 2 and "'manipulability_free' is not computed" in bad.stderr
+    assert bad.returncode == 2 and "'manipulability_free' has no value" in bad.stderr
     assert "wrench_sets: cageable" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     ok = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out)], capture_output=True, text=True,
                         timeout=300)

@@ -79,8 +79,8 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
 
 def not_computed(metric: str, family: str) -> str:
     """The one-line reason a ``family`` metric has no value in a results dataset."""
-    why = " (their sweep had resolution.wrench_sets: cageable)" if metric == "manipulability_free" else ""
-    return f"metric {metric!r} is not computed for any {family} design in these results{why}; rank by another metric"
+    why = " (a sweep with resolution.wrench_sets: cageable leaves it out)" if metric == "manipulability_free" else ""
+    return f"metric {metric!r} has no value for any {family} design in these results{why}; rank by another metric"
 
 
 def coverage(designs: pd.DataFrame, family: str, expected: int | None = None) -> tuple[list[str], pd.Series]:
