@@ -76,3 +76,17 @@ def test_rank_refuses_the_metric_a_cageable_sweep_did_not_compute(tmp_path):
     ok = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out)], capture_output=True, text=True,
                         timeout=300)
     assert ok.returncode == 0 and "ranked by H" in ok.stdout
+
+
+def test_rank_counts_only_valid_designs_when_it_looks_for_a_metric():
+    """Invalid designs score 0 everywhere; a metric NaN for every valid design is still absent."""
+    import pandas as pd
+
+    from handopt.rank import families_with
+
+    designs = pd.DataFrame({"design_id": ["a", "b"], "family": "serial", "topology": "RR", "valid": [True, False],
+                            "H": [0.2, 0.0], "manipulability_free": [float("nan"), 0.0]})
+    with pytest.raises(KeyError, match="'manipulability_free' has no value"):
+        families_with(designs, "manipulability_free")
+    keep, left_out = families_with(designs, "H")
+    assert list(keep) == ["serial"] and not left_out

@@ -7,7 +7,7 @@ import pandas as pd
 from handopt.families.registry import FAMILIES, get
 
 __all__ = ["aggregate_designs", "rank", "by_topology", "pareto_front", "families_with", "coverage",
-           "expected_objects", "expected_designs", "missing_designs", "default_metric", "not_computed"]
+           "expected_objects", "expected_designs", "missing_designs", "default_metric"]
 
 
 def default_metric(family: str) -> str:
@@ -57,10 +57,13 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
             for fam in sorted(designs["family"].unique())}
     missing = {fam: [c for c in wanted if c not in sub.columns] for fam, sub in subs.items()}
-    for fam, gone in missing.items():
-        blank = [c for c in gone if c in get(fam).design_columns()]  # a metric of its own, NaN throughout
+    for fam in subs:  # a metric of its own that no valid design has (invalid ones score 0)
+        rows = designs[designs["family"] == fam]
+        live = rows[rows["valid"].astype(bool)] if "valid" in rows.columns else rows
+        live = live if len(live) else rows
+        blank = [c for c in wanted if c in get(fam).design_columns() and c in rows.columns and live[c].isna().all()]
         if blank:
-            raise KeyError(not_computed(blank[0], fam))
+            raise KeyError(_not_computed(blank[0], fam))
     keep = {fam: sub for fam, sub in subs.items() if not missing[fam]}
     if not keep:
         def metrics_of(fam, sub):
@@ -77,7 +80,7 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     return keep, {fam: m for fam, m in missing.items() if m}
 
 
-def not_computed(metric: str, family: str) -> str:
+def _not_computed(metric: str, family: str) -> str:
     """The one-line reason a ``family`` metric has no value in a results dataset."""
     why = " (a sweep with resolution.wrench_sets: cageable leaves it out)" if metric == "manipulability_free" else ""
     return f"metric {metric!r} has no value for any {family} design in these results{why}; rank by another metric"

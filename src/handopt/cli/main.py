@@ -296,10 +296,6 @@ def rank(results, metric, top, family, topology, by_topology, pareto, fmt):
     docs = []  # csv/json: one document for all families (each ranked by its own metric)
     for fam, sub in keep.items():
         m = metric or rk.default_metric(fam)
-        valid = sub["valid"].astype(bool) if "valid" in sub.columns else pd.Series(True, index=sub.index)
-        for c in [m] + (cols or []):
-            if c in sub.columns and valid.any() and sub.loc[valid, c].isna().all():
-                fail(f"{results}: {rk.not_computed(c, fam)}")
         notes, short = rk.coverage(sub, fam, expected)
         for note in notes:
             click.echo(f"handopt: {note}", err=True)

@@ -108,11 +108,10 @@ def _cageable_group(fms, live, shape, grid, cmds, constants, res, power_of) -> l
     group = [fms[i] for i in live]
     setup = group_setup(group, shape, grid, cmds, constants)
     fields = iter_shared_hand_fields(group, shape, grid, cmds, constants, res, parts=False, setup=setup)
-    tidx = pose_indices_of_tests(grid)
     kept = []
     for i, field in zip(live, fields):
         caged, graph = _cage_and_graph(field, constants, power_of(fms[i].design.palm))
-        kept.append((caged, field.feasible.ravel()[tidx], graph))
+        kept.append((caged, field.feasible.ravel()[setup.tidx], graph))
     sets = shared_wrench_sets(group, shape, grid, cmds, constants, res, [caged.any(axis=0) for caged, _, _ in kept],
                               setup)
     out = []

@@ -136,9 +136,18 @@ def group_setup(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np
                       np.concatenate([[0], np.cumsum(C)]).astype(np.int64), np.concatenate(nodes).astype(np.int64))
 
 
+def _merged_poses(sh: GroupSetup, wants: list) -> tuple[np.ndarray, np.ndarray]:
+    """(inverse (len(wants)·n,), merged poses) of one side's finger-frame poses: palms
+    that share a table share their poses."""
+    both = np.concatenate([sh.fposes[w] for w in wants])
+    first, inv = _unique_rows(_key(both))
+    return inv, np.ascontiguousarray(both[first])
+
+
 def _gradient_sets(sh: GroupSetup, fms, shape, constants, res, tag, allp, test):
     """The wrench-set kernel on one side's merged poses ``allp``, at the rows ``test``
-    (sets, poses) bool; returns (kernel outputs or None, row maps, row counts)."""
+    (sets, poses) bool. Returns (kernel outputs or None, row maps, row counts, each set's
+    first row, each set's first node-row block entry)."""
     rm_set, Rs = _rows(test)
     gout = None
     if Rs.any():
@@ -146,14 +155,24 @@ def _gradient_sets(sh: GroupSetup, fms, shape, constants, res, tag, allp, test):
             sh.types, sh.d, sh.phi, sh.gvals, fms[0].grid.weights, sh.adms, sh.opens,
             *(sh.packed if tag == "S" else sh.packed_m), float(shape.L), float(constants.r_link), allp, rm_set,
             sh.all_nodes, sh.cmd_off, int(res.boundary_iterations))
-    return gout, rm_set, Rs
+    return gout, rm_set, Rs, np.concatenate([[0], np.cumsum(Rs)]), np.concatenate([[0], np.cumsum(Rs * sh.C)])
 
 
-def _pose_wrenches(sh: GroupSetup, at_tests: dict, i: int, cm: np.ndarray, fe_t: np.ndarray, L: float,
-                   D: int) -> PoseWrenches:
+def _at_tests(sh: GroupSetup, grad, g: int, ut: np.ndarray) -> tuple:
+    """One (design, side)'s part of :func:`_gradient_sets`' outputs ``grad`` at its test
+    poses, whose merged-pose indices are ``ut``: (kernel outputs, rows there, the set's
+    row numbers, the set's node-row block or None)."""
+    gout, rm_set, Rs, set_off, gblk = grad
+    block = gout[3][gblk[g]:gblk[g + 1]].reshape(Rs[g], sh.C[g]) if Rs[g] else None
+    return gout, set_off[g] + rm_set[g, ut], rm_set[g, ut], block
+
+
+def _pose_wrenches(sh: GroupSetup, at_tests: dict, i: int, cm: np.ndarray, fe_t: np.ndarray,
+                   shape) -> PoseWrenches:
     """Design i's :class:`PoseWrenches` from the kernel outputs ``at_tests`` of its two
     sides, at the test poses ``fe_t`` (T,) (the others get empty sets)."""
     T = len(sh.tidx)
+    D = 2 if shape.symmetry_order == 0 else 3
     parts_ = []
     for side, r in ((0, False), (1, True)):
         nd = sh.nodes[sh.set_of[i]]
@@ -164,7 +183,7 @@ def _pose_wrenches(sh: GroupSetup, at_tests: dict, i: int, cm: np.ndarray, fe_t:
             continue
         gout, slots, rrows, block = got
         gr, off, rows = _gather(gout[2], gout[1], block[rrows[fe_t]][:, col], slots[fe_t], fe_t, T)
-        parts_ += [_to_wrench(gr, r, L, D), off, rows]
+        parts_ += [_to_wrench(gr, r, float(shape.L), D), off, rows]
     return PoseWrenches(*parts_)
 
 
@@ -203,8 +222,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
     lookup = {}
     at_tests = {}  # (design, right) → (kernel outputs, its test poses' rows there)
     for tag, wants in sh.sides.items():
-        first, inv = _unique_rows(_key(np.concatenate([sh.fposes[w] for w in wants])))
-        allp = np.ascontiguousarray(np.concatenate([sh.fposes[w] for w in wants])[first])
+        inv, allp = _merged_poses(sh, wants)
         need = np.zeros((len(sets), len(allp)), bool)
         test = np.zeros((len(sets), len(allp)), bool)
         for b, (i, _) in enumerate(wants):
@@ -219,9 +237,8 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
             *(sh.packed if tag == "S" else sh.packed_m), float(shape.L), constants.r_link, -1.0, allp, rm_tab,
             sh.all_nodes, sh.cmd_off, out_off, int(res.boundary_iterations), bisect_all)
         feas_off = np.concatenate([[0], np.cumsum(R)])
-        gout, rm_set, Rs = _gradient_sets(sh, fms, shape, constants, res, tag, allp, test)
-        set_off = np.concatenate([[0], np.cumsum(Rs)])
-        gblk = np.concatenate([[0], np.cumsum(Rs * C)])
+        grad = _gradient_sets(sh, fms, shape, constants, res, tag, allp, test)
+        gout, rm_set, Rs, set_off, gblk = grad
         for b, (i, r) in enumerate(wants):
             g = set_of[i]
             if R[g] + Rs[g] == 0:
@@ -238,11 +255,8 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
             rows = np.where(sh.feasible[i], rows, 0)
             lookup[(i, r)] = (Et, Es, rows, fg[rows] & sh.feasible[i], sh.nodes[g])
             if with_sets:
-                ut = u[tidx]
-                at_tests[(i, r)] = (gout, set_off[g] + rm_set[g, ut], rm_set[g, ut],
-                                    gout[3][gblk[g]:gblk[g + 1]].reshape(Rs[g], C[g]) if Rs[g] else None)
+                at_tests[(i, r)] = _at_tests(sh, grad, g, u[tidx])
     shp = grid.shape
-    D = 2 if shape.symmetry_order == 0 else 3
     for i, fm in enumerate(fms):
         cm = commands[i]
         fe = lookup[(i, False)][3] & lookup[(i, True)][3]
@@ -259,7 +273,7 @@ def iter_shared_hand_fields(fms: list[FingerModel], shape, grid: PoseGrid, comma
         if not with_sets:
             yield field
             continue
-        yield field, _pose_wrenches(sh, at_tests, i, cm, fe[tidx], float(shape.L), D)
+        yield field, _pose_wrenches(sh, at_tests, i, cm, fe[tidx], shape)
 
 
 def shared_wrench_sets(fms: list[FingerModel], shape, grid: PoseGrid, commands: list[np.ndarray],
@@ -277,28 +291,20 @@ def shared_wrench_sets(fms: list[FingerModel], shape, grid: PoseGrid, commands: 
         wrench sets are computed; elsewhere they are empty.
     """
     sh = setup or group_setup(fms, shape, grid, commands, constants)
-    n, sets, set_of, C, tidx = sh.n, sh.sets, sh.set_of, sh.C, sh.tidx
+    n, sets, set_of, tidx = sh.n, sh.sets, sh.set_of, sh.tidx
     at_tests = {}
     kfeas = {}  # (design, right) → the kernel's open-clear test at the design's test poses
     for tag, wants in sh.sides.items():
-        first, inv = _unique_rows(_key(np.concatenate([sh.fposes[w] for w in wants])))
-        allp = np.ascontiguousarray(np.concatenate([sh.fposes[w] for w in wants])[first])
+        inv, allp = _merged_poses(sh, wants)
         test = np.zeros((len(sets), len(allp)), bool)
         for b, (i, _) in enumerate(wants):
             u = inv[b * n:(b + 1) * n][tidx]
             test[set_of[i], u[sh.feasible[i][tidx] & wanted[i]]] = True
-        gout, rm_set, Rs = _gradient_sets(sh, fms, shape, constants, res, tag, allp, test)
-        set_off = np.concatenate([[0], np.cumsum(Rs)])
-        gblk = np.concatenate([[0], np.cumsum(Rs * C)])
+        grad = _gradient_sets(sh, fms, shape, constants, res, tag, allp, test)
         for b, (i, r) in enumerate(wants):
-            g = set_of[i]
-            ut = inv[b * n:(b + 1) * n][tidx]
-            slots = set_off[g] + rm_set[g, ut]
-            kfeas[(i, r)] = (rm_set[g, ut] >= 0) & (gout[0][np.maximum(slots, 0)] if gout is not None else False)
-            at_tests[(i, r)] = (gout, slots, rm_set[g, ut],
-                                gout[3][gblk[g]:gblk[g + 1]].reshape(Rs[g], C[g]) if Rs[g] else None)
-    D = 2 if shape.symmetry_order == 0 else 3
-    return [_pose_wrenches(sh, at_tests, i, commands[i], kfeas[(i, False)] & kfeas[(i, True)], float(shape.L), D)
+            gout, slots, rrows, block = at_tests[(i, r)] = _at_tests(sh, grad, set_of[i], inv[b * n:(b + 1) * n][tidx])
+            kfeas[(i, r)] = (rrows >= 0) & (gout[0][np.maximum(slots, 0)] if gout is not None else False)
+    return [_pose_wrenches(sh, at_tests, i, commands[i], kfeas[(i, False)] & kfeas[(i, True)], shape)
             for i in range(len(fms))]
 
 
