@@ -221,9 +221,10 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     gc = np.empty((N, K2, 3))  # … and their gradients
     gstamp = np.zeros((N, K2), dtype=np.int64)
     seg = np.empty((k, 4))
-    wact = np.empty((K2, k), dtype=np.bool_)
-    wlip = np.empty((K2, k))
-    wf = np.empty((K2, 6))
+    wact = np.empty((N, K2, k), dtype=np.bool_)  # per pose, shared by the sets: isolated brackets
+    wlip = np.empty((N, K2, k))
+    wf = np.empty((N, K2, 6))
+    fstamp = np.zeros((N, K2), dtype=np.int64)
     gout = np.empty(3)
     wk = np.empty(14)
     nb = _neighbours(n, k, N, stride)
@@ -267,7 +268,7 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
             for j in range(N):
                 if col[j] and adms[g, j]:
                     e, b = _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
-                                           cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, bc, bstamp,
+                                           cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, fstamp, bc, bstamp,
                                            stamp)
                     if e >= 0:
                         ej[j] = e

@@ -42,14 +42,16 @@ def _pass_labels(v, lab, b, gvals, w, n, N, stride):
 
 @nrt_free
 def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell, cap, verts, offs,
-                    bound, r_link, iters, seg, wact, wlip, wf, bc, bstamp, stamp):
+                    bound, r_link, iters, seg, wact, wlip, wf, fstamp, bc, bstamp, stamp):
     """The lowest boundary point on an edge into the penetrating node j from the free
     component: returns (edge slot, its value b); slot −1 when no component node
     neighbours j. As in :func:`handopt.families.serial.kernels.boundary._sources_at`,
     with several edges each is first isolated and only those whose bracket can still be
     the lowest are refined; equal values keep the lower slot. A refined edge's b is kept
-    in ``bc[j, e]`` (valid while ``bstamp[j, e] == stamp``): the palm-admissible sets of
-    one pose share it."""
+    in ``bc[j, e]`` (valid while ``bstamp[j, e] == stamp``), an isolated one's bracket in
+    ``wf[j, e]`` with its links' state in ``wact[j, e]``, ``wlip[j, e]`` (valid while
+    ``fstamp[j, e] == stamp``): the palm-admissible sets of one pose share both, since
+    isolation depends on the edge and the pose only."""
     n = gvals.shape[1]
     K2 = nb.shape[1]
     ne = 0
@@ -65,7 +67,7 @@ def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, 
         if bstamp[j, last] != stamp:
             i, a, dirn = _edge_into(nb, j, last)
             bc[j, last] = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                                  bound, r_link, iters, seg, wact[0], wlip[0])
+                                  bound, r_link, iters, seg, wact[j, last], wlip[j, last])
             bstamp[j, last] = stamp
         return last, bc[j, last]
     up = np.inf  # the least upper bound of the edges' values (their free ends, or exact)
@@ -77,16 +79,19 @@ def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, 
         if bstamp[j, e] == stamp:
             u = w[a] * abs(nodes[j, a] - bc[j, e])
         else:
-            lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
-                                                verts, offs, bound, r_link, iters, seg, wact[e], wlip[e])
-            wf[e, 0] = lo
-            wf[e, 1] = hi
-            wf[e, 2] = glo
-            wf[e, 3] = ghi
-            wf[e, 4] = ux
-            wf[e, 5] = uy
+            if fstamp[j, e] != stamp:
+                lo, hi, glo, ghi, ux, uy = _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell,
+                                                    cap, verts, offs, bound, r_link, iters, seg, wact[j, e],
+                                                    wlip[j, e])
+                wf[j, e, 0] = lo
+                wf[j, e, 1] = hi
+                wf[j, e, 2] = glo
+                wf[j, e, 3] = ghi
+                wf[j, e, 4] = ux
+                wf[j, e, 5] = uy
+                fstamp[j, e] = stamp
             base, step = _edge_step(gvals, stride, n, i, a, dirn)
-            u = w[a] * abs(nodes[j, a] - (base + lo * step))
+            u = w[a] * abs(nodes[j, a] - (base + wf[j, e, 0] * step))
         if u < up:
             up = u
     best = np.inf
@@ -99,11 +104,12 @@ def _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, 
         i, a, dirn = _edge_into(nb, j, e)
         if bstamp[j, e] != stamp:
             base, step = _edge_step(gvals, stride, n, i, a, dirn)
-            if w[a] * abs(nodes[j, a] - (base + wf[e, 1] * step)) > up + 1e-15:
+            if w[a] * abs(nodes[j, a] - (base + wf[j, e, 1] * step)) > up + 1e-15:
                 continue  # even its bracket's far end is above another edge's value
+            # (refining changes wact[j, e]; the bracket is not needed again once b is kept)
             bc[j, e] = _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, verts, offs,
-                               bound, r_link, iters, seg, wact[e], wlip[e], wf[e, 0], wf[e, 1], wf[e, 2], wf[e, 3],
-                               wf[e, 4], wf[e, 5])
+                               bound, r_link, iters, seg, wact[j, e], wlip[j, e], wf[j, e, 0], wf[j, e, 1],
+                               wf[j, e, 2], wf[j, e, 3], wf[j, e, 4], wf[j, e, 5])
             bstamp[j, e] = stamp
         val = w[a] * abs(nodes[j, a] - bc[j, e])
         if val < best:
