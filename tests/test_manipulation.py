@@ -116,6 +116,24 @@ def test_circles_never_turn_and_single_joint_hands_never_switch_grasp_kind():
     assert s["rest_states"] > 0 and s["reorientation_range"] == 0.0 and s["continuous_rotation"] == 0.0
 
 
+def test_a_single_joint_hand_that_seats_the_triangle_has_one_state_pose():
+    """The constructed single-joint case: straight telescoping fingers leaning 17° inward
+    on an 80 mm palm make, with the palm, a wedge the triangle fits at exactly one grid
+    pose. A P link only slides along its own axis, so no command moves the triangle: every
+    sampled command's only state is that pose, resting on the palm (power). One pose, one
+    grasp kind: no reorientation and no power-pinch switch (docs/model.md §11)."""
+    cfg = default_config()
+    res, const = cfg.resolution, cfg.constants
+    m = design_maps(SerialDesign("P", 0.08, (0.06,), (-0.3,)), builtin("T5"), res, const, 0, "wedge", EPS_MOVE)
+    g = m.graph()
+    assert len(g.rests) == 1 and len(g.pose) == res.commands + 2  # every command (and open, closed), one pose
+    assert g.power.all()
+    ix, iy, it = np.unravel_index(g.rests[0], (len(g.grid.xs), len(g.grid.ys), len(g.grid.thetas)))
+    assert math.isclose(g.grid.xs[ix], 0.0, abs_tol=1e-12) and math.isclose(g.grid.ys[iy], 0.03) and it == 0
+    s = manipulation_scores(g)
+    assert s["reorientation_range"] == 0.0 and s["power_pinch"] == 0.0 and s["continuous_rotation"] == 0.0
+
+
 def test_the_turner_turns_the_square_and_its_plan_replays_through_simulate():
     text = json.dumps(TURNER)
     cfg = default_config()
