@@ -130,8 +130,10 @@ def test_shortlists_grow_where_the_final_winner_lies_deep_in_an_earlier_level(mo
     # A's level-0 rank 7 is below the top half of that shortlist, so level 1 grows, finds C
     assert s.top[0][0] == base[C].design_id
     level1 = set().union(*(ids for name, ids in scored if "level1" in name))
-    assert C in level1 and len(level1) == n  # C's own level-0 rank 12 > 16 / 2: grown again
-    assert s.levels[1].checks == [(8, 7), (16, 12)]
+    # the list grows to twice the depth the winner reached: 2 · 7 = 14, and then, C's own
+    # level-0 rank 12 being > 14 / 2, to 2 · 12 = 24 (or every design)
+    assert C in level1 and len(level1) == min(n, 24)
+    assert s.levels[1].checks == [(8, 7), (14, 12)]
 
 
 def test_refine_improves_records_and_resumes(small):

@@ -12,14 +12,15 @@ takes the previous level's top ``n = 4K · 2^(L−1−ℓ)`` designs (``K`` = th
 wanted: 4K at the last level, twice that at the one before, ...), scores them, and finds
 how deep in the previous level's ranking its own top K reach, ``depth``; while
 ``depth > n / 2`` (the winners reach into the lower half of the shortlist, so more may
-lie beyond it) and designs remain, it doubles ``n`` and scores the newly promoted ones;
+lie beyond it) and designs remain, it grows ``n`` to ``MARGIN · depth`` (the smallest
+list the winners found so far would clear; MARGIN = 2) and scores the newly promoted ones;
 when the previous level has scored fewer than ``n`` designs, it first grows that level's
 shortlist (and so on back to level 0). Once the last level has settled, the final top K
 are checked against every earlier level: where they reach below the top 1/MARGIN of
 level ℓ's shortlist in level ℓ − 1's ranking (two adjacent levels can agree while the
-winners lie deep in an earlier list), level ℓ's shortlist doubles and the levels after
-it settle again. A shortlist is therefore sized by the measured agreement between
-levels, and halves from level to level only where they agree.
+winners lie deep in an earlier list), level ℓ's shortlist grows to MARGIN times that
+depth and the levels after it settle again. A shortlist is therefore sized by the
+measured agreement between levels, and halves from level to level only where they agree.
 """
 from __future__ import annotations
 
@@ -201,9 +202,9 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             lv.rounds.append((len(promoted), depth))
             if depth <= len(promoted) / MARGIN or len(promoted) >= len(keep):
                 return
+            n = min(len(keep), MARGIN * depth)
             log(f"handopt: level {lv.index}: its top {top} reach rank {depth} of the previous level's "
-                f"{len(promoted)}: promoting {min(2 * len(promoted), len(keep))}")
-            n = min(len(keep), 2 * len(promoted))
+                f"{len(promoted)}: promoting {n}")
 
     def shallow_level() -> tuple[int, int, int]:
         """The first level ℓ ≥ 1 whose shortlist the final top K do not clear (they reach
@@ -215,7 +216,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             n = len(scored[index])
             if depth > n / MARGIN and n < len(keep):
                 log(f"handopt: the final top {top} reach rank {depth} of level {index - 1}'s list, below the "
-                    f"top half of level {index}'s shortlist of {n}: promoting {min(2 * n, len(keep))}")
+                    f"top half of level {index}'s shortlist of {n}: promoting {min(MARGIN * depth, len(keep))}")
                 return index, n, depth
         return 0, 0, 0
 
@@ -231,7 +232,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             if not index:
                 break
             levels[index].checks.append((n, depth))
-            ensure(index, min(len(keep), 2 * n))
+            ensure(index, min(len(keep), MARGIN * depth))
             for later in levels[index + 1:]:
                 settle(later)
     except _Stop:
