@@ -268,8 +268,8 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
             for j in range(N):
                 if col[j] and adms[g, j]:
                     e, b = _best_edge_into(j, comp, types, gvals, segs, stride, nb, nodes, w, x, y, c, s, circ, ell,
-                                           cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, fstamp, bc, bstamp,
-                                           stamp)
+                                           cap, verts, offs, bound, r_link, iters, seg, wact, wlip, wf, fstamp, bc,
+                                           bstamp, stamp)
                     if e >= 0:
                         ej[j] = e
                         bj[j] = b
