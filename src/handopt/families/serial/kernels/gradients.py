@@ -148,6 +148,25 @@ def _edge_gradient(types, gvals, segs, stride, w, i, a, dirn, b, x, y, c, s, cir
     out[2] = f * g_t
 
 
+@nrt_free
+def _same_settling(adm_g, adm_h, col, comp, prev, nb, N):
+    """Does a set with admissibility ``adm_g`` and free component ``comp`` settle every
+    node as the set ``adm_h`` with component ``prev`` did at the same pose? Yes when the
+    components are equal and no node the two admit differently is a penetrating node next
+    to the component (only those are sources): the sources, and so the labelled
+    transform, are then the same."""
+    for i in range(N):
+        if comp[i] != prev[i]:
+            return False
+    for j in range(N):
+        if adm_g[j] != adm_h[j] and col[j]:
+            for e in range(nb.shape[1]):
+                i = nb[j, e]
+                if i >= 0 and comp[i]:
+                    return False
+    return True
+
+
 @kernel
 def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
                          poses, rowmap, cmd_nodes, cmd_off, iters):
@@ -156,7 +175,8 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
 
     The palm only removes nodes, so the collision tests, boundary points and their
     gradients at a pose are computed once for every set; the free component, the sources
-    and the labelled transform are per set.
+    and the labelled transform are per set, and a set whose component and sources equal
+    the last computed set's at that pose takes its rows (they are the same).
 
     Parameters
     ----------
@@ -227,6 +247,7 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
     fstamp = np.zeros((N, K2), dtype=np.int64)
     gout = np.empty(3)
     wk = np.empty(14)
+    prev = np.zeros(N, dtype=np.bool_)  # the component of the last set computed at this pose
     nb = _neighbours(n, k, N, stride)
     live = _live_prefixes(_reachable(adms, opens, nb, N), k, n, N, stride)
     bound = L + r_link
@@ -252,6 +273,9 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
         s = math.sin(poses[p, 2])
         _collide(types, d, phi, gvals, circ, ell, cap, verts, offs, L, r_link, x, y, c, s, N, stride,
                  segs, reach, total_reach, live, status, col)
+        gl = -1  # the last set computed at this pose, its slot and zero-gradient row
+        sl = -1
+        zero_row = -1
         for g in range(G):
             r = rowmap[g, p]
             if r < 0:
@@ -262,6 +286,18 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
             if not ok:
                 continue
             feasible[slot] = True
+            C = cmd_off[g + 1] - cmd_off[g]
+            base = out_off[g] + r * C
+            if gl >= 0 and _same_settling(adms[g], adms[gl], col, comp, prev, nb, N):
+                # v, lab and used are still set gl's: share its rows
+                starts[slot] = starts[sl]
+                counts[slot] = counts[sl]
+                for cc in range(C):
+                    node = cmd_nodes[cmd_off[g] + cc]
+                    lb = lab[node]
+                    node_row[base + cc] = zero_row if lb < 0 else used[lb]
+                    energy[base + cc] = v[node]
+                continue
             for i in range(N):
                 v[i] = 0.0 if comp[i] else np.inf
                 lab[i] = -1
@@ -312,16 +348,23 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 grads[M, 2] = gc[j, e, 2]
                 used[j] = M
                 M += 1
-            C = cmd_off[g + 1] - cmd_off[g]
-            base = out_off[g] + r * C
             for cc in range(C):
                 node = cmd_nodes[cmd_off[g] + cc]
                 lb = lab[node]
                 node_row[base + cc] = zero_row if lb < 0 else used[lb]
                 energy[base + cc] = v[node]
             counts[slot] = M - starts[slot]
-    # the rows in slot order (they were written in pose order)
-    out = np.empty((M, 3))
+            gl = g
+            sl = slot
+            for i in range(N):
+                prev[i] = comp[i]
+    # the rows in slot order (they were written in pose order; a shared block is copied
+    # to each slot that takes it)
+    total = 0
+    for slot in range(S):
+        if starts[slot] >= 0:
+            total += counts[slot]
+    out = np.empty((total, 3))
     m = 0
     for slot in range(S):
         offsets[slot] = m
