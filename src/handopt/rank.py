@@ -54,11 +54,10 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
     one line) when no family has them all.
     """
     wanted = list(dict.fromkeys(([metric] if metric else []) + list(pareto)))
-    subs = {fam: designs[designs["family"] == fam].dropna(axis=1, how="all")
-            for fam in sorted(designs["family"].unique())}
+    groups = {fam: designs[designs["family"] == fam] for fam in sorted(designs["family"].unique())}
+    subs = {fam: rows.dropna(axis=1, how="all") for fam, rows in groups.items()}
     missing = {fam: [c for c in wanted if c not in sub.columns] for fam, sub in subs.items()}
-    for fam in subs:  # a metric of its own that no valid design has (invalid ones score 0)
-        rows = designs[designs["family"] == fam]
+    for fam, rows in groups.items():  # a metric of its own that no valid design has (invalid ones score 0)
         live = rows[rows["valid"].astype(bool)] if "valid" in rows.columns else rows
         live = live if len(live) else rows
         blank = [c for c in wanted if c in get(fam).design_columns() and c in rows.columns and live[c].isna().all()]

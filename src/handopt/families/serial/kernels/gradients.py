@@ -167,6 +167,17 @@ def _same_settling(adm_g, adm_h, col, comp, prev, nb, N):
     return True
 
 
+@kernel(inline="always")
+def _settled_block(cmd_nodes, c0, C, lab, v, used, zero_row, node_row, energy, base):
+    """One set's (pose, command) entries: the gradient row each wanted command node
+    settles with (its source's, or ``zero_row`` on a free node) and its energy."""
+    for cc in range(C):
+        node = cmd_nodes[c0 + cc]
+        lb = lab[node]
+        node_row[base + cc] = zero_row if lb < 0 else used[lb]
+        energy[base + cc] = v[node]
+
+
 @kernel
 def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts, offs, L, r_link,
                          poses, rowmap, cmd_nodes, cmd_off, iters):
@@ -292,11 +303,7 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 # v, lab and used are still set gl's: share its rows
                 starts[slot] = starts[sl]
                 counts[slot] = counts[sl]
-                for cc in range(C):
-                    node = cmd_nodes[cmd_off[g] + cc]
-                    lb = lab[node]
-                    node_row[base + cc] = zero_row if lb < 0 else used[lb]
-                    energy[base + cc] = v[node]
+                _settled_block(cmd_nodes, cmd_off[g], C, lab, v, used, zero_row, node_row, energy, base)
                 continue
             for i in range(N):
                 v[i] = 0.0 if comp[i] else np.inf
@@ -348,11 +355,7 @@ def finger_gradient_sets(types, d, phi, gvals, w, adms, opens, circ, ell, cap, v
                 grads[M, 2] = gc[j, e, 2]
                 used[j] = M
                 M += 1
-            for cc in range(C):
-                node = cmd_nodes[cmd_off[g] + cc]
-                lb = lab[node]
-                node_row[base + cc] = zero_row if lb < 0 else used[lb]
-                energy[base + cc] = v[node]
+            _settled_block(cmd_nodes, cmd_off[g], C, lab, v, used, zero_row, node_row, energy, base)
             counts[slot] = M - starts[slot]
             gl = g
             sl = slot
