@@ -30,6 +30,14 @@ def fault_env(base=None, kill: str | None = None, hold_after: int | None = None,
     return env
 
 
+def pytest_collection_modifyitems(session, config, items):
+    """The compile check first: on a fresh checkout it fills the empty kernel cache the
+    rest of the session then loads from (tests/test_compile.py)."""
+    first = [it for it in items if it.path.name == "test_compile.py"]
+    if first:
+        items[:] = first + [it for it in items if it not in first]
+
+
 @pytest.fixture(scope="session")
 def tiny_serial(tmp_path_factory):
     """A whole sweep of tests/data/tiny.yaml (6 designs x 2 objects, one worker), read only."""

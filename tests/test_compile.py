@@ -8,16 +8,24 @@ literal argument at a call site does the same for good. Such copies cost about 9
 they select the exact or the bounding mode of a clearance kernel.
 
 The check needs an empty numba cache (kernels loaded from the cache never compile their
-callees), so it runs in a fresh process and takes as long as a first run's compile.
+callees), so it runs in a fresh process, compiling into an empty directory, and takes as
+long as a first run's compile. When the session's own cache has no compile of the lazily
+compiled kernels yet (a fresh checkout, as in CI), that process's compiles are copied
+into it; this module runs first (tests/conftest.py), so the rest of the session loads
+those kernels instead of compiling them a second time.
 
 Kernels compiled without the runtime (:mod:`handopt.jit`) must not return arrays: the
 caller would release a reference it was never given. Every kernel is compiled by
 :mod:`handopt.jit` (cached, numpy error model).
 """
+import importlib
 import json
 import os
+import pkgutil
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -37,6 +45,17 @@ ds = [SerialDesign("RPR", p, (0.04, 0.03, 0.03), (0.1, 0.0, -0.2)) for p in (0.0
 for obj in ("T1", "T7", "T9"):  # 2-D and 3-D wrench spaces, one- and two-set tables
     evaluate_serial(ds[0], builtin(obj), res)
     evaluate_serial_group(ds, builtin(obj), res, Constants(), 0, ["a", "b"])
+import numpy as np
+from handopt.families.fractal.design import FractalSpec
+from handopt.families.fractal.grasp import solve_grasp
+from handopt.families.fractal.kernels.potential import objective
+from handopt.families.fractal.potential import hand_arrays, shape_arrays
+spec = FractalSpec.from_params(n=2)
+for obj in ("T1", "T3", "T9"):  # convex, circular, concave
+    solve_grasp(spec, builtin(obj), (0.0, 0.0, 0.3))
+    for order in (1, 2):  # the L-BFGS-B fallback's entry point, called from Python
+        objective(order, np.zeros(7), np.zeros(10), np.arange(3, 10), np.ones(7), hand_arrays(spec),
+                  shape_arrays(builtin(obj)))
 seen, literal, nrt_off, returns_array, options = 0, {}, set(), [], {}
 for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
     if info.name.endswith("__main__"):
@@ -63,11 +82,51 @@ print(json.dumps({"seen": seen, "literal": literal, "nrt_off": sorted(nrt_off),
 """
 
 
+def _lazy_kernels() -> list:
+    """handopt's cached kernels that compile on first call (not those given signatures,
+    which compile or load when imported)."""
+    from numba.core.registry import CPUDispatcher
+
+    import handopt
+
+    out = []
+    for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
+        if info.name.endswith("__main__"):
+            continue
+        for obj in vars(importlib.import_module(info.name)).values():
+            if (isinstance(obj, CPUDispatcher) and not obj.signatures
+                    and getattr(getattr(obj, "_cache", None), "_cache_file", None) is not None):
+                out.append(obj)
+    return out
+
+
+def _share_compile(compiled: Path) -> int:
+    """Copy the compiles in ``compiled`` (a NUMBA_CACHE_DIR) into the cache this session
+    uses, when none of its lazy kernels has one there yet; returns the kernels copied."""
+    from numba.core.caching import _CacheLocator
+
+    lazy = _lazy_kernels()
+    if any(Path(k._cache._cache_file._index_path).exists() for k in lazy):
+        return 0
+    copied = 0
+    for k in lazy:
+        index = Path(k._cache._cache_file._index_path)
+        src = compiled / _CacheLocator.get_suitable_cache_subpath(k.py_func.__code__.co_filename)
+        files = sorted(src.glob(index.stem + ".*nb[ic]"))
+        if (src / index.name).exists():
+            index.parent.mkdir(parents=True, exist_ok=True)
+            for f in files:
+                shutil.copyfile(f, index.parent / f.name)
+            copied += 1
+    return copied
+
+
 @pytest.mark.slow
 def test_kernels_compile_once_and_the_hot_ones_without_refcounts(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     out = subprocess.run([sys.executable, "-c", _SNIPPET], env=env, capture_output=True, text=True,
                          check=True).stdout
+    _share_compile(tmp_path)
     got = json.loads(out.strip().splitlines()[-1])
     assert got["seen"] > 40  # the kernels and their callees did compile in that process
     assert got["literal"] == {}

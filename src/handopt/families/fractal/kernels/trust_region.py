@@ -173,7 +173,9 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u_floor, u0, cols, sc, h
     q0 = u0[:3]
     z = _clip(z0, lo, hi)
     delta = 1.0
-    U, g, H = objective(2, z, u0, cols, sc, hand, shp)
+    # order 2, typed int64: a literal 2 would compile the potential a second time
+    two = cols.shape[0] * 0 + 2
+    U, g, H = objective(two, z, u0, cols, sc, hand, shp)
     it = 0
     fr = np.empty(m, dtype=np.int64)
     while it < maxit:
@@ -214,7 +216,7 @@ def newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u_floor, u0, cols, sc, h
             zn = _clip(z + dz, lo, hi)
             dz = zn - z
             pred = -(np.dot(g, dz) + 0.5 * np.dot(dz, np.dot(H, dz)))
-            Un, gn, Hn = objective(2, zn, u0, cols, sc, hand, shp)
+            Un, gn, Hn = objective(two, zn, u0, cols, sc, hand, shp)
             rho = (U - Un) / pred if pred > 0 else -1.0
             nsy = math.sqrt(np.dot(sy, sy))  # as np.linalg.norm computes it
             if rho < 0.25:
