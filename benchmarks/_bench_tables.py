@@ -1,5 +1,6 @@
-"""The energy tables' anatomy for ``bench.py``: the finger-table kernel calls a sweep makes,
-captured and replayed with fewer boundary iterations, and their collision tests alone."""
+"""The kernels' anatomy for ``bench.py``: the finger-table and wrench-set kernel calls a
+sweep makes, captured and replayed with fewer boundary iterations, and the table calls'
+collision tests alone."""
 from __future__ import annotations
 
 import contextlib
@@ -12,7 +13,7 @@ from numba import njit
 from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
 from handopt.families.serial.kernels.gridgraph import _neighbours
 
-__all__ = ["capturing_kernel_calls", "table_anatomy"]
+__all__ = ["capturing_kernel_calls", "table_anatomy", "wrench_set_anatomy"]
 
 
 @njit(error_model="numpy")  # as handopt.jit.kernel compiles, but not cached (benchmark-only)
@@ -43,22 +44,30 @@ def _collisions_only(types, d, phi, gvals, w, adms, opens, circ, ell, cap, verts
 
 
 @contextlib.contextmanager
-def capturing_kernel_calls(calls: list):
+def capturing_kernel_calls(calls: list, gradient_calls: list | None = None):
     """Record the arguments of every :func:`handopt.families.serial.kernels.freeset.finger_energy_tables`
-    call the sweep's table path (:mod:`handopt.families.serial.tables`) makes meanwhile."""
+    call (and, into ``gradient_calls``, every
+    :func:`handopt.families.serial.kernels.gradients.finger_gradient_sets` call) the sweep's
+    table path (:mod:`handopt.families.serial.tables`) makes meanwhile."""
     import handopt.families.serial.tables as shared
 
-    kernel = shared.finger_energy_tables
+    kernels = {"finger_energy_tables": (shared.finger_energy_tables, calls),
+               "finger_gradient_sets": (shared.finger_gradient_sets, gradient_calls)}
 
-    def capture(*a):
-        calls.append(a)
-        return kernel(*a)
+    def capture(kernel, into):
+        def run(*a):
+            into.append(a)
+            return kernel(*a)
+        return run
 
-    shared.finger_energy_tables = capture
+    for name, (kernel, into) in kernels.items():
+        if into is not None:
+            setattr(shared, name, capture(kernel, into))
     try:
         yield calls
     finally:
-        shared.finger_energy_tables = kernel
+        for name, (kernel, _) in kernels.items():
+            setattr(shared, name, kernel)
 
 
 def table_anatomy(calls, rounds: int = 3) -> dict:
@@ -82,4 +91,22 @@ def table_anatomy(calls, rounds: int = 3) -> dict:
             out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
     out["wanted"] = sum(c[0] for c in counts)
     out["touched"] = sum(c[1] for c in counts)
+    return out
+
+
+def wrench_set_anatomy(calls, rounds: int = 3) -> dict:
+    """Seconds of the captured wrench-set kernel calls replayed with their boundary
+    iterations (30 by default), 5 and 1, each the best of ``rounds``: as
+    :func:`table_anatomy`, for the kernel of every node's settled gradient at the test
+    poses."""
+    from handopt.families.serial.kernels.gradients import finger_gradient_sets
+
+    it = int(calls[0][18])
+    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
+    for _ in range(rounds):
+        for iters in out["iters"]:
+            t0 = time.perf_counter()
+            for a in calls:
+                finger_gradient_sets(*a[:18], iters)
+            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
     return out

@@ -10,6 +10,8 @@ topologies and all 10 objects at the config's resolution (the default one unless
   tables with 30 (the default), 5 and 1 boundary iterations, which split the table time
   into boundary refinement (regula falsi), boundary isolation (predicate bisection steps
   2–5) and the rest (collisions, component searches, transforms, one predicate step);
+  and the same split of the wrench-set kernel (every node's settled gradient at the
+  test poses);
 - throughput in pairs per second with 1 and 2 workers and the speed-up, on the sweep's own
   tasks (two seeded finger groups per topology, each on every object);
 - peak RSS of this process and of its workers;
@@ -46,7 +48,7 @@ if str(HERE) not in sys.path:  # the helper modules beside this script (when imp
     sys.path.insert(0, str(HERE))
 
 from _bench_machine import compile_time, machine_probe  # noqa: E402
-from _bench_tables import capturing_kernel_calls, table_anatomy  # noqa: E402
+from _bench_tables import capturing_kernel_calls, table_anatomy, wrench_set_anatomy  # noqa: E402
 
 
 def sample_pairs(n_pairs: int, seed: int = 0, config=ROOT / "configs" / "modelw.yaml"):
@@ -272,8 +274,8 @@ def main(argv=None):
     n_obj = len(cfg.objects)
     phases(*pairs[0], st, by_finger[pairs[0][0].design_id], tempfile.mkdtemp(), n_obj)  # warm the numba cache
     rows = []
-    calls = []
-    with tempfile.TemporaryDirectory() as tmp, capturing_kernel_calls(calls):
+    calls, gcalls = [], []
+    with tempfile.TemporaryDirectory() as tmp, capturing_kernel_calls(calls, gcalls):
         for d, k in pairs:
             r = phases(d, k, st, by_finger[d.design_id], tmp, n_obj)
             r.update(topology=d.topology, object=k)
@@ -309,6 +311,16 @@ def main(argv=None):
                         ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
                          an[i1] - an["collisions"])):
             print(f"  {name:70s} {v:7.2f} s {v / full:6.1%}")
+    if gcalls:
+        an = wrench_set_anatomy(gcalls)
+        it, i5, i1 = an["iters"]
+        print(f"\nwrench-set kernel's anatomy ({an['calls']} kernel calls, the phases sample's; replayed with "
+              f"{it} / {i5} / {i1} boundary iterations, best of 3 rounds: {an[it]:.2f} / {an[i5]:.2f} / "
+              f"{an[i1]:.2f} s):")
+        for name, v in ((f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
+                        (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1]),
+                        ("the rest: collisions, searches, step 1, transforms, gradients", an[i1])):
+            print(f"  {name:70s} {v:7.2f} s {v / an[it]:6.1%}")
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
