@@ -51,7 +51,7 @@ from handopt.families.fractal.grasp import solve_grasp
 from handopt.families.fractal.kernels.potential import objective
 from handopt.families.fractal.potential import hand_arrays, shape_arrays
 spec = FractalSpec.from_params(n=2)
-for obj in ("T1", "T3", "T9"):  # convex, circular, concave
+for obj in ("T1", "T3", "T9"):  # circular, convex, concave
     solve_grasp(spec, builtin(obj), (0.0, 0.0, 0.3))
     for order in (1, 2):  # the L-BFGS-B fallback's entry point, called from Python
         objective(order, np.zeros(7), np.zeros(10), np.arange(3, 10), np.ones(7), hand_arrays(spec),
@@ -114,9 +114,12 @@ def _share_compile(compiled: Path) -> int:
         src = compiled / _CacheLocator.get_suitable_cache_subpath(k.py_func.__code__.co_filename)
         files = sorted(src.glob(index.stem + ".*nb[ic]"))
         if (src / index.name).exists():
-            index.parent.mkdir(parents=True, exist_ok=True)
-            for f in files:
-                shutil.copyfile(f, index.parent / f.name)
+            try:
+                index.parent.mkdir(parents=True, exist_ok=True)
+                for f in files:
+                    shutil.copyfile(f, index.parent / f.name)
+            except OSError:  # only a saving: the session then compiles what it needs itself
+                return copied
             copied += 1
     return copied
 
