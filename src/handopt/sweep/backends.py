@@ -140,8 +140,11 @@ def _retry_loky(idxs, tasks, objects, st, slots, on_death):
                 p.shutdown(wait=True, kill_workers=True)
 
 
-def shutdown_loky() -> None:
-    """Kill and join loky's reusable workers, if any (after an interrupt or an error)."""
+def shutdown_loky(kill: bool = True) -> None:
+    """Join loky's reusable workers, if any: killed (after an interrupt or an error), or
+    with ``kill=False`` (every task done) told to exit, so that none is stopped while it
+    releases loky's semaphores (a killed one can leave the resource tracker warning of a
+    "leaked semlock" at exit)."""
     try:
         from joblib.externals.loky import reusable_executor
     except ImportError:  # pragma: no cover
@@ -149,6 +152,6 @@ def shutdown_loky() -> None:
     ex = getattr(reusable_executor, "_executor", None)
     if ex is not None:
         try:
-            ex.shutdown(wait=True, kill_workers=True)
+            ex.shutdown(wait=True, kill_workers=kill)
         except Exception:  # pragma: no cover - already broken: nothing left to stop
             pass

@@ -200,7 +200,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 if backend == "loky":
                     # while the handlers still hold: a signal during the shutdown is an
                     # interrupt like any other, and none can find live workers after it
-                    shutdown_loky()
+                    shutdown_loky(kill=False)
             except KeyboardInterrupt:
                 summary.interrupted = "SIGINT"
             except Terminated:
