@@ -70,25 +70,40 @@ def capturing_kernel_calls(calls: list, gradient_calls: list | None = None):
             setattr(shared, name, kernel)
 
 
+def _best_times(jobs: dict, rounds: int) -> dict:
+    """The best of ``rounds`` seconds of each job (label → no-argument callable). Single
+    runs of these calls vary by ±30 % on a shared VM: the rounds interleave the jobs."""
+    best = {label: np.inf for label in jobs}
+    for _ in range(rounds):
+        for label, run in jobs.items():
+            t0 = time.perf_counter()
+            run()
+            best[label] = min(best[label], time.perf_counter() - t0)
+    return best
+
+
+def _iteration_jobs(kernel, calls, pos: int) -> tuple:
+    """((calls' boundary iterations, 5, 1), {iterations → replay of every call with them}):
+    ``pos`` is the iterations' position in the kernel's arguments (the last but maybe one)."""
+    it = int(calls[0][pos])
+    iters = (it, min(5, it), 1)
+
+    def replay(n):
+        return lambda: [kernel(*a[:pos], n, *a[pos + 1:]) for a in calls]
+
+    return iters, {n: replay(n) for n in iters}
+
+
 def table_anatomy(calls, rounds: int = 3) -> dict:
     """Seconds of the captured kernel calls replayed (:func:`capturing_kernel_calls`, so
     exactly the calls a sweep makes): the collision tests alone, and the whole kernel with
     the calls' boundary iterations (30 by default), 5 and 1, each the best of ``rounds``."""
     from handopt.families.serial.kernels.freeset import finger_energy_tables
 
-    it = int(calls[0][20])
-    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
-    _collisions_only(*calls[0])  # compile (not cached: a benchmark-only function)
-    # single runs of these calls vary by ±30 % on a shared VM: interleaved rounds, best of each
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        counts = [_collisions_only(*a) for a in calls]
-        out["collisions"] = min(out.get("collisions", np.inf), time.perf_counter() - t0)
-        for iters in out["iters"]:
-            t0 = time.perf_counter()
-            for a in calls:
-                finger_energy_tables(*a[:20], iters, a[21])
-            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
+    counts = [_collisions_only(*a) for a in calls]  # (also compiles it: a benchmark-only function)
+    iters, jobs = _iteration_jobs(finger_energy_tables, calls, 20)
+    out = {"calls": len(calls), "iters": iters,
+           **_best_times({"collisions": lambda: [_collisions_only(*a) for a in calls], **jobs}, rounds)}
     out["wanted"] = sum(c[0] for c in counts)
     out["touched"] = sum(c[1] for c in counts)
     return out
@@ -101,12 +116,5 @@ def wrench_set_anatomy(calls, rounds: int = 3) -> dict:
     poses."""
     from handopt.families.serial.kernels.gradients import finger_gradient_sets
 
-    it = int(calls[0][18])
-    out = {"calls": len(calls), "iters": (it, min(5, it), 1)}
-    for _ in range(rounds):
-        for iters in out["iters"]:
-            t0 = time.perf_counter()
-            for a in calls:
-                finger_gradient_sets(*a[:18], iters)
-            out[iters] = min(out.get(iters, np.inf), time.perf_counter() - t0)
-    return out
+    iters, jobs = _iteration_jobs(finger_gradient_sets, calls, 18)
+    return {"calls": len(calls), "iters": iters, **_best_times(jobs, rounds)}

@@ -233,6 +233,16 @@ def reference_ratio(n_cases: int):
     return fast, ref
 
 
+def _print_parts(an: dict, rest: list) -> None:
+    """A kernel anatomy's lines (``table_anatomy`` / ``wrench_set_anatomy`` output): the
+    boundary refinement and isolation from its replays, then ``rest`` (label, seconds),
+    each with its share of the whole kernel."""
+    it, i5, i1 = an["iters"]
+    for name, v in [(f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
+                    (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1])] + rest:
+        print(f"  {name:70s} {v:7.2f} s {v / an[it]:6.1%}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pairs", type=int, default=28, help="sample size (pairs), covers 14 topologies x 10 objects")
@@ -300,27 +310,20 @@ def main(argv=None):
         an = table_anatomy(calls)
         path = sum(r["group_tables"] for r in valid)
         it, i5, i1 = an["iters"]
-        full = an[it]
         print(f"\nenergy tables' anatomy ({an['calls']} kernel calls, those of the phases sample's tables; "
               f"{an['wanted']} wanted poses, {an['touched']} touching the finger; the kernel replayed "
               f"with {it} / {i5} / {i1} boundary iterations, best of 3 rounds: {an[it]:.2f} / {an[i5]:.2f} / "
               f"{an[i1]:.2f} s; the sample's table phase around these calls: {path:.2f} s):")
-        for name, v in ((f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
-                        (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1]),
-                        ("collision tests (alone)", an["collisions"]),
-                        ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
-                         an[i1] - an["collisions"])):
-            print(f"  {name:70s} {v:7.2f} s {v / full:6.1%}")
+        _print_parts(an, [("collision tests (alone)", an["collisions"]),
+                          ("the rest: searches, transforms, step 1 (1 iteration less collisions)",
+                           an[i1] - an["collisions"])])
     if gcalls:
         an = wrench_set_anatomy(gcalls)
         it, i5, i1 = an["iters"]
         print(f"\nwrench-set kernel's anatomy ({an['calls']} kernel calls, the phases sample's; replayed with "
               f"{it} / {i5} / {i1} boundary iterations, best of 3 rounds: {an[it]:.2f} / {an[i5]:.2f} / "
               f"{an[i1]:.2f} s):")
-        for name, v in ((f"boundary refinement (regula falsi; {it} vs {i5} iterations)", an[it] - an[i5]),
-                        (f"boundary isolation (predicate steps 2-{i5}; {i5} vs {i1})", an[i5] - an[i1]),
-                        ("the rest: collisions, searches, step 1, transforms, gradients", an[i1])):
-            print(f"  {name:70s} {v:7.2f} s {v / an[it]:6.1%}")
+        _print_parts(an, [("the rest: collisions, searches, step 1, transforms, gradients", an[i1])])
     per_topo = {t: np.mean([r["total"] for r in valid if r["topology"] == t] or [0.0]) for t in counts}
     study_1 = sum(counts[t] * len(cfg.objects) * per_topo[t] for t in counts)
     if not args.skip_throughput:
