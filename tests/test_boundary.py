@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from handopt.families.serial.kernels.boundary import (
+    ISOLATION_STEPS,
     R_JOINT,
     _bisect,
     _edge_links,
@@ -118,7 +119,7 @@ def test_bisection_steps_are_those_of_plain_bisection(topology, obj):
         ok, m = _component_edges(adm, start, col, nb, N, free, comp, queue, edges, True)
         for e in range(m):
             i, a, dirn = (int(v) for v in edges[e])
-            for steps in (3, 5):  # 5 or fewer steps: the kernel's answer is the bisection bracket's free end
+            for steps in (3, ISOLATION_STEPS):  # so few steps: the kernel's answer is the bracket's free end
                 got = _bisect(types, gvals, segs, stride, i, a, dirn, x, y, c, s, *packed, bound, R_LINK,
                               steps, seg, active, lip)
                 want = _plain_bisection(types, gvals, segs, stride, i, a, dirn, x, y, c, s, packed, bound, steps)

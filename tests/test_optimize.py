@@ -11,7 +11,8 @@ import pytest
 
 from handopt.config import load_config_text
 from handopt.rank import aggregate_designs
-from handopt.sweep.optimize import level_path, level_resolutions, optimize
+from handopt.families.serial.kernels.boundary import ISOLATION_STEPS
+from handopt.sweep.optimize import COARSE_BOUNDARY_ITERATIONS, level_path, level_resolutions, optimize
 from handopt.sweep.refine import refine
 from handopt.sweep.runner import run_sweep
 
@@ -64,6 +65,9 @@ def test_levels_coarsen_to_the_config_resolution():
     assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
     assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
     assert [r.wrench_sets for r in levels] == ["cageable", "all", "all"]
+    # level 0 bisects only; the later levels refine as the config says
+    assert [r.boundary_iterations for r in levels] == [5, 16, 16]
+    assert COARSE_BOUNDARY_ITERATIONS == ISOLATION_STEPS
 
 
 def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):

@@ -33,10 +33,17 @@ import numpy as np
 
 from handopt.sweep.sampling import sample_designs
 
-__all__ = ["Level", "OptimizeSummary", "optimize", "level_resolutions", "level_path", "MARGIN"]
+__all__ = ["Level", "OptimizeSummary", "optimize", "level_resolutions", "level_path", "MARGIN",
+           "COARSE_BOUNDARY_ITERATIONS"]
 
 #: The winners must lie in the top 1/MARGIN of a shortlist for it to stop growing.
 MARGIN = 2
+
+#: ``boundary_iterations`` of level 0: the serial kernels' bisection steps alone
+#: (``ISOLATION_STEPS`` of :mod:`handopt.families.serial.kernels.boundary`), so boundary
+#: points lie within 1/32 of a joint cell on the free side and no exact clearance is
+#: computed (about 40 % of level 0's time).
+COARSE_BOUNDARY_ITERATIONS = 5
 
 
 @dataclass
@@ -72,7 +79,12 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     pose lies on the escape border. Level 0 computes the serial wrench sets only where
     they count for H (``wrench_sets: cageable``; its ``manipulability_free`` is NaN): most
     of its designs are cageable at few test poses. The later levels' shortlists, the best
-    designs, are cageable at many, where that mode costs more than it saves.
+    designs, are cageable at many, where that mode costs more than it saves. Level 0 also
+    locates the sub-cell boundary points by bisection alone
+    (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of its joint cell, on the free side,
+    up to ~2 mJ of energy at the default constants), a screen's accuracy; the later levels
+    refine them as the config says (level 1 with 1/32 put a final winner 44th of its 80
+    on the full study, against 17th refined).
     """
     margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
                                                             (res.pose_box.y, res.test_box.y)))
@@ -86,6 +98,8 @@ def level_resolutions(res, n_levels: int = 3) -> list:
             joint_samples=max(3, int(round(res.joint_samples / s))),
             pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
             commands=max(16, int(round(res.commands / s ** 2))),
+            boundary_iterations=(min(res.boundary_iterations, COARSE_BOUNDARY_ITERATIONS) if lv == 0
+                                 else res.boundary_iterations),
             wrench_sets="cageable" if lv == 0 else res.wrench_sets)))
     return out
 

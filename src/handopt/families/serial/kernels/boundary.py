@@ -23,6 +23,11 @@ from handopt.jit import kernel, nrt_free
 R_JOINT = 0
 P_JOINT = 1
 
+#: Bisection steps on the penetration predicate before the regula falsi refinement; with
+#: ``iters`` ≤ this the point is the free end of the bisection bracket, no clearance
+#: computed.
+ISOLATION_STEPS = 5
+
 
 @nrt_free
 def _edge_links(seg0, a, k, rot, ux, uy, u, seg):
@@ -175,7 +180,7 @@ def _isolate(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap,
         active[lk] = True
     lo = 0.0
     hi = 1.0
-    nsteps = min(iters, 5)
+    nsteps = min(iters, ISOLATION_STEPS)
     refine = nsteps < iters
     # A predicate step's bound g at t decides every later midpoint m with |g| > lmax·|m − t|
     # (plus a float margin) the same way, so that step is not evaluated. Free points lie
@@ -235,7 +240,7 @@ def _refine(types, gvals, segs, stride, i, a, dirn, x, y, c, s, circ, ell, cap, 
     seg0 = segs[i]
     base, step = _edge_step(gvals, stride, n, i, a, dirn)
     tol = math.ldexp(1.0, -iters)  # exactly 0.5**iters, without a pow
-    if iters <= 5:
+    if iters <= ISOLATION_STEPS:
         return base + lo * step
     rot = types[a] == R_JOINT
     if math.isnan(glo):
