@@ -82,32 +82,34 @@ print(json.dumps({"seen": seen, "literal": literal, "nrt_off": sorted(nrt_off),
 """
 
 
-def _lazy_kernels() -> list:
-    """handopt's cached kernels that compile on first call (not those given signatures,
-    which compile or load when imported)."""
-    from numba.core.registry import CPUDispatcher
-
+def _handopt_modules() -> list:
     import handopt
 
-    out = []
-    for info in pkgutil.walk_packages(handopt.__path__, "handopt."):
-        if info.name.endswith("__main__"):
-            continue
-        for obj in vars(importlib.import_module(info.name)).values():
-            if (isinstance(obj, CPUDispatcher) and not obj.signatures
-                    and getattr(getattr(obj, "_cache", None), "_cache_file", None) is not None):
-                out.append(obj)
-    return out
+    return [importlib.import_module(info.name) for info in pkgutil.walk_packages(handopt.__path__, "handopt.")
+            if not info.name.endswith("__main__")]
+
+
+def _lazy_kernels(modules) -> list:
+    """The cached kernels of ``modules`` that compile on first call (not those given
+    signatures, which compile or load when imported)."""
+    from numba.core.registry import CPUDispatcher
+
+    return [obj for mod in modules for obj in vars(mod).values()
+            if isinstance(obj, CPUDispatcher) and not obj.signatures
+            and getattr(getattr(obj, "_cache", None), "_cache_file", None) is not None]
 
 
 def _share_compile(compiled: Path) -> int:
     """Copy the compiles in ``compiled`` (a NUMBA_CACHE_DIR) into the cache this session
-    uses, when none of its lazy kernels has one there yet; returns the kernels copied."""
+    uses, when it holds none of handopt's kernels yet; returns the kernels copied."""
     from numba.core.caching import _CacheLocator
 
-    lazy = _lazy_kernels()
-    if any(Path(k._cache._cache_file._index_path).exists() for k in lazy):
+    from handopt.jit import kernels_cached
+
+    modules = _handopt_modules()
+    if kernels_cached(modules):
         return 0
+    lazy = _lazy_kernels(modules)
     copied = 0
     for k in lazy:
         index = Path(k._cache._cache_file._index_path)

@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from handopt.config import load_config_text
-from handopt.rank import aggregate_designs
 from handopt.families.serial.kernels.boundary import ISOLATION_STEPS
+from handopt.rank import aggregate_designs
 from handopt.sweep.optimize import COARSE_BOUNDARY_ITERATIONS, level_path, level_resolutions, optimize
 from handopt.sweep.refine import refine
 from handopt.sweep.runner import run_sweep

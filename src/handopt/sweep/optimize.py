@@ -42,7 +42,8 @@ MARGIN = 2
 #: ``boundary_iterations`` of level 0: the serial kernels' bisection steps alone
 #: (``ISOLATION_STEPS`` of :mod:`handopt.families.serial.kernels.boundary`), so boundary
 #: points lie within 1/32 of a joint cell on the free side and no exact clearance is
-#: computed (about 40 % of level 0's time).
+#: computed (about 40 % of level 0's time). A copy, so that importing the sweep does not
+#: import numba; tests/test_optimize.py checks that the two agree.
 COARSE_BOUNDARY_ITERATIONS = 5
 
 
@@ -83,8 +84,8 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     locates the sub-cell boundary points by bisection alone
     (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of its joint cell, on the free side,
     up to ~2 mJ of energy at the default constants), a screen's accuracy; the later levels
-    refine them as the config says (level 1 with 1/32 put a final winner 44th of its 80
-    on the full study, against 17th refined).
+    refine them as the config says (on level 1's cells 1/32 is more energy than the 1 mJ
+    cage depth, enough to reorder the designs the last level chooses from).
     """
     margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
                                                             (res.pose_box.y, res.test_box.y)))
