@@ -27,7 +27,11 @@ Grasp (two stages)
 Both stages use a projected trust-region Newton method with the exact subproblem solved in
 the Hessian's eigenbasis (:mod:`handopt.families.fractal.solver`; its Newton iteration is compiled
 together with the potential: :mod:`handopt.families.fractal.kernels.trust_region`,
-:mod:`handopt.families.fractal.kernels.potential`). The trust region never moves the
+:mod:`handopt.families.fractal.kernels.potential`). For a shape with primitive arrays the
+whole grasp, scan, stages, final potential and stiffness, is one compiled call
+(:mod:`handopt.families.fractal.kernels.grasp`, the same steps and floats); the stages
+here serve the reference solver, shapes known only by their sdf, and the rare pose whose
+stage needs the fallback. The trust region never moves the
 object or the actuator more than ``STEP_LENGTH`` (2 mm) nor a joint more than
 ``STEP_ANGLE`` per step, so no tip can tunnel through the object (whose potential is a
 barrier ≫ F_a·opening), and it follows negative curvature, so the result is
@@ -60,10 +64,11 @@ import numpy as np
 
 from handopt.families.fractal.contacts import object_contacts
 from handopt.families.fractal.design import FractalSpec, hand_fk, n_finger_joints, reach
-from handopt.families.fractal.distance import object_sdf2
+from handopt.families.fractal.distance import identity_cache, object_sdf2
+from handopt.families.fractal.kernels.grasp import REASONS, grasp_pose
 from handopt.families.fractal.kernels.potential import assemble_potential, fk_kernel, potential_u
 from handopt.families.fractal.potential import hand_arrays, shape_arrays
-from handopt.families.fractal.solver import minimise, minimise_grasp, stop_reason
+from handopt.families.fractal.solver import MAX_ITER, StageResult, minimise, minimise_grasp, stop_reason
 from handopt.families.fractal.stiffness import object_stiffness
 
 __all__ = ["contact_law", "potential", "GraspResult", "solve_grasp", "SETTLE_BOUND", "PRELOAD_SHARE",
@@ -145,15 +150,23 @@ def potential(spec: FractalSpec, shape, q, Theta, *, order: int = 2, reference: 
     return out
 
 
+@identity_cache
+def _closing_scan(spec):
+    """(openings, tip centres): the closing scan's openings a, descending from opening_max
+    (m), and the straight hand's tip centres at a = 0 (2nt, 2)."""
+    step = 0.5 * spec.rho  # tips move a/2: a quarter tip diameter per scan step cannot skip an object
+    grid = np.arange(spec.opening_max, -1e-12, -step)
+    base = hand_fk(spec, np.zeros(2 * n_finger_joints(spec) + 1))["centres"]
+    return np.ascontiguousarray(grid), np.ascontiguousarray(base)
+
+
 def _first_contact_opening(spec, shape, q, nj):
     """Largest a on a fine scan at which a straight (θ = 0) hand does not yet touch.
 
     Returns the last contact-free opening before first contact, or None if the straight
     hand never touches for a ∈ [0, opening_max].
     """
-    step = 0.5 * spec.rho  # tips move a/2: a quarter tip diameter per scan step cannot skip an object
-    grid = np.arange(spec.opening_max, -1e-12, -step)
-    base = hand_fk(spec, np.concatenate([np.zeros(2 * nj), [0.0]]))["centres"]
+    grid, base = _closing_scan(spec)
     nt2 = base.shape[0]
     shift = np.where(np.arange(nt2) < nt2 // 2, -0.5, 0.5)
     pts = base[None, :, :] + np.stack([shift[None, :] * grid[:, None], np.zeros((grid.size, nt2))], axis=2)
@@ -326,10 +339,14 @@ def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> G
     box_len, box_ang = STEP_LENGTH / ell, STEP_ANGLE
     gtol = 1e-9 * spec.F_a * ell
     shp = shape_arrays(shape)
-    scales = (ell, box_ang, box_len, gtol, reference)
-    Theta, st1 = _close(spec, shape, shp, q0, nj, *scales)
     # a circle's rotation is a symmetry and is held
     rot_free = shape.symmetry_order != 0
+    if shp is not None and not reference:
+        done = _solve_compiled(spec, shape, shp, q0, rot_free, ell, box_ang, box_len, gtol)
+        if done is not None:
+            return done
+    scales = (ell, box_ang, box_len, gtol, reference)
+    Theta, st1 = _close(spec, shape, shp, q0, nj, *scales)
     free_q = [0, 1, 2] if rot_free else [0, 1]
     st2 = None
     q = q0.copy()
@@ -354,3 +371,30 @@ def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> G
                        eigenvalues=st["eigenvalues"], lambda_min=st["lambda_min"],
                        stable=bool(status == "settled" and st["stable"]),
                        iterations=sum(s.iterations for s in stages if s is not None))
+
+
+def _solve_compiled(spec, shape, shp, q0, rot_free, ell, box_ang, box_len, gtol):
+    """:func:`solve_grasp` in one compiled call
+    (:func:`handopt.families.fractal.kernels.grasp.grasp_pose`: the same stages and steps),
+    or None where a stage needs the L-BFGS-B fallback (the caller then takes the Python
+    path, whose steps are the same up to there)."""
+    grid, base = _closing_scan(spec)
+    (done, missed, conv, its, reasons, q, Theta, force, normal, tip, sdf, C, Kq, K1q, K2q, eig, lam,
+     stable) = grasp_pose(q0, rot_free, hand_arrays(spec), shp, base, grid, ell, box_ang, box_len, gtol,
+                          float(spec.theta_lim), float(spec.opening_max), SETTLE_BOUND * shape.L,
+                          0.5 * _least_contact_energy(spec, shp), float(shape.L), MAX_ITER)
+    if not done:
+        return None
+    stages = (None, None) if missed else tuple(StageResult(None, bool(conv[i]), int(its[i]), REASONS[reasons[i]])
+                                               for i in range(2))
+    delta = spec.rho - sdf
+    n_c = int((delta > 0).sum())
+    preload = float(force.sum())
+    disp = float(np.hypot(*(q[:2] - q0[:2])))
+    status = _status(stages, disp, SETTLE_BOUND * shape.L, n_c, preload, spec.F_a)
+    return GraspResult(q0=np.array(q0, dtype=float), q=q, Theta=Theta, converged=not missed and bool(conv.all()),
+                       settled=status == "settled", status=status, preload=preload, displacement=disp,
+                       rotation=float(q[2] - q0[2]), n_contacts=n_c, tips=tip, delta=delta, force=force,
+                       points=C[tip] - sdf[:, None] * normal, normals=normal, K_q=Kq, K1=K1q, K2=K2q, eigenvalues=eig,
+                       lambda_min=float(lam), stable=bool(status == "settled" and stable),
+                       iterations=int(its.sum()))
