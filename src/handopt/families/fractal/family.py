@@ -127,7 +127,7 @@ class FractalFamily(Family):
         from handopt.jit import kernels_cached
 
         return kernels_cached([importlib.import_module(f"handopt.families.fractal.kernels.{n}")
-                               for n in ("contacts", "distance", "potential", "trust_region")])
+                               for n in ("contacts", "distance", "grasp", "potential", "trust_region")])
 
     def warm_up(self, cfg, objects: dict) -> None:
         import math
