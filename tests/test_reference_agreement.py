@@ -86,3 +86,25 @@ def test_random_cases_are_not_trivial():
     assert valid >= 20 and touched >= 20 and caged >= 10
     assert scored["manipulability"] >= 6 and scored["manipulability_free"] >= 6
     assert scored["manipulability_caged"] >= 1
+
+
+def test_reference_scores_bisection_only_boundary_points():
+    """With ``boundary_iterations`` at the isolation steps alone (``handopt optimize``'s
+    level 0) a boundary point lies up to 1/32 of a cell short of contact, where the nearest
+    point of the moving links can be one the edge's joint does not move (seed 24, PRR on
+    the L): the reference gives that source the model's zero wrench instead of dividing by
+    a zero derivative, and its energies and feasibility still agree with the fast
+    evaluator's. Its wrenches are not compared: such points are dyadic fractions of a cell,
+    so sources tie exactly, and the two evaluators order tied sources differently."""
+    from handopt.families.serial.kernels.boundary import ISOLATION_STEPS
+
+    design, obj, res = random_case(24)
+    res = res.model_copy(update={"boundary_iterations": ISOLATION_STEPS})
+    ref = reference_evaluate(design, obj, res, C, seed=3, design_id="case24")
+    ev = field_for(design, obj, res, C, seed=3, design_id="case24")
+    assert np.array_equal(ev.field.feasible, ref["feasible"])
+    fin = np.isfinite(ev.field.E)
+    assert np.array_equal(fin, np.isfinite(ref["E"]))
+    assert np.abs(ev.field.E[fin] - ref["E"][fin]).max() <= 1e-9
+    W = ref["W_test"]
+    assert np.isfinite(W[~np.isnan(W)]).all() and (np.abs(W[~np.isnan(W)]) > 0).any()

@@ -22,7 +22,7 @@ from handopt.config import Constants, Resolution
 from handopt.families.serial.design import SerialDesign
 from handopt.testing.reference_model import ReferenceGeometry, _Finger, _fk, _mirror_shape, finger_pose, to_object
 
-__all__ = ["AGREE", "STEP", "clearance", "finger_wrenches", "node_gradients", "pose_wrench_sets",
+__all__ = ["AGREE", "STEP", "STILL", "clearance", "finger_wrenches", "node_gradients", "pose_wrench_sets",
            "reference_finger_gradients", "reference_minkowski_radius"]
 
 #: First central-difference step of the clearance derivatives (m for x, y and P joints,
@@ -41,6 +41,12 @@ STEP = 1e-6
 AGREE = 1e-9
 #: At most this many halvings (1e-6 → 1.6e-8): a true kink (two witnesses tie) never agrees.
 HALVINGS = 6
+#: m/rad or m/m: a clearance derivative along the edge's joint at most this is taken as 0,
+#: a crossing the joint does not move, whose wrench the model sets to 0 (the fast kernel
+#: tests its closed form for exactly 0). A link that moves into contact changes its
+#: clearance by about its lever arm (≥ r_link) per radian, or a metre per metre; the
+#: differences of one that does not change are rounding, ≈ 1e-17 m / h ≤ 1e-9 at h ≥ 1.6e-8.
+STILL = 1e-9
 
 
 def clearance(fing: _Finger, geom: ReferenceGeometry, pose, config, first_link: int) -> float:
@@ -66,7 +72,10 @@ def _derivative(f) -> float:
 
 def boundary_point_gradient(fing: _Finger, geom: ReferenceGeometry, pose, src) -> np.ndarray:
     """∂b/∂q (3,) in the finger frame for a boundary :class:`~handopt.testing.reference.Source`:
-    −(∂g/∂q)/(∂g/∂θ_a) at its configuration, g over the links that move along axis a."""
+    −(∂g/∂q)/(∂g/∂θ_a) at its configuration, g over the links that move along axis a; 0
+    where g does not change with θ_a (|∂g/∂θ_a| ≤ :data:`STILL`). That needs a point short
+    of contact, as bisection alone leaves it (``boundary_iterations`` ≤ 5), whose nearest
+    point the joint does not move, e.g. the fixed base of a stretching P link."""
     a = src.axis
 
     def along_joint(dl):
@@ -78,8 +87,11 @@ def boundary_point_gradient(fing: _Finger, geom: ReferenceGeometry, pose, src) -
         return lambda dl: clearance(fing, geom, tuple(v + (dl if i == m else 0.0) for i, v in enumerate(pose)),
                                     src.config, a)
 
+    dg_da = _derivative(along_joint)
+    if abs(dg_da) <= STILL:
+        return np.zeros(3)
     dg_dq = np.array([_derivative(along_pose(m)) for m in range(3)])
-    return -dg_dq / _derivative(along_joint)
+    return -dg_dq / dg_da
 
 
 def node_gradients(fing: _Finger, geom: ReferenceGeometry, pose, iters: int, right: bool,
