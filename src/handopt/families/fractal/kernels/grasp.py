@@ -9,7 +9,7 @@ order, so the stages take the same steps and every float of the solve is the sam
 stiffness's eigen-decompositions and products are LAPACK and BLAS calls as scipy's and
 numpy's are, through another build, so K_q may differ from the Python path's in its last
 bits. At shallow depths the Python around the solve cost more than the solve (three
-quarters of a depth-1 grasp); at depth 4 about a tenth.
+quarters of a depth-1 grasp); at depth 4 a few per cent.
 
 Where a stage would need the L-BFGS-B fallback (its Newton run stopped short of
 convergence, not at ``maxit``, with no stop reason), it returns at once with ``done``
