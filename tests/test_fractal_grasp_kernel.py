@@ -1,6 +1,7 @@
 """The compiled grasp (handopt.families.fractal.kernels.grasp) against the staged Python
 path of solve_grasp that it replaces: the same steps, the same result."""
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from handopt.families.fractal import stiffness
 from handopt.families.fractal.design import FractalSpec
 from handopt.families.fractal.evaluate import grasp_test_poses
 from handopt.families.fractal.kernels import grasp as kernel
-from handopt.objects import builtin
+from handopt.objects import BUILTIN_IDS, builtin
 
 # (depth, object, test pose index): a circle, convex polygons, the concave L and T, each
 # outcome (settled, drained, ejected), and every depth the study config sweeps
@@ -45,6 +46,24 @@ def test_compiled_grasp_equals_the_staged_path(n, obj, k, monkeypatch):
     b = _staged(spec, shape, pose, monkeypatch)
     _assert_same(a, b)
     assert a.iterations > 5
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_compiled_grasp_equals_the_staged_path_on_random_designs(seed, monkeypatch):
+    """Beyond the defaults: random depths, link sizes, tips (ρ below and above r), springs,
+    contact stiffness and law, closing force, joint limits and openings, on a random
+    object and test pose moved off the grid."""
+    rng = np.random.default_rng(seed)
+    spec = FractalSpec.from_params(
+        n=int(rng.integers(1, 5)), d_w=rng.uniform(0.02, 0.06), d_p=rng.uniform(0.01, 0.03),
+        level_scale=rng.uniform(0.4, 0.7), r=rng.uniform(0.005, 0.015), rho=rng.uniform(0.003, 0.03),
+        k_s=10 ** rng.uniform(-4, 0), k_c=10 ** rng.uniform(5, 7), F_a=rng.uniform(2, 20),
+        theta_lim=math.radians(rng.uniform(20, 90)), opening_max=rng.uniform(0.15, 0.3),
+        contact=str(rng.choice(["hertz", "linear"])))
+    shape = builtin(str(rng.choice(BUILTIN_IDS)))
+    poses = grasp_test_poses(shape)
+    pose = poses[int(rng.integers(len(poses)))] + np.array([0.0, rng.uniform(-0.01, 0.01), 0.0])
+    _assert_same(grasp.solve_grasp(spec, shape, pose), _staged(spec, shape, pose, monkeypatch))
 
 
 def test_compiled_grasp_outcomes_cover_the_cases():
