@@ -160,7 +160,7 @@ def _closing_scan(spec):
     return np.ascontiguousarray(grid), np.ascontiguousarray(base)
 
 
-def _first_contact_opening(spec, shape, q, nj):
+def _first_contact_opening(spec, shape, q):
     """Largest a on a fine scan at which a straight (θ = 0) hand does not yet touch.
 
     Returns the last contact-free opening before first contact, or None if the straight
@@ -203,7 +203,7 @@ def _close(spec, shape, shp, q0, nj, ell, box_ang, box_len, gtol, reference):
     """Stage 1: the hand closes on the object held at q0. Returns (Θ, StageResult) with Θ
     (2nj + 1,), or (Θ open and straight, None) when the straight hand never touches."""
     Theta = np.zeros(2 * nj + 1)
-    a_start = _first_contact_opening(spec, shape, q0, nj)
+    a_start = _first_contact_opening(spec, shape, q0)
     if a_start is None:
         return Theta, None
     Theta[-1] = a_start
@@ -302,24 +302,12 @@ def solve_grasp(spec: FractalSpec, shape, pose, *, reference: bool = False) -> G
     if st1 is not None:
         q, Theta, st2 = _release(spec, shape, shp, q0, Theta, free_q, *scales)
     r = potential(spec, shape, q, Theta, order=2)
-    n_c = int(r["active"].sum())
-    preload = float(r["force"].sum())
-    disp = float(np.hypot(*(q[:2] - q0[:2])))
-    stages = (st1, st2)
-    status = _status(stages, disp, SETTLE_BOUND * shape.L, n_c, preload, spec.F_a)
     at_limit = np.abs(Theta[:-1]) >= spec.theta_lim - 1e-9
     st = object_stiffness(r["hess"], r["K1"], r["K2"], locked=np.concatenate([at_limit, [True]]),
                           L=shape.L, rotation_is_symmetry=not rot_free)
     ro = lambda x: np.array(x, dtype=float).copy()  # noqa: E731
-    return GraspResult(q0=ro(q0), q=ro(q), Theta=ro(Theta),
-                       converged=all(s is not None and s.converged for s in stages),
-                       settled=status == "settled", status=status, preload=preload,
-                       displacement=disp, rotation=float(q[2] - q0[2]), n_contacts=n_c,
-                       tips=np.array(r["tip"], dtype=np.int64), delta=ro(r["delta"]), force=ro(r["force"]),
-                       points=ro(r["point"]), normals=ro(r["normal"]), K_q=st["K_q"], K1=st["K1"], K2=st["K2"],
-                       eigenvalues=st["eigenvalues"], lambda_min=st["lambda_min"],
-                       stable=bool(status == "settled" and st["stable"]),
-                       iterations=sum(s.iterations for s in stages if s is not None))
+    return _grasp_result(spec, shape, q0, ro(q), ro(Theta), (st1, st2), np.array(r["tip"], dtype=np.int64),
+                         ro(r["delta"]), ro(r["force"]), ro(r["point"]), ro(r["normal"]), st)
 
 
 def _solve_compiled(spec, shape, shp, q0, rot_free, ell, box_ang, box_len, gtol):
@@ -336,14 +324,25 @@ def _solve_compiled(spec, shape, shp, q0, rot_free, ell, box_ang, box_len, gtol)
         return None
     stages = (None, None) if missed else tuple(StageResult(None, bool(conv[i]), int(its[i]), REASONS[reasons[i]])
                                                for i in range(2))
-    delta = spec.rho - sdf
+    st = {"K_q": Kq, "K1": K1q, "K2": K2q, "eigenvalues": eig, "lambda_min": float(lam), "stable": bool(stable)}
+    return _grasp_result(spec, shape, q0, q, Theta, stages, tip, spec.rho - sdf, force, C[tip] - sdf[:, None] * normal,
+                         normal, st)
+
+
+def _grasp_result(spec, shape, q0, q, Theta, stages, tips, delta, force, points, normals, st) -> GraspResult:
+    """The :class:`GraspResult` of a solved grasp: its status and the counts and sums
+    that decide it, from the end state (arrays the result may keep), the two stages'
+    :class:`~handopt.families.fractal.solver.StageResult` (None, None when missed) and the
+    stiffness dict of :func:`~handopt.families.fractal.stiffness.object_stiffness`."""
     n_c = int((delta > 0).sum())
     preload = float(force.sum())
     disp = float(np.hypot(*(q[:2] - q0[:2])))
     status = _status(stages, disp, SETTLE_BOUND * shape.L, n_c, preload, spec.F_a)
-    return GraspResult(q0=np.array(q0, dtype=float), q=q, Theta=Theta, converged=not missed and bool(conv.all()),
-                       settled=status == "settled", status=status, preload=preload, displacement=disp,
-                       rotation=float(q[2] - q0[2]), n_contacts=n_c, tips=tip, delta=delta, force=force,
-                       points=C[tip] - sdf[:, None] * normal, normals=normal, K_q=Kq, K1=K1q, K2=K2q, eigenvalues=eig,
-                       lambda_min=float(lam), stable=bool(status == "settled" and stable),
-                       iterations=int(its.sum()))
+    return GraspResult(q0=np.array(q0, dtype=float), q=q, Theta=Theta,
+                       converged=all(s is not None and s.converged for s in stages),
+                       settled=status == "settled", status=status, preload=preload,
+                       displacement=disp, rotation=float(q[2] - q0[2]), n_contacts=n_c,
+                       tips=tips, delta=delta, force=force, points=points, normals=normals,
+                       K_q=st["K_q"], K1=st["K1"], K2=st["K2"], eigenvalues=st["eigenvalues"],
+                       lambda_min=st["lambda_min"], stable=bool(status == "settled" and st["stable"]),
+                       iterations=sum(s.iterations for s in stages if s is not None))

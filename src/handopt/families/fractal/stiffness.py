@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as _sl
 
-__all__ = ["STABLE_REL_TOL", "schur_stiffness", "scale_torque", "min_eigenvalue", "object_stiffness"]
+from handopt.families.fractal.kernels.grasp import STABLE_REL_TOL
 
-STABLE_REL_TOL = 1e-6
+__all__ = ["STABLE_REL_TOL", "schur_stiffness", "scale_torque", "min_eigenvalue", "object_stiffness"]
 
 
 def schur_stiffness(H, keep, free) -> np.ndarray:

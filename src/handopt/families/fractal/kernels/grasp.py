@@ -31,7 +31,8 @@ __all__ = ["grasp_pose", "REASONS", "STABLE_REL_TOL"]
 
 #: Stage outcomes by code: as :class:`handopt.families.fractal.solver.StageResult`'s reason.
 REASONS = ("converged", "ejected", "drained", "max_iter")
-#: As :data:`handopt.families.fractal.stiffness.STABLE_REL_TOL` (tests check they agree).
+#: Stable ⇔ λ_min > STABLE_REL_TOL · max|λ| of the scaled K_q (see
+#: :mod:`handopt.families.fractal.stiffness`, which takes it from here).
 STABLE_REL_TOL = 1e-6
 
 
@@ -188,7 +189,7 @@ def grasp_pose(q0, rot_free, hand, shp, base, grid, ell, box_ang, box_len, gtol,
         cols = np.arange(3, 4 + 2 * nj)
         z, c1, it1, r1, fb = _stage(Theta / sc, lo, hi, box, gtol, maxit, -1.0, -np.inf, u0, cols, sc, hand, shp)
         if fb:
-            return (False, missed, conv, its, reasons, q, Theta) + _unset(nT)
+            return (False, missed, conv, its, reasons, q, Theta) + _unset()
         conv[0], its[0], reasons[0] = c1, it1, r1
         Theta = z * sc
         # stage 2: the actuator locked, the object released
@@ -217,7 +218,7 @@ def grasp_pose(q0, rot_free, hand, shp, base, grid, ell, box_ang, box_len, gtol,
         z, c2, it2, r2, fb = _stage(z0, lo2, hi2, box2, gtol, maxit, stop_at, F_a * Theta[nT - 1] + half_least,
                                     u2, cols2, sc2, hand, shp)
         if fb:
-            return (False, missed, conv, its, reasons, q, Theta) + _unset(nT)
+            return (False, missed, conv, its, reasons, q, Theta) + _unset()
         conv[1], its[1], reasons[1] = c2, it2, r2
         x = z * sc2
         for i in range(nq):
@@ -235,7 +236,7 @@ def grasp_pose(q0, rot_free, hand, shp, base, grid, ell, box_ang, box_len, gtol,
 
 
 @kernel(inline="always")
-def _unset(nT):
+def _unset():
     e3 = np.zeros((3, 3))
     return (np.zeros(1), np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros((1, 2)), e3, e3, e3,
             np.zeros(3), 0.0, False)
