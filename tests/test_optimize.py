@@ -65,6 +65,9 @@ def test_levels_coarsen_to_the_config_resolution():
     assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
     assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
     assert [r.wrench_sets for r in levels] == ["cageable", "all", "all"]
+    # the command sample is the config's at every level; the graph only at the last
+    assert [r.commands for r in levels] == [cfg.resolution.commands] * 3
+    assert [r.manipulation for r in levels] == [False, False, True]
     # level 0 bisects only; the later levels refine as the config says
     assert [r.boundary_iterations for r in levels] == [5, 16, 16]
     assert COARSE_BOUNDARY_ITERATIONS == ISOLATION_STEPS

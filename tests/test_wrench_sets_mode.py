@@ -1,5 +1,7 @@
 """``resolution.wrench_sets: cageable``: the wrench sets only at the cageable test poses
-(docs/model.md §6). Every metric but ``manipulability_free`` is the full path's."""
+(docs/model.md §6). Every metric but ``manipulability_free`` is the full path's. And
+``resolution.manipulation: false``: no manipulation graph (§11), its four columns NaN,
+every other metric the full path's."""
 import math
 import subprocess
 import sys
@@ -45,6 +47,47 @@ families:
   serial: {topologies: [RR], sampler: grid, palm: {values: [80 mm]}, d: {values: [50 mm]},
            phi: {values: [0 deg]}}
 """
+
+
+@pytest.mark.parametrize("mode", ["all", "cageable"])
+@pytest.mark.parametrize("oid", ["T3", "T9"])
+@pytest.mark.parametrize("gi", range(len(GROUPS)))
+def test_no_manipulation_graph_keeps_every_other_metric(gi, oid, mode):
+    shape, designs = builtin(oid), GROUPS[gi]
+    ids = [f"graph{gi}-{k}" for k in range(len(designs))]
+    res = RES.model_copy(update={"wrench_sets": mode})
+    full = evaluate_serial_group(designs, shape, res, C, 0, ids)
+    bare = evaluate_serial_group(designs, shape, res.model_copy(update={"manipulation": False}), C, 0, ids)
+    assert any(r["rest_states"] > 0 for r in full)  # the case tests something
+    for a, b in zip(full, bare):
+        for m in MANIPULATION_METRICS:
+            assert math.isnan(b[m]) and not math.isnan(a[m]), m
+        for m in METRICS:
+            if not math.isnan(a[m]):
+                assert b[m] == a[m], m  # the same floods cage, the same kernels score
+        assert b["valid"] == a["valid"]
+
+
+def test_the_manipulation_switch_is_read_hashed_and_refused_with_its_line(tmp_path):
+    plain = load_config_text(CFG % "", "modes.yaml")
+    same = load_config_text(CFG % ", manipulation: true", "modes.yaml")
+    bare = load_config_text(CFG % ", manipulation: false", "modes.yaml")
+    assert plain.resolution.manipulation and not bare.resolution.manipulation
+    assert plain.hash() == same.hash() != bare.hash()
+    assert [d.design_id for d in sample_designs(plain)] == [d.design_id for d in sample_designs(bare)]
+    with pytest.raises(ConfigError) as e:
+        load_config_text(CFG % ", manipulation: 'no'", "modes.yaml")
+    msg = str(e.value)
+    assert "modes.yaml:4" in msg and "manipulation" in msg and "true or false" in msg
+    from handopt.sweep.runner import run_sweep
+
+    out = tmp_path / "bare.parquet"
+    run_sweep(bare, out, jobs=1, progress=False, log=lambda msg: None)
+    bad = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), "--metric", "rest_states"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "'rest_states' has no value" in bad.stderr
+    assert "resolution.manipulation: false" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
 
 
 def test_the_mode_leaves_ids_and_the_default_hash_alone():

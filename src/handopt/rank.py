@@ -81,7 +81,8 @@ def families_with(designs: pd.DataFrame, metric: str | None = None, pareto: list
 
 def _not_computed(metric: str, family: str) -> str:
     """The one-line reason a ``family`` metric has no value in a results dataset."""
-    why = " (a sweep with resolution.wrench_sets: cageable leaves it out)" if metric == "manipulability_free" else ""
+    setting = get(family).optional_metrics.get(metric)
+    why = f" (a sweep with {setting} leaves it out)" if setting else ""
     return f"metric {metric!r} has no value for any {family} design in these results{why}; rank by another metric"
 
 

@@ -110,6 +110,7 @@ class Resolution(_Frozen):
     fractal_angle_step: float = 15 * DEG
     fractal_offsets: tuple[float, ...] = (-0.01, 0.0, 0.01)
     wrench_sets: Literal["all", "cageable"] = "all"
+    manipulation: bool = True
 
 
 class Constants(_Frozen):
@@ -208,9 +209,11 @@ class Config(_Frozen):
         """Plain JSON-able dict of the normalised config (absolute object paths left out,
         so moving a project directory keeps the hash; file contents are in)."""
         out = _canon(self.model_dump(exclude={"objects": {"__all__": {"path"}}}))
-        # at its default, wrench_sets stays out: the hash of a config without it is kept
-        if self.resolution.wrench_sets == Resolution.model_fields["wrench_sets"].default:
-            del out["resolution"]["wrench_sets"]
+        # at their defaults, wrench_sets and manipulation stay out: the hash of a config
+        # without them is kept
+        for key in ("wrench_sets", "manipulation"):
+            if getattr(self.resolution, key) == Resolution.model_fields[key].default:
+                del out["resolution"][key]
         return out
 
     def hash(self) -> str:
@@ -225,9 +228,9 @@ class Config(_Frozen):
         if self.constants.eps_move == Constants.model_fields["eps_move"].default:
             del constants["eps_move"]
         resolution = _canon(self.resolution.model_dump())
-        # wrench_sets chooses which metrics are computed, not the model: the ids (and the
-        # command samples they seed) are the same either way
-        del resolution["wrench_sets"]
+        # wrench_sets and manipulation choose which metrics are computed, not the model:
+        # the ids (and the command samples they seed) are the same either way
+        del resolution["wrench_sets"], resolution["manipulation"]
         return {"resolution": resolution, "constants": constants}
 
 

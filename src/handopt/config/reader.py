@@ -67,6 +67,7 @@ class _Reader(_ValueReader):
                 v, p, _Q("angle", 0, 2 * math.pi, True)),
             "fractal_offsets": self.offsets,
             "wrench_sets": lambda v, p: self.choice(v, p, ("all", "cageable")),
+            "manipulation": self.boolean,
         }
         raw = self.mapping(raw, path, tuple(specs))
         res = Resolution(**self.fields(raw, path, specs))

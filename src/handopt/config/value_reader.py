@@ -85,6 +85,11 @@ class _ValueReader:
             self.expect(path, "one of " + ", ".join(options), raw)
         return raw
 
+    def boolean(self, raw, path) -> bool:
+        if not isinstance(raw, bool):
+            self.expect(path, "true or false", raw)
+        return raw
+
     def pair(self, raw, path, q: _Q) -> tuple[float, float]:
         if not isinstance(raw, list) or len(raw) != 2:
             self.expect(path, f"a pair [lo, hi] of {q.name}s", raw)

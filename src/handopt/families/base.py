@@ -90,6 +90,8 @@ class Family:
         A numeric parameter that orders this family's designs in figures (``""``: none).
     energy_maps : bool
         Whether ``plot energy`` / ``plot wrench`` apply (the family has energy fields).
+    optional_metrics : dict
+        Metric → the config setting that leaves it out (NaN), for ``rank``'s message.
     """
 
     name: ClassVar[str] = ""
@@ -102,6 +104,7 @@ class Family:
     topology_order: ClassVar[tuple] = ()
     level_column: ClassVar[str] = ""
     energy_maps: ClassVar[bool] = False
+    optional_metrics: ClassVar[dict] = {}
 
     # -- configs and designs -----------------------------------------------------------
     def config_of(self, cfg):

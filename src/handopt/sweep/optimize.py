@@ -74,12 +74,15 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     """Resolutions from coarse to the config's own (last).
 
     Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)): joint
-    samples ÷ s (at least 3), pose and angle steps × s, commands ÷ s² (at least 16). The
-    pose and test boxes stay, so every level scores the same region; the pose step stays
-    within the test box's margin inside the pose box (as a config's must), so no test
-    pose lies on the escape border. Level 0 computes the serial wrench sets only where
-    they count for H (``wrench_sets: cageable``; its ``manipulability_free`` is NaN): most
-    of its designs are cageable at few test poses. The later levels' shortlists, the best
+    samples ÷ s (at least 3), pose and angle steps × s. The pose and test boxes stay, so
+    every level scores the same region; the pose step stays within the test box's margin
+    inside the pose box (as a config's must), so no test pose lies on the escape border.
+    The command sample stays the config's: it decides which test poses are cageable, a
+    smaller one misses caging commands unevenly across designs, and the caging floods
+    are cheap beside the wrench sets. Levels below the last leave out the manipulation
+    graph (``manipulation: false``; H does not need it). Level 0 computes the serial
+    wrench sets only where they count for H (``wrench_sets: cageable``; its
+    ``manipulability_free`` is NaN): most of its designs are cageable at few test poses. The later levels' shortlists, the best
     designs, are cageable at many, where that mode costs more than it saves. Level 0 also
     locates the sub-cell boundary points by bisection alone
     (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of its joint cell, on the free side,
@@ -98,10 +101,9 @@ def level_resolutions(res, n_levels: int = 3) -> list:
         out.append(res.model_copy(update=dict(
             joint_samples=max(3, int(round(res.joint_samples / s))),
             pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
-            commands=max(16, int(round(res.commands / s ** 2))),
             boundary_iterations=(min(res.boundary_iterations, COARSE_BOUNDARY_ITERATIONS) if lv == 0
                                  else res.boundary_iterations),
-            wrench_sets="cageable" if lv == 0 else res.wrench_sets)))
+            wrench_sets="cageable" if lv == 0 else res.wrench_sets, manipulation=False)))
     return out
 
 

@@ -16,6 +16,7 @@ from handopt.families.serial.fields import (
 )
 from handopt.families.serial.grids import PoseGrid, design_commands, pose_grid
 from handopt.families.serial.kernels.motion import caged_and_rest_states
+from handopt.families.serial.kernels.scoring import caged_at
 from handopt.families.serial.manipulation import (
     MANIPULATION_METRICS,
     manipulation_graph,
@@ -76,25 +77,31 @@ def invalid_scores() -> dict:
     return out
 
 
-def _cage_and_graph(field: HandField, constants: Constants, power_of):
+def _cage_and_graph(field: HandField, constants: Constants, power_of, graph: bool = True):
     """The caged flags (C, T) at the test poses and the manipulation graph's metrics of
     one field (``power_of``: see :func:`manipulation_graph`): one escape-barrier flood per
-    command serves the caging and the rest states."""
+    command serves the caging and the rest states. Without ``graph``
+    (``resolution.manipulation: false``) the floods cage only and the graph's metrics are
+    NaN."""
     E = np.ascontiguousarray(field.E, dtype=np.float64)
     C, nx, ny, nt = E.shape
-    caged, cmd, pose = caged_and_rest_states(E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()),
-                                             nx, ny, nt, pose_indices_of_tests(field.grid),
-                                             float(constants.eps_cage), float(constants.eps_move))
+    flat, feas, tidx = E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()), pose_indices_of_tests(field.grid)
+    if not graph:
+        return caged_at(flat, feas, nx, ny, nt, tidx, float(constants.eps_cage)), dict.fromkeys(
+            MANIPULATION_METRICS, np.nan)
+    caged, cmd, pose = caged_and_rest_states(flat, feas, nx, ny, nt, tidx, float(constants.eps_cage),
+                                             float(constants.eps_move))
     graph = manipulation_graph(E, field.feasible, field.grid, power_of, constants.eps_cage, constants.eps_move,
                                (cmd, pose))
     return caged, manipulation_scores(graph)
 
 
-def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of) -> dict:
+def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of, graph: bool) -> dict:
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
     of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), the
-    manipulation graph's (``power_of``: see :func:`manipulation_graph`), and ``valid``."""
-    caged, graph = _cage_and_graph(field, constants, power_of)
+    manipulation graph's (``power_of``: see :func:`manipulation_graph`; NaN without
+    ``graph``), and ``valid``."""
+    caged, graph = _cage_and_graph(field, constants, power_of, graph)
     out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage, caged)
     out.update(graph)
     out["valid"] = True
@@ -110,7 +117,7 @@ def _cageable_group(fms, live, shape, grid, cmds, constants, res, power_of) -> l
     fields = iter_shared_hand_fields(group, shape, grid, cmds, constants, res, parts=False, setup=setup)
     kept = []
     for i, field in zip(live, fields):
-        caged, graph = _cage_and_graph(field, constants, power_of(fms[i].design.palm))
+        caged, graph = _cage_and_graph(field, constants, power_of(fms[i].design.palm), res.manipulation)
         kept.append((caged, field.feasible.ravel()[setup.tidx], graph))
     sets = shared_wrench_sets(group, shape, grid, cmds, constants, res, [caged.any(axis=0) for caged, _, _ in kept],
                               setup)
@@ -188,7 +195,7 @@ def evaluate_serial_group(designs: list[SerialDesign], shape, res: Resolution, c
             both = iter_shared_hand_fields([fms[i] for i in live], shape, grid, cmds, constants, res, parts=False,
                                            with_sets=True)
             for i, (field, ws) in zip(live, both):
-                results[i] = _field_scores(field, ws, constants, power_of(fms[i].design.palm))
+                results[i] = _field_scores(field, ws, constants, power_of(fms[i].design.palm), res.manipulation)
     share = (time.perf_counter() - t0) / max(len(designs), 1)
     for r in results:
         r["eval_seconds"] = share

@@ -37,6 +37,8 @@ class SerialFamily(Family):
     summary_metrics = ("H",)
     topology_order = SERIAL_TOPOLOGIES
     energy_maps = True
+    optional_metrics = {"manipulability_free": "resolution.wrench_sets: cageable",
+                        **dict.fromkeys(MANIPULATION_METRICS, "resolution.manipulation: false")}
 
     def sample(self, cfg, block) -> list[Design]:
         model = cfg.model_settings()
