@@ -82,8 +82,9 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     are cheap beside the wrench sets. Levels below the last leave out the manipulation
     graph (``manipulation: false``; H does not need it). Level 0 computes the serial
     wrench sets only where they count for H (``wrench_sets: cageable``; its
-    ``manipulability_free`` is NaN): most of its designs are cageable at few test poses. The later levels' shortlists, the best
-    designs, are cageable at many, where that mode costs more than it saves. Level 0 also
+    ``manipulability_free`` is NaN): most of its designs are cageable at few test poses.
+    The later levels' shortlists, the best designs, are cageable at many, where that mode
+    costs more than it saves. Level 0 also
     locates the sub-cell boundary points by bisection alone
     (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of its joint cell, on the free side,
     up to ~2 mJ of energy at the default constants), a screen's accuracy; the later levels
