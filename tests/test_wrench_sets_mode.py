@@ -79,15 +79,9 @@ def test_the_manipulation_switch_is_read_hashed_and_refused_with_its_line(tmp_pa
         load_config_text(CFG % ", manipulation: 'no'", "modes.yaml")
     msg = str(e.value)
     assert "modes.yaml:4" in msg and "manipulation" in msg and "true or false" in msg
-    from handopt.sweep.runner import run_sweep
-
-    out = tmp_path / "bare.parquet"
-    run_sweep(bare, out, jobs=1, progress=False, log=lambda msg: None)
-    bad = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), "--metric", "rest_states"],
-                         capture_output=True, text=True, timeout=300)
+    bad = _rank(_swept(tmp_path, ", manipulation: false"), "--metric", "rest_states")
     assert bad.returncode == 2 and "'rest_states' has no value" in bad.stderr
     assert "resolution.manipulation: false" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
-
 
 
 def test_the_mode_leaves_ids_and_the_default_hash_alone():
@@ -106,18 +100,26 @@ def test_a_bad_mode_is_refused_with_its_line():
     assert "modes.yaml:4" in msg and "wrench_sets" in msg and "all, cageable" in msg
 
 
-def test_rank_refuses_the_metric_a_cageable_sweep_did_not_compute(tmp_path):
+def _swept(tmp_path, extra: str):
+    """A sweep of CFG with ``extra`` resolution settings; its output path."""
     from handopt.sweep.runner import run_sweep
 
-    cfg = load_config_text(CFG % ", wrench_sets: cageable", "modes.yaml")
-    out = tmp_path / "cg.parquet"
-    run_sweep(cfg, out, jobs=1, progress=False, log=lambda msg: None)
-    bad = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), "--metric", "manipulability_free"],
-                         capture_output=True, text=True, timeout=300)
+    out = tmp_path / "modes.parquet"
+    run_sweep(load_config_text(CFG % extra, "modes.yaml"), out, jobs=1, progress=False, log=lambda msg: None)
+    return out
+
+
+def _rank(out, *args):
+    return subprocess.run([sys.executable, "-m", "handopt", "rank", str(out), *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_rank_refuses_the_metric_a_cageable_sweep_did_not_compute(tmp_path):
+    out = _swept(tmp_path, ", wrench_sets: cageable")
+    bad = _rank(out, "--metric", "manipulability_free")
     assert bad.returncode == 2 and "'manipulability_free' has no value" in bad.stderr
     assert "wrench_sets: cageable" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
-    ok = subprocess.run([sys.executable, "-m", "handopt", "rank", str(out)], capture_output=True, text=True,
-                        timeout=300)
+    ok = _rank(out)
     assert ok.returncode == 0 and "ranked by H" in ok.stdout
 
 
