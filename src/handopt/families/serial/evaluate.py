@@ -77,16 +77,16 @@ def invalid_scores() -> dict:
     return out
 
 
-def _cage_and_graph(field: HandField, constants: Constants, power_of, graph: bool = True):
+def _cage_and_graph(field: HandField, constants: Constants, power_of, with_graph: bool = True):
     """The caged flags (C, T) at the test poses and the manipulation graph's metrics of
     one field (``power_of``: see :func:`manipulation_graph`): one escape-barrier flood per
-    command serves the caging and the rest states. Without ``graph``
+    command serves the caging and the rest states. Without ``with_graph``
     (``resolution.manipulation: false``) the floods cage only and the graph's metrics are
     NaN."""
     E = np.ascontiguousarray(field.E, dtype=np.float64)
     C, nx, ny, nt = E.shape
     flat, feas, tidx = E.reshape(C, -1), np.ascontiguousarray(field.feasible.ravel()), pose_indices_of_tests(field.grid)
-    if not graph:
+    if not with_graph:
         return caged_at(flat, feas, nx, ny, nt, tidx, float(constants.eps_cage)), dict.fromkeys(
             MANIPULATION_METRICS, np.nan)
     caged, cmd, pose = caged_and_rest_states(flat, feas, nx, ny, nt, tidx, float(constants.eps_cage),
@@ -96,12 +96,12 @@ def _cage_and_graph(field: HandField, constants: Constants, power_of, graph: boo
     return caged, manipulation_scores(graph)
 
 
-def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of, graph: bool) -> dict:
+def _field_scores(field: HandField, sets: PoseWrenches, constants: Constants, power_of, with_graph: bool) -> dict:
     """The metrics of one field (equal to :func:`handopt.testing.slow_scores.slow_scores`
     of the complete :class:`Evaluation` to 1e-12, tests/test_fastscore.py), the
     manipulation graph's (``power_of``: see :func:`manipulation_graph`; NaN without
-    ``graph``), and ``valid``."""
-    caged, graph = _cage_and_graph(field, constants, power_of, graph)
+    ``with_graph``), and ``valid``."""
+    caged, graph = _cage_and_graph(field, constants, power_of, with_graph)
     out = field_scores(field.E, field.feasible, field.grid, sets, constants.eps_cage, caged)
     out.update(graph)
     out["valid"] = True
