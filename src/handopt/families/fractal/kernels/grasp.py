@@ -51,7 +51,7 @@ def _first_contact(base, grid, q, rho, shp):
         for t in range(nt2):
             shift = -0.5 if t < nt2 // 2 else 0.5
             vx = (base[t, 0] + shift * grid[i]) - q[0]
-            vy = (base[t, 1] + 0.0) - q[1]
+            vy = base[t, 1] - q[1]
             p[t, 0] = c0 * vx + s0 * vy
             p[t, 1] = -s0 * vx + c0 * vy
         sdf2_kernel(p, C_, E_, K_, V_, offs, s, g, S)
@@ -70,6 +70,7 @@ def _stage(z0, lo, hi, box, gtol, maxit, stop_at, u_floor, u0, cols, sc, hand, s
     z, conv, it = newton_grasp(z0, lo, hi, box, gtol, maxit, stop_at, u_floor, u0, cols, sc, hand, shp)
     if conv:
         return z, True, it, 0, False
+    # order 1, typed int64: a literal would compile the potential once more
     one = cols.shape[0] * 0 + 1
     U = objective(one, z, u0, cols, sc, hand, shp)[0]
     if escaped(z, sc, u0[:3], stop_at):
@@ -225,7 +226,7 @@ def grasp_pose(q0, rot_free, hand, shp, base, grid, ell, box_ang, box_len, gtol,
             q[i] = x[i]
         for i in range(2 * nj):
             Theta[i] = x[nq + i]
-    two = nj * 0 + 2
+    two = nj * 0 + 2  # order 2, typed int64, as newton_grasp's (one compiled potential)
     U, grad, H, K1, force, normal, tip, sdf, C = potential_u(two, q, Theta, hand, shp)
     locked = np.empty(nT, dtype=np.bool_)
     for i in range(nT - 1):
