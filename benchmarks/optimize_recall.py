@@ -1,11 +1,12 @@
 """Top-K recall of ``handopt optimize`` against exhaustive sweeps of the same configs.
 
-For each config (default: the three in benchmarks/configs/, of other shapes than the
-Model W study: two-joint fingers only, one object only, other actuator constants) runs
-the full sweep and the multi-fidelity study, and prints per config: designs, the top-K
-recall (how many of the exhaustive run's top K the study's top K holds), whether the
-study's last-level rows equal the exhaustive rows for the same designs, the shortlist
-rounds of each level (size, and the rank the winners reached), and both wall times.
+For each config (default: those in benchmarks/configs/, of other shapes than the Model W
+study: two-joint fingers only, one object only, other actuator constants, a fractal
+sample) runs the full sweep and the multi-fidelity study, and prints per config: designs,
+the top-K recall (how many of the study's top K are in the exhaustive run's top K, a tie
+with the K-th best counting as in), whether the study's last-level rows equal the
+exhaustive rows for the same designs, the shortlist rounds of each level (size, and the
+rank the winners reached), and both wall times.
 
     python benchmarks/optimize_recall.py [-j 2] [--top 10] [--levels 3] [CONFIG ...]
 """
@@ -23,11 +24,14 @@ import pandas as pd
 HERE = Path(__file__).resolve().parent
 
 
-def _top(path, k):
+def _scores(path):
+    """Each design's score by its family's default metric (H, stable_fraction), best first."""
+    from handopt.families.registry import get
     from handopt.rank import aggregate_designs
 
     agg = aggregate_designs(pd.read_parquet(path))
-    return agg.sort_values(["H", "design_id"], ascending=[False, True])["design_id"].head(k).tolist()
+    metric = get(agg["family"].iloc[0]).default_metric
+    return agg.set_index("design_id")[metric].sort_values(ascending=False, kind="stable")
 
 
 def check(config: Path, jobs: int, top: int, n_levels: int, tmp: Path) -> dict:
@@ -44,14 +48,17 @@ def check(config: Path, jobs: int, top: int, n_levels: int, tmp: Path) -> dict:
     s = optimize(cfg, tmp / "opt.parquet", jobs=jobs, top=top, n_levels=n_levels, progress=False, log=quiet)
     t_opt = time.perf_counter() - t0
     full, opt = pd.read_parquet(tmp / "full.parquet"), pd.read_parquet(tmp / "opt.parquet")
-    want, got = _top(tmp / "full.parquet", top), [d for d, _, _ in s.top]
+    # recall counts a design whose exhaustive score ties the K-th best's as found: a score
+    # shared by several designs (common for stable_fraction) has no one right order
+    scores, got = _scores(tmp / "full.parquet"), [d for d, _, _ in s.top]
+    found = int(sum(scores[d] >= scores.iloc[top - 1] for d in got))
     cols = [c for c in opt.columns if c != "eval_seconds"]
     m = opt[cols].merge(full[cols], on=["design_id", "object"], suffixes=("", "_full"))
     same = len(m) == len(opt) and all(np.array_equal(m[c].to_numpy(), m[c + "_full"].to_numpy(),
                                                      equal_nan=m[c].dtype.kind == "f")
                                       for c in cols if c not in ("design_id", "object")
                                       and m[c].dtype.kind in "fb")
-    return {"config": config.stem, "designs": full["design_id"].nunique(), "recall": len(set(want) & set(got)),
+    return {"config": config.stem, "designs": full["design_id"].nunique(), "recall": found,
             "rows_equal": same, "rounds": "; ".join(f"L{lv.index}: " + (", ".join(f"{n}→{d}" for n, d in lv.rounds)
                                                                           or f"all {lv.evaluated}")
                                                      + "".join(f", grown for the final winners {n}→{d}"

@@ -71,6 +71,49 @@ def test_levels_coarsen_to_the_config_resolution():
     # level 0 bisects only; the later levels refine as the config says
     assert [r.boundary_iterations for r in levels] == [5, 16, 16]
     assert COARSE_BOUNDARY_ITERATIONS == ISOLATION_STEPS
+    # the fractal test poses' angle step coarsens too; their offsets stay
+    assert [r.fractal_angle_step for r in levels] == pytest.approx(
+        [2 * cfg.resolution.fractal_angle_step, 2 ** 0.5 * cfg.resolution.fractal_angle_step,
+         cfg.resolution.fractal_angle_step])
+    assert all(r.fractal_offsets == cfg.resolution.fractal_offsets for r in levels)
+
+
+FRACTAL = """
+name: small-fractal
+seed: 1
+objects: [T3, T5]
+families:
+  fractal:
+    sampler: grid
+    n: {values: [1, 2]}
+    k_s: {values: [1.0e-3, 0.03, 0.1]}
+"""
+
+
+def test_optimize_coarsens_a_fractal_configs_test_poses(tmp_path):
+    from handopt.families.fractal.evaluate import grasp_test_poses
+    from handopt.families.registry import get
+    from handopt.objects import builtin
+
+    cfg = load_config_text(FRACTAL, "fractal.yaml")
+    run_sweep(cfg, tmp_path / "full.parquet", jobs=2, progress=False, log=QUIET)
+    said = []
+    s = optimize(cfg, tmp_path / "opt.parquet", jobs=2, top=1, n_levels=3, progress=False, log=said.append)
+    assert "test poses every 30 deg" in said[0]
+    # level 0 grasps the square at half the orientations (3 of 6 per offset)
+    family = get("fractal")
+    steps = [family.settings(cfg.model_copy(update={"resolution": lv.resolution})).angle_step for lv in s.levels]
+    assert [len(grasp_test_poses(builtin("T3"), cfg.resolution.fractal_offsets, a)) for a in steps] == [9, 15, 18]
+    full, opt = pd.read_parquet(tmp_path / "full.parquet"), pd.read_parquet(tmp_path / "opt.parquet")
+    assert s.levels[0].evaluated == full["design_id"].nunique() == 6
+    assert opt["design_id"].nunique() < 6
+    m = opt.merge(full, on=["design_id", "object"], suffixes=("", "_full"))
+    assert len(m) == len(opt)
+    for c in ("stable_fraction", "mean_min_stiffness", "mean_contacts", "mean_preload"):
+        assert np.array_equal(m[c], m[c + "_full"]), c
+    # the exhaustive best (two designs tie there; optimize breaks ties by config order)
+    agg = aggregate_designs(full).set_index("design_id")["stable_fraction"]
+    assert s.top[0][2] == agg.max() > 0 and agg[s.top[0][0]] == agg.max()
 
 
 def test_optimize_finds_the_exhaustive_top_and_writes_its_rows(small):

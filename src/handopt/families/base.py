@@ -142,6 +142,11 @@ class Family:
         with its own id under ``cfg``'s model settings."""
         raise NotImplementedError
 
+    def describe_resolution(self, res) -> str:
+        """The fields of a config's ``resolution`` this family's scores depend on, in a
+        few words (``handopt optimize`` logs each level's)."""
+        return repr(res)
+
     # -- evaluation --------------------------------------------------------------------
     def settings(self, cfg):
         """What a worker needs besides the designs and the objects (small, picklable)."""

@@ -74,7 +74,8 @@ def level_resolutions(res, n_levels: int = 3) -> list:
     """Resolutions from coarse to the config's own (last).
 
     Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)): joint
-    samples ÷ s (at least 3), pose and angle steps × s. The pose and test boxes stay, so
+    samples ÷ s (at least 3), pose and angle steps × s, and the fractal test poses'
+    angle step × s (their offsets stay). The pose and test boxes stay, so
     every level scores the same region; the pose step stays within the test box's margin
     inside the pose box (as a config's must), so no test pose lies on the escape border.
     The command sample stays the config's: it decides which test poses are cageable, a
@@ -102,6 +103,7 @@ def level_resolutions(res, n_levels: int = 3) -> list:
         out.append(res.model_copy(update=dict(
             joint_samples=max(3, int(round(res.joint_samples / s))),
             pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
+            fractal_angle_step=res.fractal_angle_step * s,
             boundary_iterations=(min(res.boundary_iterations, COARSE_BOUNDARY_ITERATIONS) if lv == 0
                                  else res.boundary_iterations),
             wrench_sets="cageable" if lv == 0 else res.wrench_sets, manipulation=False)))
@@ -158,7 +160,8 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
     if len(families) != 1:
         raise ValueError(f"optimize ranks one family's designs by its own metric: the config has "
                          f"{' and '.join(families)} designs (optimize a config of one family)")
-    metric = get(families[0]).default_metric
+    family = get(families[0])
+    metric = family.default_metric
     ress = level_resolutions(cfg.resolution, n_levels)
     cfgs = [cfg.model_copy(update={"resolution": r}) for r in ress]
     base = sample_designs(cfgs[-1])
@@ -205,7 +208,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
             ensure(index - 1, n)
             prev = ranking(index - 1)
         log(f"handopt: level {index} of {n_levels - 1}: the previous level's top {min(n, len(prev))} of "
-            f"{len(prev)} at {_describe(levels[index].resolution)}")
+            f"{len(prev)} at {family.describe_resolution(levels[index].resolution)}")
         run(levels[index], prev[:n])
         return prev
 
@@ -239,7 +242,8 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
         return 0, 0, 0
 
     try:
-        log(f"handopt: level 0 of {n_levels - 1}: {len(keep)} designs at {_describe(levels[0].resolution)}")
+        log(f"handopt: level 0 of {n_levels - 1}: {len(keep)} designs at "
+            f"{family.describe_resolution(levels[0].resolution)}")
         run(levels[0], keep)
         for lv in levels[1:]:
             settle(lv)
@@ -261,7 +265,3 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
                    for i, h in zip(final[:top], scores)]
     return summary
 
-
-def _describe(res) -> str:
-    return (f"{res.joint_samples} joint samples, {res.pose_step * 1e3:.3g} mm, "
-            f"{math.degrees(res.angle_step):.3g} deg, {res.commands} commands")

@@ -116,6 +116,12 @@ class FractalFamily(Family):
         model = self.model_settings(cfg, self.defaults(cfg))
         return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
 
+    def describe_resolution(self, res) -> str:
+        import math
+
+        offsets = ", ".join(f"{o * 1e3:.3g}" for o in res.fractal_offsets)
+        return f"test poses every {math.degrees(res.fractal_angle_step):.3g} deg at offsets {offsets} mm"
+
     def settings(self, cfg) -> FractalSettings:
         r, block = cfg.resolution, self.defaults(cfg)
         return FractalSettings(tuple(r.fractal_offsets), float(r.fractal_angle_step), float(block.opening_max),

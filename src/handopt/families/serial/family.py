@@ -1,6 +1,7 @@
 """The serial (Model W) family as the registry sees it (docs/model.md §3–6)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,10 @@ class SerialFamily(Family):
         model = cfg.model_settings()
         model["family"] = self.name
         return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
+
+    def describe_resolution(self, res) -> str:
+        return (f"{res.joint_samples} joint samples, {res.pose_step * 1e3:.3g} mm, "
+                f"{math.degrees(res.angle_step):.3g} deg, {res.commands} commands")
 
     def settings(self, cfg) -> SerialSettings:
         return SerialSettings(cfg.resolution, cfg.constants, int(cfg.seed))
