@@ -2,8 +2,10 @@
 
 Evaluates a seeded sample of Model W designs on three objects at the default resolution
 and at the finer one of docs/model.md §9 (1.5× joint samples, pose steps ÷ 1.5, 2× commands),
-and prints H per design, the relative change of the sample's mean H, the median per-design
-change, the Spearman ρ of the two rankings, how many of one ranking's top designs the other
+and prints H per design, the relative change of the sample's mean H (and of its two
+parts: the mean radius over every feasible test pose, ``manipulability_free``, and the
+share of cageable test poses), the median per-design change, the Spearman ρ of the two
+rankings, how many of one ranking's top designs the other
 keeps near its top, and the mean time per (design, object) at both resolutions.
 
 ``--against`` swaps the finer resolution for any other, to ask whether a coarser one ranks
@@ -36,7 +38,8 @@ def _pair(design, key, res, settings):
     st = {**settings, "serial": dataclasses.replace(settings["serial"], resolution=res)}
     t0 = time.perf_counter()
     row = evaluate_task([design], [(key, builtin(key))], st)[0]
-    return design.design_id, key, row["manipulability"], time.perf_counter() - t0
+    return (design.design_id, key, row["manipulability"], time.perf_counter() - t0, row["manipulability_free"],
+            row["cageable_fraction"])
 
 
 #: --against keys and the unit their numbers are given in
@@ -121,10 +124,12 @@ def main(argv=None):
             if cached is not None:
                 cached.parent.mkdir(parents=True, exist_ok=True)
                 cached.write_text(json.dumps({"resolution": repr(res), "rows": rows, "wall": wall}))
-        H = {}
-        for did, key, m, _ in rows:
+        H, parts = {}, {}
+        for did, key, m, _, *more in rows:  # caches written before the two parts have none
             H.setdefault(did, []).append(m)
-        out[name] = ({k: float(np.mean(v)) for k, v in H.items()}, [r[3] for r in rows], wall)
+            parts.setdefault(did, []).append(more or [math.nan, math.nan])
+        out[name] = ({k: float(np.mean(v)) for k, v in H.items()}, [r[3] for r in rows], wall,
+                     {k: np.mean(v, axis=0) for k, v in parts.items()})
         print(f"{name:8s}: wall {wall:8.1f} s, mean {np.mean(out[name][1]):.3f} s per (design, object)")
         sys.stdout.flush()
     Hd, Hf = out["default"][0], out["other"][0]
@@ -144,6 +149,14 @@ def main(argv=None):
           f"(target for 'finer' < 5 %)")
     print(f"median per-design relative change {rel_med:.2%}; Spearman rho {rho:.3f} (target for 'finer' >= 0.95); "
           f"over the {int(nz.sum())} designs with H > 0 at the default: {rho_nz:.3f}")
+    # where H moved: the radii (manipulability_free, every feasible test pose) or which
+    # poses count (cageable_fraction)
+    for j, what in enumerate(("manipulability_free", "cageable_fraction")):
+        pa = np.array([out["default"][3][i][j] for i in ids])
+        pb = np.array([out["other"][3][i][j] for i in ids])
+        if np.isfinite(pa).all() and np.isfinite(pb).all() and pa.mean() > 0:
+            print(f"mean {what} over the designs: default {pa.mean():.5f}, other {pb.mean():.5f}, "
+                  f"relative change {(pb.mean() - pa.mean()) / pa.mean():+.2%}")
     for frac in (0.1, 0.2):
         kept, top, wide = _kept(a, b, frac)
         print(f"of the default's top {top} designs, {kept:.0%} are in the other's top {wide}")

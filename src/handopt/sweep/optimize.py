@@ -151,7 +151,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
     Raises what :func:`~handopt.sweep.runner.run_sweep` raises; returns early (with
     ``interrupted`` set) when a level is interrupted.
     """
-    from handopt.sweep.runner import run_sweep
+    from handopt.sweep.runner import config_warnings, run_sweep
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     from handopt.families.registry import get
@@ -185,7 +185,8 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
         wanted = {designs[i].design_id for i in new}
         # --overwrite replaces another config's results once per level, not the rounds before
         s = run_sweep(cfgs[lv.index], lv.path, jobs=jobs, overwrite=overwrite and not len(scored[lv.index]),
-                      progress=progress, log=log, select=lambda ds: [d for d in ds if d.design_id in wanted])
+                      progress=progress, log=log, select=lambda ds: [d for d in ds if d.design_id in wanted],
+                      warn=False)
         lv.seconds += s.seconds
         summary.errors += s.errors
         if s.interrupted:
@@ -241,6 +242,9 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
                 return index, n, depth
         return 0, 0, 0
 
+    # the config's own warnings, once; a coarse level is a screen of the levels' making
+    for msg in config_warnings(cfg):
+        log(msg)
     try:
         log(f"handopt: level 0 of {n_levels - 1}: {len(keep)} designs at "
             f"{family.describe_resolution(levels[0].resolution)}")

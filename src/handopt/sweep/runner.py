@@ -33,7 +33,7 @@ from handopt.sweep.sampling import sample_designs
 from handopt.sweep.store import ResultStore
 from handopt.sweep.tasks import evaluate_task, resolve_objects, settings_from_config
 
-__all__ = ["SweepSummary", "run_sweep", "Terminated", "SweepError", "MemoryLimitError",
+__all__ = ["SweepSummary", "run_sweep", "config_warnings", "Terminated", "SweepError", "MemoryLimitError",
            "BackendError", "DEFAULT_MAX_MEMORY", "plan_tasks"]
 
 
@@ -112,16 +112,24 @@ class _Signals:
             raise Terminated()
 
 
+def config_warnings(cfg, objects: dict | None = None) -> list[str]:
+    """The one-line warnings of every family in ``cfg`` about it (e.g. a pose step that
+    leaves part of the test box without test poses)."""
+    objects = resolve_objects(cfg) if objects is None else objects
+    return [msg for fam, _ in in_config(cfg) for msg in fam.warnings(cfg, objects)]
+
+
 def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool = False,
               progress: bool | None = None, backend: str = "loky", log=None,
               max_memory: int | None = DEFAULT_MAX_MEMORY, scheduler: str | None = None,
-              scheduler_file: str | None = None, client=None, select=None) -> SweepSummary:
+              scheduler_file: str | None = None, client=None, select=None, warn: bool = True) -> SweepSummary:
     """Evaluate every (design, object) pair of ``cfg`` into the results directory ``out``.
 
     ``select`` maps the config's designs (in order) to those to evaluate, e.g. a design
     list's (:func:`~handopt.sweep.selection.select_designs`); ``limit`` then keeps the
     first ``limit``. Neither changes a row, so a later run without them completes the
-    same dataset. Finished pairs already in ``out`` are skipped (resume). ``backend`` is ``"loky"``
+    same dataset. Finished pairs already in ``out`` are skipped (resume). ``warn`` logs the
+    families' warnings about the config first. ``backend`` is ``"loky"``
     (local worker processes, ``jobs`` of them) or ``"dask"`` (a running Dask cluster:
     ``client``, or ``scheduler`` address / ``scheduler_file`` / ``DASK_SCHEDULER_ADDRESS``).
 
@@ -144,9 +152,8 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
         designs = designs[:limit]
     objects = resolve_objects(cfg)
     check_memory(cfg, max_memory, objects)
-    for fam, _ in in_config(cfg):
-        for msg in fam.warnings(cfg, objects):
-            log(msg)
+    for msg in config_warnings(cfg, objects) if warn else ():
+        log(msg)
     st = settings_from_config(cfg)
     own_client = False
     if backend == "dask" and client is None:

@@ -3,7 +3,7 @@
 ==================  ===================================================================
 ``family``          ``SerialFamily`` (the registry's view), ``SerialSettings``
 ``design``          ``SerialDesign``, the 14 topologies, kinematics, ``design_from_params``
-``grids``           the pose grid and the sampled commands (``design_commands``)
+``grids``           the pose grid, its test-box warnings, the sampled commands (``design_commands``)
 ``fields``          finger models and hand energy fields, ``settle``
 ``tables``          finger energy tables shared across palm widths and the mirror finger
 ``energy_tables``   one finger's energy table over poses
@@ -15,7 +15,7 @@
 ``metrics``         the metric names and their aggregation
 ``inspection``      ``inspect_serial``, ``parse_command``
 ``cost``            the sweep's cost model of a serial pair
-``resources``       memory per worker, degenerate-grid warnings
+``resources``       memory per worker
 ``packing``         ``pack_shape``: a shape as the kernels' arrays
 ``kernels``         the numba code
 ==================  ===================================================================

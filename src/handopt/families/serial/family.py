@@ -112,6 +112,11 @@ class SerialFamily(Family):
 
         return memory_bytes(cfg, objects)
 
+    def warnings(self, cfg, objects: dict) -> list[str]:
+        from handopt.families.serial.grids import coverage_warnings
+
+        return coverage_warnings(cfg.resolution)
+
     def kernels_cached(self) -> bool:
         import importlib
 

@@ -97,6 +97,32 @@ def pose_grid(res: Resolution, symmetry_order: int, anchor=None) -> PoseGrid:
     return PoseGrid(xs, ys, thetas, period, tx[:, None] & ty[None, :])
 
 
+def coverage_warnings(res: Resolution) -> list[str]:
+    """Where the pose lattice (anchored at the pose box's lower corner) misses an edge of
+    the test box by more than rounding: the test poses then cover a smaller, possibly
+    lopsided region, and H averages over it (a symmetric hand scores x and −x unequally).
+
+    >>> from handopt.config.models import Resolution
+    >>> coverage_warnings(Resolution())
+    []
+    >>> len(coverage_warnings(Resolution(pose_step=0.006667)))
+    1
+    """
+    grid = pose_grid(res, 0)
+    covered = []
+    for axis, nodes, inside in (("x", grid.xs, grid.test.any(axis=1)), ("y", grid.ys, grid.test.any(axis=0))):
+        lo, hi = getattr(res.test_box, axis)
+        first, last = nodes[inside][[0, -1]]
+        if first - lo > 1e-9 or hi - last > 1e-9:
+            covered.append(f"{axis} [{first:.6g}, {last:.6g}] of [{lo:g}, {hi:g}]")
+    if not covered:
+        return []
+    return [f"handopt: warning: resolution.pose_step {res.pose_step * 1e3:g} mm puts no grid pose on some edge of "
+            f"the test box (the grid starts at the pose box's lower corner): test poses cover "
+            f"{' and '.join(covered)} m, and H averages over that; a step dividing the distances from the "
+            f"pose box's corner to the test box's edges covers all of it"]
+
+
 def command_seed(seed: int, design_id: str) -> int:
     """Integer seed of a design's command sample: hash of (sweep seed, design_id)."""
     return int(hashlib.sha256(f"{int(seed)}:{design_id}".encode()).hexdigest()[:16], 16)
