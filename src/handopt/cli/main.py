@@ -33,9 +33,9 @@ from handopt.cli.common import (
 from handopt.cli.motion import plan, simulate
 from handopt.cli.objects import objects
 from handopt.cli.optimize import optimize
+from handopt.cli.plot import plot
 from handopt.cli.refine import refine
 from handopt.cli.score import score
-from handopt.cli.plot import plot
 
 
 def _version_text() -> str:

@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-__all__ = ["Design", "Family", "design_id", "result_row", "COMMON_COLUMNS", "ROW_TAIL", "canonical_float", "InputError", "design_record", "PluginError"]
+__all__ = ["Design", "Family", "design_id", "result_row", "COMMON_COLUMNS", "ROW_TAIL", "canonical_float", "InputError",
+           "design_record", "PluginError"]
 
 #: Result columns every row has before the family's parameters ...
 COMMON_COLUMNS = ("design_id", "family", "topology")

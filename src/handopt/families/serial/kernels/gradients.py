@@ -31,9 +31,9 @@ import numpy as np
 from handopt.families.serial.kernels.boundary import R_JOINT, _edge_into, _edge_links, _link_direction
 from handopt.families.serial.kernels.collide import _collide, _live_prefixes, _prepare, _reachable
 from handopt.families.serial.kernels.geometry import shape_segment_distance
+from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours
 from handopt.families.serial.kernels.segments import pt_seg_dist
 from handopt.families.serial.kernels.sources import _best_edge_into, _pass_labels
-from handopt.families.serial.kernels.gridgraph import _component_edges, _neighbours
 from handopt.families.serial.kernels.witness import segment_witness
 from handopt.jit import kernel, nrt_free
 
