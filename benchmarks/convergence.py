@@ -47,7 +47,7 @@ _AGAINST = {"joint_samples": (int, 1), "commands": (int, 1), "boundary_iteration
             "pose_step": (float, 1e-3), "angle_step": (float, math.pi / 180)}
 
 
-def _against(text, base):
+def resolution_against(text, base):
     """The resolution named by --against: 'finer', or key=value pairs (pose_step in mm,
     angle_step in degrees) applied to the default."""
     if text == "finer":
@@ -106,7 +106,7 @@ def main(argv=None):
     pick = [designs[i] for i in sorted(rng.choice(len(designs), args.designs, replace=False))]
     st = settings_from_config(cfg)
     base = st["serial"].resolution
-    other = _against(args.against, base)
+    other = resolution_against(args.against, base)
     print(f"# {len(pick)} designs x {len(args.objects)} objects, {args.jobs} workers, {os.cpu_count()} cores")
     print(f"# default: {base!r}\n# other:   {other!r}")
     out = {}
