@@ -3,7 +3,7 @@ import pytest
 
 from handopt.config import load_config_text
 from handopt.config.models import Box, Resolution
-from handopt.families.serial.grids import pose_grid, coverage_warnings
+from handopt.families.serial.grids import coverage_warnings, pose_grid
 from handopt.sweep.optimize import optimize
 from handopt.sweep.runner import run_sweep
 

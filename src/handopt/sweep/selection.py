@@ -108,7 +108,8 @@ def select_designs(designs: list[Design], table: pd.DataFrame, source: str = "de
         groups = {}
         for d in designs:
             groups.setdefault((d.family, d.topology), []).append(d)
-        needed = {key: tuple(c for c in FAMILIES[key[0]].param_columns if c in ds[0].params) for key, ds in groups.items()}
+        needed = {key: tuple(c for c in FAMILIES[key[0]].param_columns if c in ds[0].params)
+                  for key, ds in groups.items()}
         values = {key: np.array([[d.params[c] for c in needed[key]] for d in ds], float)
                   for key, ds in groups.items()}
     else:
