@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 import shapely
+from object_cases import ELLIPSES, MM, POLY_IDS, ellipse_shape, rng, sample_points, sample_segments, shapely_poly
 from scipy.optimize import minimize, minimize_scalar
 
 from handopt.objects import (
@@ -21,34 +22,7 @@ from handopt.objects import (
     shape_from_dict,
 )
 
-MM = 1e-3
-POLY_IDS = ["T3", "T4", "T5", "T6", "T9", "T10"]
 CONFIGS = "configs/objects"
-
-
-def rng(seed=0):
-    return np.random.default_rng(seed)
-
-
-def sample_points(shape, n=2000, seed=0):
-    """Points around and inside the shape, plus the centroid and the vertices."""
-    r = rng(seed)
-    P = r.uniform(-1.6 * shape.L, 1.6 * shape.L, size=(n, 2))
-    P[: n // 4] *= 0.5  # more points inside
-    return P
-
-
-def sample_segments(shape, n=1500, seed=1):
-    r = rng(seed)
-    P0 = r.uniform(-1.8 * shape.L, 1.8 * shape.L, size=(n, 2))
-    P1 = P0 + r.normal(scale=0.6 * shape.L, size=(n, 2))
-    P1[:50] = P0[:50]  # degenerate (point) segments
-    return P0, P1
-
-
-def shapely_poly(shape):
-    assert len(shape.polygons) == 1
-    return shapely.Polygon(shape.polygons[0])
 
 
 # ------------------------------------------------------------------ polygons vs shapely
@@ -129,13 +103,6 @@ def test_capsule_closed_forms():
 
 
 # ------------------------------------------------------------- ellipses vs brute force
-ELLIPSES = [
-    ("T7", None),
-    ("tilted", Shape.union("tilted", ellipses=[[3 * MM, -2 * MM, 12 * MM, 31 * MM, 0.7]])),
-    ("flat", Shape.union("flat", ellipses=[[0, 0, 50 * MM, 2 * MM, -0.2]])),
-]
-
-
 def _ellipse_param(e, t):
     cx, cy, a, b, ang = e
     X, Y = a * np.cos(t), b * np.sin(t)
@@ -154,13 +121,9 @@ def _brute_point_ellipse(e, p, n=20000):
     return min(d[k], res.fun)
 
 
-def _ellipse_shape(name, shape):
-    return builtin("T7") if shape is None else shape
-
-
 @pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
 def test_ellipse_point_distance_matches_brute_force(name, shape):
-    s = _ellipse_shape(name, shape)
+    s = ellipse_shape(name, shape)
     e = s.ellipses[0]
     P = sample_points(s, 300, seed=5)
     P[:5] = [[0, 0], [e[0], e[1]], [s.L, 0], [0, 1e-3], [1e-3, 0]]  # axes / centre cases
@@ -189,7 +152,7 @@ def _brute_segment_ellipse(e, p0, p1):
 
 @pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
 def test_ellipse_segment_distance_matches_brute_force(name, shape):
-    s = _ellipse_shape(name, shape)
+    s = ellipse_shape(name, shape)
     e = s.ellipses[0]
     P0, P1 = sample_segments(s, 150, seed=7)
     got = s.segment_distance(P0, P1)
@@ -441,170 +404,3 @@ def test_ellipse_distance_machine_precision():
     got = np.abs(s.sdf(P))
     ref = np.array([_eberly_bisection(x, y, 0.035, 0.020) for x, y in P])
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
-
-
-# ------------------------------------------- the collision kernels' decide-only mode
-@pytest.mark.parametrize("oid", ["T7", "T8", "T9", "T10", "tilted", "flat"])
-def test_decide_mode_agrees_with_exact_comparison(oid):
-    """The kernels' penetration tests may stop at a bound (ellipses: the scaled-ellipse
-    sandwich; polygons: the first boundary distance below r); the decision must be the one
-    the exact distance gives, including thresholds a hair either side of the distance."""
-    from handopt.families.serial.kernels.geometry import shape_segment_distance
-    from handopt.families.serial.packing import pack_shape
-    named = dict((n, s) for n, s in ELLIPSES if s is not None)
-    s = named[oid] if oid in named else builtin(oid)
-    packed = pack_shape(s)
-    P0, P1 = sample_segments(s, 600, seed=13)
-    r = rng(3)
-    n_near = 0
-    for p0, p1 in zip(P0, P1):
-        d = shape_segment_distance(*packed, p0[0], p0[1], p1[0], p1[1], 0.0, False)
-        cands = [r.uniform(0, 0.02), d, np.nextafter(d, 1.0), np.nextafter(d, 0.0), d * (1 + 1e-7),
-                 d * (1 - 1e-7), d * 1.3, d * 0.7]
-        for thr in cands:
-            if thr < 0:
-                continue
-            got = shape_segment_distance(*packed, p0[0], p0[1], p1[0], p1[1], thr, True)
-            assert (got < thr) == (d < thr), (p0, p1, thr, d, got)
-            n_near += abs(thr - d) < 1e-6 * max(d, 1e-3)
-    assert n_near > 1000
-
-
-@pytest.mark.parametrize("oid", POLY_IDS)
-def test_polygon_segment_distance_with_skipped_edges(oid):
-    """seg_polygon_dist skips edges by their bounding boxes: the exact distance must still
-    be shapely's, and a deciding call that answers "not below r" must return a lower
-    bound of the distance (the bisection's Lipschitz steps rely on it)."""
-    from handopt.families.serial.kernels.geometry import seg_polygon_dist
-    s = builtin(oid)
-    poly = shapely_poly(s)
-    verts = np.ascontiguousarray(s.polygons[0], dtype=float)
-    P0, P1 = sample_segments(s, 800, seed=17)
-    r = rng(5)
-    skipped_some = False
-    for p0, p1 in zip(P0, P1):
-        d = seg_polygon_dist(p0[0], p0[1], p1[0], p1[1], verts, 0, len(verts))
-        seg = shapely.LineString([p0, p1]) if np.any(p0 != p1) else shapely.Point(p0)
-        assert abs(d - poly.distance(seg)) <= 1e-12
-        for thr in (r.uniform(0.0, 0.02), 0.005, d * (1 - 1e-7), d * 1.3):
-            got = seg_polygon_dist(p0[0], p0[1], p1[0], p1[1], verts, 0, len(verts), thr)
-            assert (got < thr) == (d < thr)
-            if got >= thr:
-                assert got <= d * (1 + 1e-12)
-                skipped_some |= got < d * (1 - 1e-9)
-    assert skipped_some  # some deciding calls did stop at a box bound
-
-
-@pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
-def test_ellipse_segment_distance_with_skipped_ends(name, shape):
-    """seg_ellipse_dist measures one candidate, chosen by convexity (an interior
-    tangent-parallel point, or one end): the exact distance must equal, bit for bit, the
-    minimum over both ends and both interior candidates (a wrong choice would return a
-    farther candidate, or a near-side tangent point of a line that meets the ellipse)."""
-    from handopt.families.serial.kernels.ellipses import point_ellipse_dist, seg_ellipse_dist
-    s = _ellipse_shape(name, shape)
-    cx, cy, a, b, ang = s.ellipses[0]
-    c, sn = math.cos(ang), math.sin(ang)
-    P0, P1 = sample_segments(s, 600, seed=23)
-    skipped = 0
-    for p0, p1 in zip(P0, P1):
-        got = seg_ellipse_dist(p0[0], p0[1], p1[0], p1[1], cx, cy, a, b, ang)
-        if got == 0.0:
-            continue
-        ends = []
-        for px, py in (p0, p1):
-            u, v = c * (px - cx) + sn * (py - cy), -sn * (px - cx) + c * (py - cy)
-            ends.append((u, v, point_ellipse_dist(u, v, a, b)))
-        (x0, y0, d0), (x1, y1, d1) = ends
-        full = min(d0, d1)
-        dx, dy = x1 - x0, y1 - y0
-        dd = dx * dx + dy * dy
-        if dd > 0.0:
-            base = math.atan2(-b * dx, a * dy)
-            for k in range(2):
-                ex, ey = a * math.cos(base + k * math.pi), b * math.sin(base + k * math.pi)
-                t = ((ex - x0) * dx + (ey - y0) * dy) / dd
-                if 0.0 <= t <= 1.0:
-                    full = min(full, math.hypot(x0 + t * dx - ex, y0 + t * dy - ey))
-        assert got == full
-        skipped += full < min(d0, d1) * (1 - 1e-6)  # an end could be skipped
-    assert skipped > 10
-
-
-@pytest.mark.parametrize("name,shape", ELLIPSES, ids=[e[0] for e in ELLIPSES])
-def test_ellipse_segment_distance_near_tangent(name, shape):
-    """Long segments that graze the ellipse (within 0–1e-15 m of a tangent line, touching
-    point inside the segment) are that close to it. Rounding sways the test of whether
-    such a line meets the ellipse; a wrong choice returns an end's distance (mm)."""
-    from handopt.families.serial.kernels.ellipses import seg_ellipse_dist
-    s = _ellipse_shape(name, shape)
-    cx, cy, a, b, ang = s.ellipses[0]
-    c, sn = math.cos(ang), math.sin(ang)
-    for u0 in rng(29).uniform(0.0, 2.0 * math.pi, 3000):
-        p = np.array([a * math.cos(u0), b * math.sin(u0)])
-        t = np.array([-a * math.sin(u0), b * math.cos(u0)])
-        t /= np.linalg.norm(t)
-        nrm = np.array([t[1], -t[0]]) * (1.0 if t[1] * p[0] - t[0] * p[1] >= 0.0 else -1.0)
-        for gap in (0.0, 1e-17, 1e-16, 1e-15):
-            ends = [p + gap * nrm - 0.03 * t, p + gap * nrm + 0.05 * t]
-            w = [(cx + c * q[0] - sn * q[1], cy + sn * q[0] + c * q[1]) for q in ends]
-            d = seg_ellipse_dist(w[0][0], w[0][1], w[1][0], w[1][1], cx, cy, a, b, ang)
-            assert d <= gap + 1e-13, (u0, gap, d)
-
-
-# ------------------------------------------------------- axis-parallel polygons as boxes
-@pytest.mark.parametrize("oid,n_boxes", [("T3", 1), ("T4", 1), ("T9", 2), ("T10", 2), ("T5", 0), ("T6", 0)])
-@pytest.mark.parametrize("mirror", [False, True])
-def test_pack_shape_splits_axis_parallel_polygons_into_boxes(oid, n_boxes, mirror):
-    """The L and the T become two boxes each, the rectangles one, other polygons stay;
-    the pieces' union is the (mirrored) polygon, and every piece is seen as a box."""
-    from handopt.families.serial.kernels.geometry import _is_box
-    from handopt.families.serial.packing import pack_shape
-    s = builtin(oid)
-    verts, offs = pack_shape(s, mirror=mirror)[3:5]
-    pieces = [verts[offs[i]:offs[i + 1]] for i in range(len(offs) - 1)]
-    boxes = [_is_box(verts, offs[i], offs[i + 1]) for i in range(len(offs) - 1)]
-    assert sum(boxes) == n_boxes and (n_boxes == 0 or all(boxes))
-    union = shapely.union_all([shapely.Polygon(p) for p in pieces])
-    want = shapely.Polygon(np.asarray(s.polygons[0]) * ([-1.0, 1.0] if mirror else [1.0, 1.0]))
-    assert union.symmetric_difference(want).area < 1e-15
-    assert sum(shapely.Polygon(p).area for p in pieces) == pytest.approx(want.area, rel=1e-12)  # no overlaps
-
-
-def test_rectilinear_pieces_of_a_u_shape_merge_slabs():
-    """A U: three horizontal slabs; the two arms run through two of them and are one box
-    each, the base is the third."""
-    from handopt.families.serial.packing import _rectilinear_pieces
-    u = np.array([[0, 0], [3, 0], [3, 3], [2, 3], [2, 1], [1, 1], [1, 2], [1, 3], [0, 3]], float)
-    verts, offs = _rectilinear_pieces(u, np.array([0, len(u)]))
-    boxes = sorted(tuple(verts[offs[i]:offs[i + 1]].min(0)) + tuple(verts[offs[i]:offs[i + 1]].max(0))
-                   for i in range(len(offs) - 1))
-    assert boxes == [(0.0, 0.0, 3.0, 1.0), (0.0, 1.0, 1.0, 3.0), (2.0, 1.0, 3.0, 3.0)]
-
-
-@pytest.mark.parametrize("oid", ["T3", "T4", "T9", "T10"])
-def test_box_segment_distance_matches_shapely_and_its_bound(oid):
-    """seg_box_dist is the exact distance (shapely's) to the filled box, 0 when the segment
-    meets it, and with ``skip_above`` below the bounding-box gap it returns that gap: a
-    lower bound of the distance, above ``skip_above``."""
-    from handopt.families.serial.kernels.geometry import seg_box_dist
-    from handopt.families.serial.packing import pack_shape
-    s = builtin(oid)
-    verts, offs = pack_shape(s)[3:5]
-    r = rng(29)
-    skipped = met = 0
-    for i in range(len(offs) - 1):
-        x0, y0 = verts[offs[i]:offs[i + 1]].min(0)
-        x1, y1 = verts[offs[i]:offs[i + 1]].max(0)
-        box = shapely.box(x0, y0, x1, y1)
-        P0, P1 = sample_segments(s, 700, seed=31 + i)
-        for p0, p1 in zip(P0, P1):
-            d = seg_box_dist(p0[0], p0[1], p1[0], p1[1], x0, y0, x1, y1)
-            seg = shapely.LineString([p0, p1]) if np.any(p0 != p1) else shapely.Point(p0)
-            assert abs(d - box.distance(seg)) <= 1e-12
-            met += d == 0.0
-            lim = r.uniform(0.0, 0.03)
-            got = seg_box_dist(p0[0], p0[1], p1[0], p1[1], x0, y0, x1, y1, lim)
-            assert got == d or (lim < got <= d * (1 + 1e-12))
-            skipped += got != d
-    assert met > 50 and skipped > 50
