@@ -10,9 +10,11 @@ import pandas as pd
 import pytest
 
 from handopt.config import load_config_text
+from handopt.families.registry import get
+from handopt.families.serial.family import COARSE_BOUNDARY_ITERATIONS
 from handopt.families.serial.kernels.boundary import ISOLATION_STEPS
 from handopt.rank import aggregate_designs
-from handopt.sweep.optimize import COARSE_BOUNDARY_ITERATIONS, level_path, level_resolutions, optimize
+from handopt.sweep.optimize import level_path, level_resolutions, optimize
 from handopt.sweep.refine import refine
 from handopt.sweep.runner import run_sweep
 
@@ -55,12 +57,12 @@ def _top(path, k):
 
 def test_levels_coarsen_to_the_config_resolution():
     cfg = load_config_text(SMALL, "small.yaml")
-    levels = level_resolutions(cfg.resolution, 3)
+    levels = level_resolutions(cfg.resolution, get("serial"), 3)
     assert levels[-1] == cfg.resolution
     # twice the step where the test box's 20 mm margin allows it, else the margin
     assert levels[0].pose_step == pytest.approx(0.02) and levels[0].angle_step == pytest.approx(
         2 * cfg.resolution.angle_step)
-    wide = level_resolutions(cfg.resolution.model_copy(update={"pose_step": 0.008}), 3)
+    wide = level_resolutions(cfg.resolution.model_copy(update={"pose_step": 0.008}), get("serial"), 3)
     assert wide[0].pose_step == pytest.approx(0.016)
     assert [r.joint_samples for r in levels] == sorted(r.joint_samples for r in levels)
     assert level_path("out/r.parquet", 0, 3).name == "r.level0.parquet"
@@ -71,11 +73,17 @@ def test_levels_coarsen_to_the_config_resolution():
     # level 0 bisects only; the later levels refine as the config says
     assert [r.boundary_iterations for r in levels] == [5, 16, 16]
     assert COARSE_BOUNDARY_ITERATIONS == ISOLATION_STEPS
-    # the fractal test poses' angle step coarsens too; their offsets stay
-    assert [r.fractal_angle_step for r in levels] == pytest.approx(
+    # a family coarsens only its own fields, so its designs' ids at a level change only
+    # with what that level coarsens: the serial levels keep the fractal fields ...
+    fields = ("fractal_angle_step", "fractal_offsets")
+    assert all(getattr(r, f) == getattr(cfg.resolution, f) for r in levels for f in fields)
+    # ... and a fractal config's levels coarsen the test poses' angle step, nothing else
+    fractal = level_resolutions(cfg.resolution, get("fractal"), 3)
+    assert [r.fractal_angle_step for r in fractal] == pytest.approx(
         [2 * cfg.resolution.fractal_angle_step, 2 ** 0.5 * cfg.resolution.fractal_angle_step,
          cfg.resolution.fractal_angle_step])
-    assert all(r.fractal_offsets == cfg.resolution.fractal_offsets for r in levels)
+    assert all(r.model_copy(update={"fractal_angle_step": cfg.resolution.fractal_angle_step}) == cfg.resolution
+               for r in fractal)
 
 
 FRACTAL = """
@@ -92,7 +100,6 @@ families:
 
 def test_optimize_coarsens_a_fractal_configs_test_poses(tmp_path):
     from handopt.families.fractal.evaluate import grasp_test_poses
-    from handopt.families.registry import get
     from handopt.objects import builtin
 
     cfg = load_config_text(FRACTAL, "fractal.yaml")

@@ -143,6 +143,12 @@ class Family:
         with its own id under ``cfg``'s model settings."""
         raise NotImplementedError
 
+    def coarsen_resolution(self, res, s: float, first: bool):
+        """``res`` coarsened by the factor ``s`` > 1 in the fields this family's scores
+        depend on, for a screening level of ``handopt optimize`` (``first``: its coarsest
+        level). Default: nothing to coarsen (every level is the config's resolution)."""
+        return res
+
     def describe_resolution(self, res) -> str:
         """The fields of a config's ``resolution`` this family's scores depend on, in a
         few words (``handopt optimize`` logs each level's)."""

@@ -33,19 +33,10 @@ import numpy as np
 
 from handopt.sweep.sampling import sample_designs
 
-__all__ = ["Level", "OptimizeSummary", "optimize", "level_resolutions", "level_path", "MARGIN",
-           "COARSE_BOUNDARY_ITERATIONS"]
+__all__ = ["Level", "OptimizeSummary", "optimize", "level_resolutions", "level_path", "MARGIN"]
 
 #: The winners must lie in the top 1/MARGIN of a shortlist for it to stop growing.
 MARGIN = 2
-
-#: ``boundary_iterations`` of level 0: the serial kernels' bisection steps alone
-#: (``ISOLATION_STEPS`` of :mod:`handopt.families.serial.kernels.boundary`), so boundary
-#: points lie within 1/32 of a joint cell on the free side and no exact clearance is
-#: computed (about 40 % of level 0's time). A copy, so that importing the sweep does not
-#: import numba; tests/test_optimize.py checks that the two agree.
-COARSE_BOUNDARY_ITERATIONS = 5
-
 
 @dataclass
 class Level:
@@ -70,43 +61,20 @@ class OptimizeSummary:
     errors: int = 0
 
 
-def level_resolutions(res, n_levels: int = 3) -> list:
-    """Resolutions from coarse to the config's own (last).
+def level_resolutions(res, family, n_levels: int = 3) -> list:
+    """Resolutions from coarse to the config's own (last), for designs of ``family``.
 
-    Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)): joint
-    samples ÷ s (at least 3), pose and angle steps × s, and the fractal test poses'
-    angle step × s (their offsets stay). The pose and test boxes stay, so
-    every level scores the same region; the pose step stays within the test box's margin
-    inside the pose box (as a config's must), so no test pose lies on the escape border.
-    The command sample stays the config's: it decides which test poses are cageable, a
-    smaller one misses caging commands unevenly across designs, and the caging floods
-    are cheap beside the wrench sets. Levels below the last leave out the manipulation
-    graph (``manipulation: false``; H does not need it). Level 0 computes the serial
-    wrench sets only where they count for H (``wrench_sets: cageable``; its
-    ``manipulability_free`` is NaN): most of its designs are cageable at few test poses.
-    The later levels' shortlists, the best designs, are cageable at many, where that mode
-    costs more than it saves. Level 0 also
-    locates the sub-cell boundary points by bisection alone
-    (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of its joint cell, on the free side,
-    up to ~2 mJ of energy at the default constants), a screen's accuracy; the later levels
-    refine them as the config says (on level 1's cells 1/32 is more energy than the 1 mJ
-    cage depth, enough to reorder the designs the last level chooses from).
+    Level ℓ of L coarsens the config's resolution by s = 2^((L − 1 − ℓ)/(L − 1)) in the
+    fields ``family``'s scores depend on (:meth:`~handopt.families.base.Family.coarsen_resolution`;
+    the serial family: joint samples ÷ s, pose and angle steps × s and more, see
+    docs/model.md §12; the fractal family: its test poses' angle step × s). Fields the
+    family does not use stay the config's, so its designs' ids at a level change only
+    with what that level coarsens.
     """
-    margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
-                                                            (res.pose_box.y, res.test_box.y)))
     out = []
     for lv in range(n_levels):
         s = 2.0 ** ((n_levels - 1 - lv) / max(n_levels - 1, 1))
-        if lv == n_levels - 1:
-            out.append(res)
-            continue
-        out.append(res.model_copy(update=dict(
-            joint_samples=max(3, int(round(res.joint_samples / s))),
-            pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
-            fractal_angle_step=res.fractal_angle_step * s,
-            boundary_iterations=(min(res.boundary_iterations, COARSE_BOUNDARY_ITERATIONS) if lv == 0
-                                 else res.boundary_iterations),
-            wrench_sets="cageable" if lv == 0 else res.wrench_sets, manipulation=False)))
+        out.append(res if lv == n_levels - 1 else family.coarsen_resolution(res, s, lv == 0))
     return out
 
 
@@ -162,7 +130,7 @@ def optimize(cfg, out, jobs: int = 1, top: int = 10, n_levels: int = 3, overwrit
                          f"{' and '.join(families)} designs (optimize a config of one family)")
     family = get(families[0])
     metric = family.default_metric
-    ress = level_resolutions(cfg.resolution, n_levels)
+    ress = level_resolutions(cfg.resolution, family, n_levels)
     cfgs = [cfg.model_copy(update={"resolution": r}) for r in ress]
     base = sample_designs(cfgs[-1])
     keep = np.arange(len(base))

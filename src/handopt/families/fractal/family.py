@@ -116,6 +116,10 @@ class FractalFamily(Family):
         model = self.model_settings(cfg, self.defaults(cfg))
         return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
 
+    def coarsen_resolution(self, res, s: float, first: bool):
+        """The test poses' angle step × s (the offsets stay)."""
+        return res.model_copy(update=dict(fractal_angle_step=res.fractal_angle_step * s))
+
     def describe_resolution(self, res) -> str:
         import math
 

@@ -13,7 +13,7 @@ from handopt.families.serial.cost import serial_pair_cost
 from handopt.families.serial.design import design_from_params
 from handopt.families.serial.metrics import MANIPULATION_METRICS, METRICS
 
-__all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS"]
+__all__ = ["SerialFamily", "SerialSettings", "PARAM_COLUMNS", "COARSE_BOUNDARY_ITERATIONS"]
 
 PARAM_COLUMNS = ("palm", "d_1", "d_2", "d_3", "phi_1", "phi_2", "phi_3")
 
@@ -25,6 +25,14 @@ class SerialSettings:
     resolution: Resolution
     constants: Constants
     seed: int
+
+
+#: ``boundary_iterations`` of ``handopt optimize``'s first level: the serial kernels'
+#: bisection steps alone (``ISOLATION_STEPS`` of :mod:`handopt.families.serial.kernels.boundary`),
+#: so boundary points lie within 1/32 of a joint cell on the free side and no exact
+#: clearance is computed (about 40 % of that level's time). A copy, so that importing the
+#: family does not import numba; tests/test_optimize.py checks that the two agree.
+COARSE_BOUNDARY_ITERATIONS = 5
 
 
 class SerialFamily(Family):
@@ -92,6 +100,34 @@ class SerialFamily(Family):
         model = cfg.model_settings()
         model["family"] = self.name
         return Design(design_id(self.name, design.topology, new, model), self.name, design.topology, new)
+
+    def coarsen_resolution(self, res, s: float, first: bool):
+        """Joint samples ÷ s (at least 3), pose and angle steps × s, no manipulation graph.
+
+        The pose and test boxes stay, so every level scores the same region; the pose step
+        stays within the test box's margin inside the pose box (as a config's must), so no
+        test pose lies on the escape border. The command sample stays the config's: it
+        decides which test poses are cageable, a smaller one misses caging commands
+        unevenly across designs, and the caging floods are cheap beside the wrench sets.
+        H does not need the graph (``manipulation: false``). The first level computes the
+        wrench sets only where they count for H (``wrench_sets: cageable``; its
+        ``manipulability_free`` is NaN): most of its designs are cageable at few test
+        poses, while the later levels' shortlists, the best designs, are cageable at many,
+        where that mode costs more than it saves. It also locates the sub-cell boundary
+        points by bisection alone (:data:`COARSE_BOUNDARY_ITERATIONS`: within 1/32 of a
+        joint cell, on the free side, up to ~2 mJ of energy at the default constants), a
+        screen's accuracy; the later levels refine them as the config says (on level 1's
+        cells 1/32 is more energy than the 1 mJ cage depth, enough to reorder the designs
+        the last level chooses from).
+        """
+        margin = min(min(t[0] - p[0], p[1] - t[1]) for p, t in ((res.pose_box.x, res.test_box.x),
+                                                                (res.pose_box.y, res.test_box.y)))
+        return res.model_copy(update=dict(
+            joint_samples=max(3, int(round(res.joint_samples / s))),
+            pose_step=max(res.pose_step, min(res.pose_step * s, margin)), angle_step=res.angle_step * s,
+            boundary_iterations=(min(res.boundary_iterations, COARSE_BOUNDARY_ITERATIONS) if first
+                                 else res.boundary_iterations),
+            wrench_sets="cageable" if first else res.wrench_sets, manipulation=False))
 
     def describe_resolution(self, res) -> str:
         return (f"{res.joint_samples} joint samples, {res.pose_step * 1e3:.3g} mm, "
