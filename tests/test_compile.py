@@ -12,7 +12,8 @@ callees), so it runs in a fresh process, compiling into an empty directory, and 
 long as a first run's compile. When the session's own cache has no compile of the lazily
 compiled kernels yet (a fresh checkout, as in CI), that process's compiles are copied
 into it; this module runs first (tests/conftest.py), so the rest of the session loads
-those kernels instead of compiling them a second time.
+those kernels instead of compiling them a second time (with pytest-xdist, the other
+workers compile what they need meanwhile, into the same cache).
 
 Kernels compiled without the runtime (:mod:`handopt.jit`) must not return arrays: the
 caller would release a reference it was never given. Every kernel is compiled by
@@ -118,8 +119,10 @@ def _share_compile(compiled: Path) -> int:
         if (src / index.name).exists():
             try:
                 index.parent.mkdir(parents=True, exist_ok=True)
-                for f in files:
-                    shutil.copyfile(f, index.parent / f.name)
+                for f in files:  # by rename: another test worker may be loading this cache
+                    tmp = index.parent / f"{f.name}.{os.getpid()}.tmp"
+                    shutil.copyfile(f, tmp)
+                    os.replace(tmp, index.parent / f.name)
             except OSError:  # only a saving: the session then compiles what it needs itself
                 return copied
             copied += 1
