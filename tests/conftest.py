@@ -1,9 +1,12 @@
 """Fixtures shared by the end-to-end test modules."""
 import os
+import shutil
+import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
+from compile_check import shared_dir, warm_up
 
 from handopt.config import load_config
 from handopt.sweep.runner import run_sweep
@@ -30,12 +33,27 @@ def fault_env(base=None, kill: str | None = None, hold_after: int | None = None,
     return env
 
 
+def pytest_configure(config):
+    """Under pytest-xdist, this (controlling) process names the test run, so that it can
+    remove what the workers shared for the compile check (tests/compile_check.py)."""
+    if not hasattr(config, "workerinput") and getattr(config.option, "numprocesses", None) \
+            and getattr(config.option, "testrunuid", "") is None:
+        config.option.testrunuid = uuid.uuid4().hex
+
+
+def pytest_unconfigure(config):
+    if not hasattr(config, "workerinput"):
+        shutil.rmtree(shared_dir(getattr(config.option, "testrunuid", None)), ignore_errors=True)
+
+
 def pytest_collection_modifyitems(session, config, items):
-    """The compile check first: on a fresh checkout it fills the empty kernel cache the
-    rest of the session then loads from (tests/test_compile.py)."""
+    """The compile check first, and on a cold kernel cache (a fresh checkout) its
+    compile before any test: it fills the cache the rest of the session then loads from
+    (tests/compile_check.py, tests/test_compile.py)."""
     first = [it for it in items if it.path.name == "test_compile.py"]
     if first:
         items[:] = first + [it for it in items if it not in first]
+        warm_up()
 
 
 @pytest.fixture(scope="session")

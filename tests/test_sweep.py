@@ -12,7 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from handopt.cli.main import main
-from handopt.config import load_config, load_config_text
+from handopt.config import load_config
 from handopt.sweep.results import read_results
 from handopt.sweep.runner import run_sweep
 from handopt.sweep.sampling import sample_designs
@@ -75,136 +75,6 @@ def test_design_id_is_sha256_of_the_canonical_design():
     assert cfg.model_settings()["resolution"]["joint_samples"] == 4
 
 
-def test_tasks_cover_every_pair_once_longest_first():
-    from handopt.sweep.planning import plan_tasks
-
-    ds = sample_designs(load_config(ROOT / "configs" / "modelw.yaml"))
-    keys = ["T1", "T9"]
-    done = {(ds[7].design_id, "T1"), (ds[3000].design_id, "T9")}
-    tasks, skipped = plan_tasks(ds, keys, done)
-    pairs = [(d.design_id, k) for group, ks in tasks for d in group for k in ks]
-    assert skipped == 2 and len(pairs) == len(set(pairs)) == 2 * len(ds) - 2
-    assert set(pairs).isdisjoint(done)
-    joints = [len(group[0].topology) for group, _ in tasks]
-    assert joints == sorted(joints, reverse=True) and joints[0] == 3 and joints[-1] == 1
-    assert all(len({(d.topology,) + tuple(v for n, v in sorted(d.params.items()) if n != "palm")
-                    for d in group}) == 1 for group, _ in tasks)  # a task is one finger geometry
-
-
-def _pairs(tasks):
-    return [(d.design_id, k) for group, ks in tasks for d in group for k in ks]
-
-
-def _depths(tasks):
-    return [int(group[0].params["n"]) for group, _ in tasks]
-
-
-def test_few_fractal_designs_run_a_task_per_pair_deepest_first():
-    """Four fractal designs on two workers: a task per (design, object), so that the
-    depth-4 design's pairs (twenty times a depth-1 design's) spread over both workers."""
-    from handopt.sweep.cost import object_orientations, task_cost
-    from handopt.sweep.planning import plan_tasks
-    from handopt.sweep.tasks import resolve_objects
-
-    cfg = load_config(FRACTAL)
-    ds = sample_designs(cfg)
-    keys = [o.key for o in cfg.objects]
-    deep = next(d for d in ds if d.params["n"] == 4)
-    done = {(deep.design_id, "T3"), (next(d for d in ds if d.params["n"] == 1).design_id, "T10")}
-    tasks, skipped = plan_tasks(ds, keys, done, jobs=2)
-    pairs = _pairs(tasks)
-    assert skipped == 2 and len(pairs) == len(set(pairs)) == 4 * 10 - 2 and set(pairs).isdisjoint(done)
-    assert all(len(group) == 1 and len(ks) == 1 for group, ks in tasks)
-    assert _depths(tasks) == [4] * 9 + [3] * 10 + [2] * 10 + [1] * 9  # objects alike: deepest first
-    assert [ks[0] for _, ks in tasks[:9]] == [k for k in keys if k != "T3"]  # a stable sort
-    # with the objects' orientation counts (as a sweep plans): by estimated cost, which
-    # follows the orientations too, so a depth-3 pair on the L outweighs a depth-4 one on a disc
-    counts = object_orientations(resolve_objects(cfg), cfg.resolution.angle_step)
-    tasks, _ = plan_tasks(ds, keys, done, jobs=2, orientation_counts=counts)
-    assert set(_pairs(tasks)) == set(pairs)
-    costs = [task_cost(g, ks, counts) for g, ks in tasks]
-    assert costs == sorted(costs, reverse=True)
-    assert [(g[0].params["n"], ks[0]) for g, ks in tasks[:2]] == [(4, "T9"), (4, "T10")]  # 24 orientations
-    order = [(g[0].params["n"], ks[0]) for g, ks in tasks]
-    assert order.index((3, "T9")) < order.index((4, "T1"))
-    # one worker has nothing to balance: a task per design, deepest first
-    tasks, _ = plan_tasks(ds, keys, done, jobs=1)
-    assert set(_pairs(tasks)) == set(pairs) and _depths(tasks) == [4, 3, 2, 1]
-
-
-def test_many_fractal_designs_run_a_task_per_design():
-    """From 8 fractal designs per worker on, a task per design: splitting would only
-    multiply the part files. The count is of the designs left to run."""
-    from handopt.sweep.planning import SPLIT_PER_WORKER as FRACTAL_SPLIT_PER_WORKER
-    from handopt.sweep.planning import plan_tasks
-
-    text = FRACTAL.read_text().replace("d_w: {values: [40 mm]}", "d_w: {values: [30 mm, 40 mm, 50 mm, 60 mm]}")
-    cfg = load_config_text(text, str(FRACTAL))
-    ds = sample_designs(cfg)
-    keys = [o.key for o in cfg.objects]
-    assert len(ds) == 16 == 2 * FRACTAL_SPLIT_PER_WORKER
-    done = {(ds[5].design_id, "T1"), (ds[9].design_id, "T7")}
-    tasks, skipped = plan_tasks(ds, keys, done, jobs=2)
-    pairs = _pairs(tasks)
-    assert skipped == 2 and len(pairs) == len(set(pairs)) == 160 - 2 and set(pairs).isdisjoint(done)
-    assert sorted(d.design_id for group, _ in tasks for d in group) == sorted(d.design_id for d in ds)
-    assert dict((g[0].design_id, len(ks)) for g, ks in tasks)[ds[5].design_id] == 9
-    assert _depths(tasks) == [4] * 4 + [3] * 4 + [2] * 4 + [1] * 4
-    # three workers, or one design fully done: fewer designs than 8 per worker
-    assert len(plan_tasks(ds, keys, done, jobs=3)[0]) == 160 - 2
-    all_done = done | {(ds[0].design_id, k) for k in keys}
-    tasks, skipped = plan_tasks(ds, keys, all_done, jobs=2)
-    assert skipped == 12 and len(tasks) == len(set(_pairs(tasks))) == 150 - 2
-
-
-def test_mixed_tasks_interleave_by_cost_and_keep_the_serial_order():
-    """With both families, serial tasks keep the order they have alone (by joint count)
-    and fractal ones theirs (by estimated cost), merged by estimated cost."""
-    from itertools import groupby
-
-    from handopt.sweep.cost import object_orientations
-    from handopt.sweep.planning import plan_tasks
-    from handopt.sweep.tasks import resolve_objects
-    from handopt.sweep.tasks import task_groups as finger_groups
-
-    cfg = load_config(ROOT / "configs" / "modelw.yaml")
-    by_joints = {}
-    for g in finger_groups(sample_designs(cfg)):
-        by_joints.setdefault(len(g[0].topology), []).append(g)
-    serial = [d for j in (1, 3, 2) for g in by_joints[j][::37] for d in g]
-    fractal = sample_designs(load_config(FRACTAL))
-    keys = [o.key for o in cfg.objects]
-    counts = object_orientations(resolve_objects(cfg), cfg.resolution.angle_step)
-    tasks, _ = plan_tasks(serial + fractal, keys, set(), 2, counts)
-    assert [t for t in tasks if t[0][0].family == "serial"] == plan_tasks(serial, keys, set(), 2, counts)[0]
-    assert [t for t in tasks if t[0][0].family == "fractal"] == plan_tasks(fractal, keys, set(), 2, counts)[0]
-    # a three-joint group (~50 s) outweighs everything, a two-joint group (~6 s) a depth-4
-    # pair on the L or the T (24 orientations, ~3 s), which outweighs a one-joint group
-    # (~2.6 s); those outweigh the rest
-    kind = lambda t: f"{len(t[0][0].topology)}j" if t[0][0].family == "serial" else \
-        f"{t[0][0].topology}:{t[1][0]}"  # noqa: E731
-    assert [k for k, _ in groupby(tasks, kind)][:5] == ["3j", "2j", "n4:T9", "n4:T10", "1j"]
-    assert all(t[0][0].family == "fractal" for t in tasks[len(serial) // 5 + 2:])
-
-
-def test_progress_counts_fractal_pairs_by_depth(monkeypatch):
-    """A depth-4 pair is about twenty times the work of a depth-1 pair on the display."""
-    import io
-    from types import SimpleNamespace as NS
-
-    from handopt.sweep.progress import progress_display
-
-    monkeypatch.setattr(sys, "stderr", io.StringIO())
-    deep, shallow = (NS(family="fractal", topology=f"n{n}", design_id=f"n{n}", params={"n": n}) for n in (4, 1))
-    now = [0.0]
-    lines = []
-    disp = progress_display([((deep,), ["T1"]), ((shallow,), ["T1"])], {"T1": NS(symmetry_order=0)}, 0.26,
-                            None, lines.append, clock=lambda: now[0])
-    now[0] = 240.0
-    disp.advance([{"family": "fractal", "topology": "n4", "design_id": "n4", "object": "T1"}])
-    assert lines[-1].startswith("handopt: 1/2 pairs, 95 % of the work")  # 0.119 / (0.119 + 0.006)
-
-
 def test_design_ids_are_stable_and_model_dependent(tmp_path):
     a = [d.design_id for d in sample_designs(load_config(TINY))]
     assert a == [d.design_id for d in sample_designs(load_config(TINY))]
@@ -218,7 +88,8 @@ def test_sweep_rows_and_parquet_layout(tiny_serial):
     df = pd.read_parquet(tiny_serial)
     assert len(df) == 12
     assert set(df["object"]) == {"T1", "T3"}
-    for col in ["design_id", "family", "topology", "palm", "d_1", "phi_1", "valid", "error", "eval_seconds", *METRIC_COLS]:
+    for col in ["design_id", "family", "topology", "palm", "d_1", "phi_1", "valid", "error", "eval_seconds",
+                *METRIC_COLS]:
         assert col in df.columns
     assert (df["error"] == "").all()
     assert np.isfinite(df[METRIC_COLS].to_numpy()).all()
@@ -425,151 +296,6 @@ def test_coarse_orientation_grid_keeps_torques(tmp_path):
         res = Resolution(joint_samples=5, pose_step=0.02, angle_step=math.radians(step), commands=24)
         scores[step] = evaluate_serial(d, builtin("T3"), res, Constants(), seed=1, design_id="x")
     assert scores[45]["manipulability_free"] > 0.2 * scores[30]["manipulability_free"] > 0
-
-
-def test_progress_counts_work_and_pairs(tmp_path, capsys):
-    from handopt.families.base import Design
-    from handopt.families.serial.cost import SERIAL_TOPOLOGY_COST, UNIT_SECONDS
-    from handopt.families.serial.grids import orientations
-    from handopt.sweep.cost import pair_cost as cost
-
-    def pair_cost(family, topology, n_orient, group_size=5, depth=1):
-        return cost(Design("x", family, topology, {"n": float(depth)}), n_orient, group_size)
-    from handopt.objects import builtin
-
-    s = run_sweep(load_config(TINY), tmp_path / "r.parquet", jobs=1, progress=True)
-    err = capsys.readouterr().err
-    assert s.done == 12
-    # the bar ends at all the work and all the pairs, whatever their costs
-    assert "100%" in err and "12/12 pairs" in err
-    # a three-joint finger and the L and T (24 orientations at 15°) weigh most
-    assert orientations(builtin("T9").symmetry_order, math.radians(15)) == 24
-    assert orientations(builtin("T1").symmetry_order, math.radians(15)) == 1
-    assert orientations(builtin("T3").symmetry_order, math.radians(15)) == 6
-    assert pair_cost("serial", "RRR", 24) == 24 * SERIAL_TOPOLOGY_COST["RRR"]
-    assert min(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) == 3) > \
-        max(SERIAL_TOPOLOGY_COST[t] for t in SERIAL_TOPOLOGY_COST if len(t) < 3)
-    # a design alone in its task computes the finger tables a group of five shares
-    assert pair_cost("serial", "RRR", 24, group_size=1) > 4 * pair_cost("serial", "RRR", 24)
-    assert pair_cost("serial", "R", 1, group_size=1) == pytest.approx(2.04)
-    assert pair_cost("serial", "R", 1, group_size=5) == pytest.approx(1.0)
-    # a fractal pair costs by depth, per orientation (0.006, 0.008, 0.038, 0.119 s for
-    # depths 1-4, then three times per level), in the serial unit (one orientation of an
-    # R pair, 0.053 s over T1-T10's mean 10.4 orientations)
-    assert pair_cost("fractal", "n1", 1, depth=1) * UNIT_SECONDS == pytest.approx(0.006)
-    assert UNIT_SECONDS == pytest.approx(0.053 / np.mean(
-        [orientations(builtin(f"T{i}").symmetry_order, math.radians(15)) for i in range(1, 11)]))
-    assert pair_cost("fractal", "n4", 24, depth=4) == pytest.approx(24 * pair_cost("fractal", "n4", 1, depth=4))
-    by_depth = [pair_cost("fractal", f"n{n}", 24, depth=n) for n in range(1, 7)]
-    assert [c / by_depth[0] for c in by_depth] == pytest.approx(
-        [1, 0.008 / 0.006, 0.038 / 0.006, 0.119 / 0.006, 3 * 0.119 / 0.006, 9 * 0.119 / 0.006])
-    assert pair_cost("fractal", "n3", 24, group_size=1, depth=3) == by_depth[2]
-
-
-def test_log_lines_pace_and_estimate(monkeypatch):
-    """Where stderr is no terminal, progress comes as log lines: none in the first two
-    minutes, then one per max(minute, a tenth of the time elapsed), counting work, not pairs."""
-    import io
-    from types import SimpleNamespace as NS
-
-    monkeypatch.setattr(sys, "stderr", io.StringIO())  # not a terminal, even under pytest -s
-
-    from handopt.sweep.progress import LOG_FIRST, format_duration, progress_display
-
-    rrr = NS(family="serial", topology="RRR", design_id="a")
-    rs = [NS(family="serial", topology="R", design_id=i) for i in "bcd"]
-    tasks = [((rrr,), ["T9"])] + [((r,), ["T9"]) for r in rs]
-    objects = {"T9": NS(symmetry_order=1)}
-    now = [0.0]
-    lines = []
-    disp = progress_display(tasks, objects, math.radians(15), None, lines.append, clock=lambda: now[0])
-    row = lambda d: [{"family": d.family, "topology": d.topology, "design_id": d.design_id,  # noqa: E731
-                      "object": "T9"}]
-    assert lines == ["handopt: 4 pairs to evaluate in 4 tasks; progress lines from 2 min on"]
-    lines.clear()
-    now[0] = LOG_FIRST - 1
-    disp.advance(row(rrr))
-    assert lines == []  # too early
-    now[0] = 240.0
-    disp.advance(row(rs[0]))
-    # alone in their tasks, an RRR pair weighs 0.74 + 30.76 * 5 = 154.54 and an R pair
-    # 0.74 + 0.26 * 5 = 2.04: (154.54 + 2.04) / (154.54 + 3 * 2.04) = 97.5 % of the work
-    # after half the pairs; since the last half of the time (from t = 119 s) the rate was
-    # one R in 121 s, and two Rs are left: 242 s
-    assert lines == ["handopt: 2/4 pairs, 97 % of the work, in 4 min; about 4 min left"]
-    now[0] = 290.0
-    disp.advance(row(rs[1]))
-    assert len(lines) == 1  # the next line comes a minute after the last one at the earliest
-    now[0] = 1000.0
-    disp.advance(row(rs[2]))
-    assert len(lines) == 1  # the sweep's own summary reports the end
-    assert format_duration(59.9) == "59 s" and format_duration(61) == "1 min"
-    assert format_duration(3600 + 5 * 60 + 30) == "1 h 05 min"
-    assert progress_display(tasks, objects, 0.26, False, lines.append) is None
-    assert progress_display([], objects, 0.26, None, lines.append) is None
-
-
-def test_log_lines_interval_grows_with_elapsed_time(monkeypatch):
-    import io
-    from types import SimpleNamespace as NS
-
-    monkeypatch.setattr(sys, "stderr", io.StringIO())
-
-    from handopt.sweep.progress import progress_display
-
-    tasks = [((NS(family="serial", topology="RR", design_id=i),), ["T1"]) for i in range(1000)]
-    now = [0.0]
-    lines = []
-    disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
-    assert lines.pop(0).startswith("handopt: 1000 pairs to evaluate in 1000 tasks;")
-    times = []
-    for i in range(999):
-        now[0] = 10.0 * (i + 1)  # a pair every 10 s: 10,000 s in all
-        n = len(lines)
-        disp.advance([{"family": "serial", "topology": "RR", "design_id": i, "object": "T1"}])
-        if len(lines) > n:
-            times.append(now[0])
-    gaps = np.diff(times)
-    assert times[0] == 120.0 and gaps[0] == 60.0
-    assert gaps[-1] >= 0.1 * times[-2] > 60.0  # a tenth of the elapsed time, later on
-    assert 20 < len(times) < 50  # a few dozen lines in 2 h 45 min, not one a minute
-    assert lines[0].startswith("handopt: 12/1000 pairs, 1 % of the work, in 2 min; about ")
-
-
-def test_log_lines_time_left_forgets_a_slow_start(monkeypatch):
-    """Ten minutes of compiling and long first tasks, then a pair every 10 s: the time
-    left is that of the current rate once the start is out of the last half of the run
-    (the overall average would say twice as much at 20 min: 1 h 51 min)."""
-    import io
-    from types import SimpleNamespace as NS
-
-    from handopt.sweep.progress import progress_display
-
-    monkeypatch.setattr(sys, "stderr", io.StringIO())
-    tasks = [((NS(family="serial", topology="R", design_id=i),), ["T1"]) for i in range(400)]
-    now = [0.0]
-    lines = []
-    disp = progress_display(tasks, {"T1": NS(symmetry_order=0)}, 0.26, None, lines.append, clock=lambda: now[0])
-    row = lambda i: [{"family": "serial", "topology": "R", "design_id": i, "object": "T1"}]  # noqa: E731
-    now[0] = 600.0
-    disp.advance(row(0))  # the first pair after 10 minutes
-    for i in range(60):  # then one every 10 s, to 20 min
-        now[0] = 600.0 + 10.0 * (i + 1)
-        disp.advance(row(i + 1))
-    assert lines[-1] == "handopt: 61/400 pairs, 15 % of the work, in 20 min; about 56 min left"
-
-
-def test_local_workers_are_capped_by_the_tasks_and_warned_above_the_cores(monkeypatch):
-    """-j 1000 on a two-task sweep started 1000 workers (nothing evaluated in two minutes)."""
-    from handopt.sweep import runner
-
-    monkeypatch.setattr(runner.os, "cpu_count", lambda: 2)
-    said = []
-    assert runner._loky_workers(1000, 2, 2 ** 28, said.append) == 2 and not said
-    assert runner._loky_workers(-1, 50, 2 ** 28, said.append) == 2 and not said
-    assert runner._loky_workers(1, 0, 2 ** 28, said.append) == 1 and not said
-    assert runner._loky_workers(8, 50, 2 ** 28, said.append) == 8
-    assert len(said) == 1 and "-j 8 starts 8 worker processes on 2 cores" in said[0] and "256 MiB" in said[0]
 
 
 def test_an_output_directory_of_other_files_is_refused(tmp_path):

@@ -77,11 +77,13 @@ def plane(X, a, b, c, fn, fd, fe, f):
     return True
 
 
-@nrt_free
+@nrt_free("float64(float64[:, ::1], int64[:, ::1], float64[::1], int64)")
 def offset_error(X, fv, fe, f):
     """Bound on |fd[f] − offset of the exact plane through facet f's three points|: the
     normal's direction error ≤ ~6ε/sin (cross product of rounded edges, normalisation),
-    times |centroid|, plus the rounding of the offset itself."""
+    times |centroid|, plus the rounding of the offset itself. (Typed, as its callers
+    are: a kernel compiled on import must not leave a lazily compiled callee's cache
+    entry, which would make a fresh install's cache look warm.)"""
     c2 = 0.0
     for q in range(3):
         c2 += (X[fv[f, 0], q] + X[fv[f, 1], q] + X[fv[f, 2], q]) ** 2
