@@ -126,9 +126,6 @@ def _share_compile(compiled: Path) -> int:
     return copied
 
 
-_REPORT = {}  # the warm-up's report, in the process that compiled
-
-
 def _run(cache: Path) -> dict:
     """Compile everything into the empty numba cache ``cache``, in a fresh process;
     returns the snippet's report (raises CalledProcessError when it fails)."""
@@ -167,15 +164,12 @@ def warm_up() -> None:
             return
         _share_compile(cache)
         shutil.rmtree(cache, ignore_errors=True)
-        _REPORT.update(got)
         report.write_text(json.dumps(got))
 
 
 def compile_report(tmp_path: Path) -> dict:
     """The compile check's report: the warm-up's when this session ran one, else a
     compile into ``tmp_path`` now (shared with the session when its cache is cold)."""
-    if _REPORT:
-        return dict(_REPORT)
     report = shared_dir() / "report.json"
     if report.exists():
         return json.loads(report.read_text())
