@@ -6,6 +6,7 @@ tests/test_config.py::test_fuzz_loads_or_config_error.
 """
 import errno
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -75,7 +76,13 @@ def test_interrupt_keeps_parts_stops_workers_and_resumes(reference, tmp_path, si
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
-    assert "Traceback" not in err and "Warning" not in err, err
+    # an interrupt kills the workers (backends.shutdown_loky), and one killed while it
+    # held a loky semaphore leaves loky's resource tracker warning that it unlinked it
+    # (seen once in some 20 runs, under load): that process's lines only
+    tracker = (r"^.*loky/backend/resource_tracker\.py:\d+: UserWarning: resource_tracker: .*\n"
+               r"(\s+warnings\.warn\(.*\n?)?")
+    ours = re.sub(tracker, "", err, flags=re.M)
+    assert "Traceback" not in ours and "Warning" not in ours, err
     assert "finished results are kept. Resume with: handopt sweep" in err and str(out) in err
     assert not (out / "_lock").exists()
     kept = parts(out)
