@@ -2,7 +2,10 @@
 a finished sweep leaves no worker behind for a late signal to find."""
 from __future__ import annotations
 
+import functools
 import importlib.util
+import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -87,6 +90,71 @@ def test_a_cold_cache_is_announced_and_compiled_before_any_task(tmp_path):
         assert not any("compil" in m for m in lines) and fam.events.count("warm_up") == 1
     finally:
         unregister("cold")
+
+
+class _HeadStartFamily(_ColdFamily):
+    name = "headstart"
+
+    def __init__(self, marker):
+        super().__init__()
+        self.marker = marker
+
+    def head_starts(self):
+        return (functools.partial(Path.touch, self.marker),)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_first_run_gives_head_starts_to_helper_processes_only_with_jobs_to_spare(tmp_path, monkeypatch, jobs):
+    from handopt.sweep import runner
+
+    monkeypatch.setattr(runner, "usable_cores", lambda: 2)
+    marker = tmp_path / "helper-ran"
+    fam = register(_HeadStartFamily(marker))
+    try:
+        base = load_config_text("objects: [T1]\nfamilies: {fractal: {}}\n", "<cold>")
+        cfg = base.model_copy(update={"families": Families(headstart=_Block())})
+        lines = []
+        runner._compile_first(cfg, {}, lines.append, jobs)
+        assert fam.events == ["warm_up"] and len(lines) == 2
+        assert marker.exists() == (jobs == 2)  # and waited for: it has finished by now
+    finally:
+        unregister("headstart")
+
+
+_SIGNATURES = r"""
+import importlib, json, pkgutil
+from numba.core.registry import CPUDispatcher
+from handopt.config import load_config
+from handopt.families.serial import kernels
+from handopt.families.serial.family import SerialFamily
+from handopt.sweep.tasks import resolve_objects
+mods = [importlib.import_module(f"handopt.families.serial.kernels.{m.name}")
+        for m in pkgutil.iter_modules(kernels.__path__)]
+def sigs():
+    return {f"{m.__name__}.{n}": sorted(map(str, o.signatures)) for m in mods for n, o in vars(m).items()
+            if isinstance(o, CPUDispatcher) and o.py_func.__module__ == m.__name__}
+before = sigs()
+for start in SerialFamily().head_starts():
+    start()
+mid = sigs()
+cfg = load_config("configs/smoke.yaml")
+SerialFamily().warm_up(cfg, resolve_objects(cfg))
+print(json.dumps([before, mid, sigs()]))
+"""
+
+
+def test_the_serial_head_starts_compile_the_signatures_the_warm_up_calls():
+    """A head start's signature that drifted from its call site would compile a kernel
+    nobody calls and leave the first run as slow as without it; the warm-up would then
+    add the signature it does call."""
+    out = subprocess.run([sys.executable, "-c", _SIGNATURES], cwd=ROOT, capture_output=True, text=True, check=True)
+    before, mid, after = json.loads(out.stdout.strip().splitlines()[-1])
+    started = {k for k in mid if set(mid[k]) - set(before[k])}
+    roots = {k for k in started if k.rsplit(".", 1)[1] in {"caged_and_rest_states", "walk_ends", "scc_windings",
+                                                           "score_sets"}}
+    assert len(roots) == 4, started
+    for k in roots:  # (their callees' signatures depend on the caller, as numba types literals)
+        assert after[k] == mid[k], k
 
 
 def test_a_finished_sweep_leaves_no_worker_processes(tmp_path):

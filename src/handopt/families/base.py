@@ -186,6 +186,13 @@ class Family:
         """Compile the family's kernels in this process (a tiny evaluation), so that a
         sweep's workers load them from the cache instead of each compiling them."""
 
+    def head_starts(self) -> tuple:
+        """Compiles that other processes may run while :meth:`warm_up` runs (default:
+        none): functions of no arguments, importable by name, each compiling by signature
+        some of the kernels the warm-up reaches late, most useful first. They only save
+        time: the warm-up alone must compile everything."""
+        return ()
+
     def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
         """Relative cost of one (design, object) pair in the sweep's cost units
         (:mod:`handopt.sweep.cost`); ``group_size`` designs share the task."""

@@ -7,6 +7,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import wait
 from dataclasses import dataclass, field
 
 from handopt import __version__
@@ -190,7 +191,7 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
                 if backend == "loky":
                     jobs = _loky_workers(jobs, len(tasks), estimate_memory(cfg, objects), log)
                 if backend == "loky" and tasks:
-                    _compile_first(cfg, objects, log)
+                    _compile_first(cfg, objects, log, jobs)
                 bar = progress_display(tasks, objects, cfg.resolution.angle_step, progress, log)
                 rows_iter = _execute(tasks, objects, st, jobs, backend, client, log, summary, sig)
                 try:
@@ -227,17 +228,34 @@ def run_sweep(cfg, out, jobs: int = 1, limit: int | None = None, overwrite: bool
     return summary
 
 
-def _compile_first(cfg, objects: dict, log) -> None:
+def _compile_first(cfg, objects: dict, log, jobs: int) -> None:
     """Compile the kernels in this process when numba's cache lacks them (a first run),
     saying so: the workers then load them instead of each compiling them, and the
-    progress display's rate and time left are the work's, not the compile's."""
+    progress display's rate and time left are the work's, not the compile's. With more
+    than one job, up to ``jobs - 1`` helper processes run the families' head starts
+    meanwhile (:meth:`~handopt.families.base.Family.head_starts`)."""
     cold = [fam for fam, _ in in_config(cfg) if not fam.kernels_cached()]
     if not cold:
         return
     log("handopt: compiling kernels (first run only, about 1–2 min)")
     t0 = time.perf_counter()
-    for fam in cold:
-        fam.warm_up(cfg, objects)
+    starts = [h for fam in cold for h in fam.head_starts()][:max(0, min(jobs, usable_cores()) - 1)]
+    pool = None
+    try:
+        if starts:
+            from joblib.externals.loky import ProcessPoolExecutor
+
+            pool = ProcessPoolExecutor(max_workers=len(starts))
+            futures = [pool.submit(h) for h in starts]
+        for fam in cold:
+            fam.warm_up(cfg, objects)
+        if pool is not None:
+            wait(futures)  # a failed head start only saved nothing: the warm-up compiled it all
+            pool.shutdown(wait=True)
+            pool = None
+    finally:
+        if pool is not None:  # interrupted: stop the helpers too
+            pool.shutdown(wait=True, kill_workers=True)
     log(f"handopt: kernels compiled in {time.perf_counter() - t0:.0f} s")
 
 

@@ -178,6 +178,11 @@ class SerialFamily(Family):
             evaluate_serial_group(designs, shape, res, cfg.constants, 0, ["a", "b"])
             evaluate_serial_group(designs[:1], shape, res, cfg.constants, 0, ["a"])
 
+    def head_starts(self) -> tuple:
+        from handopt.families.serial.head_starts import HEAD_STARTS
+
+        return HEAD_STARTS
+
     def pair_cost(self, design: Design, n_orientations: float, group_size: int) -> float:
         return serial_pair_cost(design.topology, n_orientations, group_size)
 
