@@ -188,7 +188,7 @@ class Family:
 
     def head_starts(self) -> tuple:
         """Compiles that other processes may run while :meth:`warm_up` runs (default:
-        none): functions of no arguments, importable by name, each compiling by signature
+        none): picklable functions of no arguments, each compiling by signature
         some of the kernels the warm-up reaches late, most useful first. They only save
         time: the warm-up alone must compile everything."""
         return ()

@@ -232,8 +232,9 @@ def _compile_first(cfg, objects: dict, log, jobs: int) -> None:
     """Compile the kernels in this process when numba's cache lacks them (a first run),
     saying so: the workers then load them instead of each compiling them, and the
     progress display's rate and time left are the work's, not the compile's. With more
-    than one job, up to ``jobs - 1`` helper processes run the families' head starts
-    meanwhile (:meth:`~handopt.families.base.Family.head_starts`)."""
+    than one job on more than one core, up to ``min(jobs, cores) - 1`` helper processes
+    run the families' head starts meanwhile
+    (:meth:`~handopt.families.base.Family.head_starts`)."""
     cold = [fam for fam, _ in in_config(cfg) if not fam.kernels_cached()]
     if not cold:
         return
