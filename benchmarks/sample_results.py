@@ -5,9 +5,9 @@
 
 Run it from two checkouts (e.g. ``PYTHONPATH=<old>/src``) and compare: every metric of
 every pair must agree to 1e-9. The sample: 12 seeded Model W designs (all joint counts)
-on T1, T3, T7, T9, and 5 finger geometries on
-5 palms each (the sweep's shared-table path) on T3, T9, at a medium resolution (boundary points to 2^-40 of a cell, so that
-the old pure-bisection kernel is as exact as the new one), one design at a time.
+on T1, T3, T7, T9, and 5 finger geometries on 5 palms each (the sweep's shared-table
+path) on T3, T9, at a medium resolution (boundary points to 2^-40 of a cell, so that the
+old pure-bisection kernel is as exact as the new one), one design at a time.
 """
 from __future__ import annotations
 
@@ -46,7 +46,8 @@ def evaluate(out_path: str) -> None:
 
     for i, topo in enumerate(["RRR", "RRP", "PRR", "RPR", "RR"]):
         k = len(topo)
-        dd, ph = tuple(rng.uniform(0.02, 0.06, k)), tuple(np.r_[rng.uniform(-0.78, 0.78), rng.uniform(-1.57, 1.57, k - 1)])
+        dd = tuple(rng.uniform(0.02, 0.06, k))
+        ph = tuple(np.r_[rng.uniform(-0.78, 0.78), rng.uniform(-1.57, 1.57, k - 1)])
         designs = [SerialDesign(topo, p, dd, ph) for p in (0.04, 0.06, 0.08, 0.10, 0.12)]
         for obj in ("T3", "T9"):
             ms = evaluate_serial_group(designs, builtin(obj), res, Constants(), 7, [f"g{i}p{j}" for j in range(5)])

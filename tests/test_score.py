@@ -4,11 +4,10 @@ import subprocess
 import sys
 
 import pandas as pd
+from conftest import TINY
 
 from handopt.config import load_config
 from handopt.score import design_summary, score_design
-
-from conftest import TINY
 
 
 def _cli(*args):

@@ -65,9 +65,9 @@ def kernels_cached(modules) -> bool:
 
     Any one entry of a lazily compiled kernel counts: kernels called only from other
     kernels are compiled into their callers and never have entries of their own, and a
-    fresh install (new source stamps) has none at all. Reads numba's cache index, an internal of numba: if that cannot be
-    read the answer is True (nothing to announce), so a numba change costs a message,
-    never a result.
+    fresh install (new source stamps) has none at all. Reads numba's cache index, an
+    internal of numba: if that cannot be read the answer is True (nothing to announce),
+    so a numba change costs a message, never a result.
     """
     from numba.core.registry import CPUDispatcher
 

@@ -142,9 +142,14 @@ def transform(p: Prims, x: float, y: float, theta: float) -> Prims:
     def mv(P):
         return P @ R.T + t if theta != 0.0 else P + t
 
-    C = p.circles.copy(); C[:, :2] = mv(C[:, :2])
-    Ee = p.ellipses.copy(); Ee[:, :2] = mv(Ee[:, :2]); Ee[:, 4] += theta
-    K = p.capsules.copy(); K[:, :2] = mv(K[:, :2]); K[:, 2:4] = mv(K[:, 2:4])
+    C = p.circles.copy()
+    C[:, :2] = mv(C[:, :2])
+    Ee = p.ellipses.copy()
+    Ee[:, :2] = mv(Ee[:, :2])
+    Ee[:, 4] += theta
+    K = p.capsules.copy()
+    K[:, :2] = mv(K[:, :2])
+    K[:, 2:4] = mv(K[:, 2:4])
     return Prims(C, Ee, K, np.ascontiguousarray(mv(p.poly_vertices)), p.poly_offsets.copy())
 
 

@@ -79,7 +79,8 @@ def ranking_figure(designs, metric: str | None = None, top: int = 5, size=None) 
             ax.set_xticks(range(len(topos)), topos)
             ax.set_ylabel(m)
             ax.set_xlabel("topology")
-            handles = [Patch(color=c, alpha=0.6, label=f"{k} joint{'s' if k > 1 else ''}") for k, c in JOINT_COLOURS.items()]
+            handles = [Patch(color=c, alpha=0.6, label=f"{k} joint{'s' if k > 1 else ''}")
+                       for k, c in JOINT_COLOURS.items()]
             ax.legend(handles=handles + [Line2D([], [], marker="*", ls="", mfc="gold", mec="k", ms=11,
                                                 label=f"top {len(best)}")], fontsize=7, loc="upper right")
             ax.set_title(f"{fam.name} designs: {m} by topology ({len(d)} designs)", fontsize=9)
@@ -121,7 +122,8 @@ def pareto_figure(designs, x: str, y: str, size=None) -> tuple[Figure, object]:
     for k, c in JOINT_COLOURS.items():
         sel = serial & (d["topology"].str.len() == k)
         if sel.any():
-            ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color=c, alpha=0.75, label=f"{k} joint{'s' if k > 1 else ''}")
+            ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color=c, alpha=0.75,
+                       label=f"{k} joint{'s' if k > 1 else ''}")
     for fam in sorted(d.loc[~serial, "family"].unique()):
         sel = d["family"] == fam
         ax.scatter(d.loc[sel, x], d.loc[sel, y], s=18, color="#666666", marker="^", label=fam)

@@ -92,8 +92,9 @@ def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: 
     for i, x in enumerate(grid.xs):
         for j, y in enumerate(grid.ys):
             for t, th in enumerate(grid.thetas):
-                el, fl = fing.energies(geoms[0], finger_pose(design, (x, y, th), False), cmds[:, 0], res.boundary_iterations)
-                er, fr = fing.energies(geoms[1], finger_pose(design, (x, y, th), True), cmds[:, 1], res.boundary_iterations)
+                it = res.boundary_iterations
+                el, fl = fing.energies(geoms[0], finger_pose(design, (x, y, th), False), cmds[:, 0], it)
+                er, fr = fing.energies(geoms[1], finger_pose(design, (x, y, th), True), cmds[:, 1], it)
                 if fl and fr:
                     feas[i, j, t] = True
                     E[:, i, j, t] = np.array(el) + np.array(er)
@@ -107,7 +108,10 @@ def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: 
     held = np.array([caged[(slice(None),) + q] for q in idx3], bool).reshape(P, C).T
     out = pose_wrench_sets(fing, geoms, shape, poses, feas_flags, held, cmds, res.boundary_iterations)
     radii, held_r = out["radius"], np.where(out["cageable"], out["radius"], 0.0)
-    mean = lambda v: float(v.mean()) if P else 0.0  # no test pose: every score 0
+
+    def mean(v):
+        return float(v.mean()) if P else 0.0  # no test pose: every score 0
+
     return {
         "valid": True,
         "E": E, "feasible": feas, "B": B, "caged": caged, "commands": cmds,

@@ -173,7 +173,8 @@ def _ball_radius(points):
     if len(pts) == 0:
         return 0.0
     D = pts.shape[1]
-    if len(pts) < D + 1 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-7 * np.sqrt(len(pts)) * max(1e-300, np.abs(pts).max())) < D:
+    tol = 1e-7 * np.sqrt(len(pts)) * max(1e-300, np.abs(pts).max())
+    if len(pts) < D + 1 or np.linalg.matrix_rank(pts - pts.mean(0), tol=tol) < D:
         return 0.0
     try:
         hull = ConvexHull(pts)

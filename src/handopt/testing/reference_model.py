@@ -86,7 +86,10 @@ class ReferenceGeometry:
         (``polish``: to the last bit, see :func:`_ellipse_newton`)."""
         cx, cy, a, b, ang = e
         c, s = math.cos(ang), math.sin(ang)
-        to = lambda p: np.array([c * (p[0] - cx) + s * (p[1] - cy), -s * (p[0] - cx) + c * (p[1] - cy)])
+
+        def to(p):
+            return np.array([c * (p[0] - cx) + s * (p[1] - cy), -s * (p[0] - cx) + c * (p[1] - cy)])
+
         p0, p1 = to(a0), to(a1)
         # the segment meets the ellipse iff its image meets the unit disc (a quadratic in t)
         q0, dq = p0 / (a, b), (p1 - p0) / (a, b)
@@ -94,7 +97,10 @@ class ReferenceGeometry:
         t = min(1.0, max(0.0, -float(q0 @ dq) / dd)) if dd > 0 else 0.0
         if float((q0 + t * dq) @ (q0 + t * dq)) <= 1.0:
             return 0.0
-        f = lambda u: float(_seg_point_dist(a * math.cos(u), b * math.sin(u), p0, p1))
+
+        def f(u):
+            return float(_seg_point_dist(a * math.cos(u), b * math.sin(u), p0, p1))
+
         vals = _seg_point_dist(a * np.cos(_ELL_T), b * np.sin(_ELL_T), p0, p1)
         i = int(np.argmin(vals))
         h = _ELL_T[1] - _ELL_T[0]
@@ -189,7 +195,8 @@ class _Finger:
         self.w = []
         for kind in design.topology:
             if kind == "R":
-                self.vals.append([constants.theta_min + (constants.theta_max - constants.theta_min) * i / (n - 1) for i in range(n)])
+                span = constants.theta_max - constants.theta_min
+                self.vals.append([constants.theta_min + span * i / (n - 1) for i in range(n)])
                 self.w.append(constants.torque * constants.transmission)
             else:
                 self.vals.append([constants.stroke * i / (n - 1) for i in range(n)])

@@ -65,7 +65,8 @@ class SerialDesign:
         object.__setattr__(self, "d", tuple(float(v) for v in self.d))
         object.__setattr__(self, "phi", tuple(float(v) for v in self.phi))
         if len(self.d) != k or len(self.phi) != k:
-            raise ValueError(f"topology {self.topology} needs {k} values of d and phi, got {len(self.d)} and {len(self.phi)}")
+            raise ValueError(f"topology {self.topology} needs {k} values of d and phi, "
+                             f"got {len(self.d)} and {len(self.phi)}")
         if not (self.palm > 0) or any(not (v > 0) for v in self.d):
             raise ValueError("palm width and link lengths must be positive")
         if not all(math.isfinite(v) for v in (self.palm, *self.d, *self.phi)):

@@ -83,7 +83,8 @@ def parse_command(text: str | None, fm, notes: list | None = None) -> tuple[list
             cmd = json.loads(text)
             left, right = [float(x) for x in cmd["left"]], [float(x) for x in cmd["right"]]
         except (ValueError, KeyError, TypeError) as exc:
-            raise InputError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" ({exc})') from None
+            raise InputError(f'--command: expected {{"left": [...], "right": [...]}}, "open" or "closed" '
+                             f'({exc})') from None
         if len(left) != k or len(right) != k:
             raise InputError(f"--command: this topology needs {k} set points per finger")
         for side, vals in (("left", left), ("right", right)):

@@ -111,11 +111,11 @@ def assemble_potential(order, q, Theta, P, C, chain, tip, sdf, gobj, Sobj, rho, 
         A[:, :] = 0.0
         A[0, 0] = -1.0
         A[1, 1] = -1.0
-        for l in range(n):
-            g = chain[kl, l]
-            idx[3 + l] = 3 + fi * nj + g
+        for lv in range(n):
+            g = chain[kl, lv]
+            idx[3 + lv] = 3 + fi * nj + g
             wx, wy = C[kt, 0] - P[fi, g, 0], C[kt, 1] - P[fi, g, 1]
-            A[0, 3 + l], A[1, 3 + l] = -sx * wy, sx * wx   # ∂c/∂θ_g = sx·M(c − P_g)
+            A[0, 3 + lv], A[1, 3 + lv] = -sx * wy, sx * wx   # ∂c/∂θ_g = sx·M(c − P_g)
         idx[m - 1] = 3 + nT - 1
         A[0, m - 1] = -0.5 * sx                          # ∂c/∂a
         for i in range(m):

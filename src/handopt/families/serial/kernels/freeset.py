@@ -11,8 +11,9 @@ grid edge from a node of F(q) to a palm-admissible neighbour that penetrates the
 the last free point found by ``iters`` bisection steps on the penetration predicate.
 
 The minimum over F is a weighted-L1 distance transform over the grid (separable passes,
-:mod:`handopt.families.serial.kernels.gridgraph`); the boundary points come from :mod:`handopt.families.serial.kernels.boundary`,
-which refines only the edges into a node that can give that node's lowest source.
+:mod:`handopt.families.serial.kernels.gridgraph`); the boundary points come from
+:mod:`handopt.families.serial.kernels.boundary`, which refines only the edges into a node
+that can give that node's lowest source.
 Commands are grid nodes, so a boundary point b on the edge i → j along axis a can beat
 node i only for commands c beyond j, where U(b; c) = w_a·|θ_j,a − b| + U(j; c): b is
 exactly a source at node j with that initial value, and F ∪ B is one transform with

@@ -193,7 +193,8 @@ def shape_segment_distance(circles, ellipses, capsules, verts, offs, ax, ay, bx,
             if m < stop_below:
                 return m
     for i in range(capsules.shape[0]):
-        v = seg_seg_dist(ax, ay, bx, by, capsules[i, 0], capsules[i, 1], capsules[i, 2], capsules[i, 3]) - capsules[i, 4]
+        v = (seg_seg_dist(ax, ay, bx, by, capsules[i, 0], capsules[i, 1], capsules[i, 2], capsules[i, 3])
+             - capsules[i, 4])
         if v < 0.0:
             v = 0.0
         if v < m:
