@@ -7,7 +7,6 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import wait
 from dataclasses import dataclass, field
 
 from handopt import __version__
@@ -242,21 +241,21 @@ def _compile_first(cfg, objects: dict, log, jobs: int) -> None:
     t0 = time.perf_counter()
     starts = [h for fam in cold for h in fam.head_starts()][:max(0, min(jobs, usable_cores()) - 1)]
     pool = None
-    try:
-        if starts:
-            from joblib.externals.loky import ProcessPoolExecutor
+    if starts:
+        from joblib.externals.loky import ProcessPoolExecutor
 
-            pool = ProcessPoolExecutor(max_workers=len(starts))
-            futures = [pool.submit(h) for h in starts]
+        pool = ProcessPoolExecutor(max_workers=len(starts))
+        for h in starts:
+            pool.submit(h)  # a failed head start only saves nothing: the warm-up compiles it all
+    try:
         for fam in cold:
             fam.warm_up(cfg, objects)
+    except BaseException:  # interrupted: stop the helpers too
         if pool is not None:
-            wait(futures)  # a failed head start only saved nothing: the warm-up compiled it all
-            pool.shutdown(wait=True)
-            pool = None
-    finally:
-        if pool is not None:  # interrupted: stop the helpers too
             pool.shutdown(wait=True, kill_workers=True)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)  # the head starts finish (they are short by then)
     log(f"handopt: kernels compiled in {time.perf_counter() - t0:.0f} s")
 
 

@@ -89,10 +89,10 @@ def reference_evaluate(design: SerialDesign, shape, res: Resolution, constants: 
     geoms = (ReferenceGeometry(shape), ReferenceGeometry(_mirror_shape(shape)))
     E = np.full((C, nx, ny, nt), np.inf)
     feas = np.zeros((nx, ny, nt), bool)
+    it = res.boundary_iterations
     for i, x in enumerate(grid.xs):
         for j, y in enumerate(grid.ys):
             for t, th in enumerate(grid.thetas):
-                it = res.boundary_iterations
                 el, fl = fing.energies(geoms[0], finger_pose(design, (x, y, th), False), cmds[:, 0], it)
                 er, fr = fing.energies(geoms[1], finger_pose(design, (x, y, th), True), cmds[:, 1], it)
                 if fl and fr:
